@@ -1,0 +1,1 @@
+"""shaketable: design and simulate the control system of a centrifuge shaking table."""

@@ -1,0 +1,5 @@
+"""``python -m shaketable`` runs the command line."""
+
+from .cli import main
+
+main()

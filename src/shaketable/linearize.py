@@ -1,0 +1,170 @@
+"""Linearisation of the plant (paper eqs. 9-10) and the quantities derived from it.
+
+``linearize`` evaluates the analytic Jacobian of the nonlinear model at any
+operating point, giving ``ẋ = A x + B u``, ``y = C x`` (eq. 9-10) in
+deviation variables. B's columns are the valve current (A) and the
+centrifugal acceleration u_2 (m/s²); C picks the table displacement (m).
+
+At rest (spool centred, ``x_v = 0``) the flow-pressure coefficient K_c is
+zero and A reduces to the paper's eq. 9 with its sign slips resolved
+(``docs/model.md``)::
+
+        [ 0        1        0         0        0     ]
+        [ ω²     -C_v/M    A/M        0        0     ]
+    A = [ 0     -2AE/V   -2E K_c/V  2E K_q/V   0     ]
+        [ 0        0        0         0        1     ]
+        [ 0        0        0       -w_n²  -2ξ w_n   ]
+
+The friction of eq. 2 is left out (sign() has no derivative at zero spool
+velocity; the paper's eq. 9 leaves it out too).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+
+from .hydraulics import signed_sqrt
+from .params import ShakerParameters
+from .plant import C_DP, C_DT, C_KV, INPUTS, build_plant
+from .similitude import angular_velocity, centrifugal_acceleration, rpm
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    """Continuous-time linear model ``ẋ = A x + B u, y = C x + D u`` about an operating point.
+
+    Attributes
+    ----------
+    A, B, C, D : ndarray
+        State-space matrices (SI units; B columns ``[i, u2]``).
+    states, inputs, outputs : tuple of str
+        Names of the state, input and output variables.
+    x0 : ndarray
+        Operating-point state; ``u0`` the operating-point inputs ``[i, u2]``.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    x0: np.ndarray
+    u0: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    def to_control(self, input_index: int = 0) -> control.StateSpace:
+        """python-control model from input ``input_index`` (0 = valve current) to the outputs."""
+        return control.ss(self.A, self.B[:, [input_index]], self.C, self.D[:, [input_index]])
+
+
+def linearize(
+    params: ShakerParameters,
+    kind: str = "rigid",
+    state: np.ndarray | None = None,
+    current_a: float | None = None,
+    output: str = "y",
+) -> LinearModel:
+    """Linearise the nonlinear plant about an operating point (eqs. 9-10).
+
+    Parameters
+    ----------
+    params : ShakerParameters
+        The shaker; its g-level fixes u_2.
+    kind : {"rigid", "laminar"}
+        Payload model.
+    state : ndarray, optional
+        Operating-point state. Default: the rest state at mid-stroke
+        (:meth:`PlantModel.equilibrium`), spool centred, p_L holding the
+        centrifugal load.
+    current_a : float, optional
+        Operating-point valve current, A. Default: the current of that rest state.
+    output : {"y", "y_dot"}
+        Output of C: table displacement (eq. 10) or velocity.
+    """
+    model = build_plant(params, kind)
+    x0, i0 = model.equilibrium()
+    if state is not None:
+        x0 = np.asarray(state, dtype=float)
+        if x0.shape != (model.n_states,):
+            raise ValueError(f"state must have {model.n_states} entries, got shape {x0.shape}")
+    if current_a is not None:
+        i0 = float(current_a)
+    u0 = model.inputs(i0)
+    a, b = model.jacobian(x0, u0, v_reg=None)
+    c = np.zeros((1, model.n_states))
+    c[0, model.state_names.index(output)] = 1.0
+    d = np.zeros((1, 2))
+    return LinearModel(a, b, c, d, model.state_names, INPUTS, (output,), x0, u0,
+                       {"kind": kind, "g_level": params.centrifuge.g_level})
+
+
+def hydraulic_natural_frequency_hz(params: ShakerParameters) -> float:
+    """Oil-column resonance of the rigid payload, Hz: ``√(2 A² E / (V M)) / 2π``.
+
+    V is the volume of one chamber (``V_t = 2V`` in Merritt's ``√(4 E A² / (V_t M))``).
+    """
+    a = params.actuator
+    return math.sqrt(2.0 * a.piston_area**2 * a.bulk_modulus / (a.chamber_volume * params.moving_mass)) / (2 * math.pi)
+
+
+def velocity_gain(params: ShakerParameters) -> float:
+    """Ideal low-frequency velocity per valve current, (m/s)/A: ``K_q / (A i_max)`` at zero load."""
+    c = build_plant(params).coeffs
+    k_q = c[C_KV] * signed_sqrt(c[C_DP], c[C_DT])
+    return k_q / (params.actuator.piston_area * params.valve.rated_current)
+
+
+def open_loop_bandwidth_hz(params: ShakerParameters, kind: str = "rigid") -> float:
+    """Small-signal open-loop bandwidth, valve current → table velocity, Hz.
+
+    The −3 dB frequency: the lowest frequency at which ``|G(jω)|`` falls below
+    ``1/√2`` of the ideal velocity gain :func:`velocity_gain` (the level the
+    response has at low frequency, where the valve is a pure flow source).
+    Evaluated on the linearisation at rest with python-control.
+    """
+    lin = linearize(params, kind, output="y_dot")
+    sys = lin.to_control()
+    f = np.logspace(0.0, 3.5, 3000)
+    mag = np.abs(sys(2j * np.pi * f)).ravel()
+    level = velocity_gain(params) / math.sqrt(2.0)
+    below = np.flatnonzero(mag < level)
+    if below.size == 0:
+        return float("inf")
+    j = below[0]
+    # Interpolate the crossing in log-frequency.
+    t = (mag[j - 1] - level) / (mag[j - 1] - mag[j])
+    return float(10 ** (math.log10(f[j - 1]) + t * (math.log10(f[j]) - math.log10(f[j - 1]))))
+
+
+def derived_quantities(params: ShakerParameters) -> dict[str, float]:
+    """Quantities a lab engineer sizes a shaker with, all SI (names carry the unit)."""
+    a, s, box, cf = params.actuator, params.supply, params.laminar_box, params.centrifuge
+    dp = s.supply_pressure - s.tank_pressure
+    no_load_flow = params.valve.rated_flow * math.sqrt(dp / params.valve.rated_pressure_drop)
+    omega = angular_velocity(cf.g_level, cf.radius)
+    static = params.moving_mass * centrifugal_acceleration(cf.g_level) * (1.0 if cf.axis == "radial" else 0.0)
+    return {
+        "open_loop_bandwidth_hz": open_loop_bandwidth_hz(params),
+        "hydraulic_natural_frequency_hz": hydraulic_natural_frequency_hz(params),
+        "valve_natural_frequency_hz": params.valve.natural_frequency,
+        "max_velocity_m_s": no_load_flow * params.valve.spool_limit / a.piston_area,
+        "max_force_n": a.piston_area * dp,
+        "no_load_flow_m3_s": no_load_flow * params.valve.spool_limit,
+        "velocity_gain_m_s_per_a": velocity_gain(params),
+        "moving_mass_kg": params.moving_mass,
+        "centrifugal_acceleration_m_s2": centrifugal_acceleration(cf.g_level),
+        "angular_velocity_rad_s": omega,
+        "speed_rpm": rpm(omega),
+        "static_load_n": static,
+        "negative_stiffness_n_m": params.moving_mass * omega**2,
+        "plate_stiffness_n_m": box.shear_stiffness,
+        "layer_mass_kg": box.layer_mass,
+        "soil_column_frequency_hz": box.first_mode_frequency,
+        "half_stroke_m": a.stroke / 2.0,
+    }
