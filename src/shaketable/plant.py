@@ -39,7 +39,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from ._jit import jit
 
 from .hydraulics import (
     friction_regularized,
@@ -84,7 +84,7 @@ INPUT_UNITS = {"i": "A", "u2": "m/s^2"}
 FRICTION_REGULARIZATION = 1e-3
 
 
-@njit(cache=True)
+@jit
 def _valve_and_oil(x, u, c, out):
     """Rows of p_L, x_v and ẋ_v (friction left out); shared by both payloads."""
     q = load_flow(x[3], x[2], c[C_KV], c[C_XLIM], c[C_DP], c[C_DT])
@@ -93,7 +93,7 @@ def _valve_and_oil(x, u, c, out):
     out[4] = -c[C_WN2] * x[3] - c[C_2ZWN] * x[4] + c[C_WN2] * c[C_INV_IMAX] * u[0]
 
 
-@njit(cache=True)
+@jit
 def rigid_rhs(x, u, c, out):
     """Smooth right-hand side of the rigid model, eq. 8 (friction left out); writes ``out``."""
     _valve_and_oil(x, u, c, out)
@@ -101,7 +101,7 @@ def rigid_rhs(x, u, c, out):
     out[1] = (c[C_AREA] * x[2] - c[C_CV] * x[1]) / c[C_M1] + u[1] * (c[C_AXIS] + c[C_INV_R] * x[0])
 
 
-@njit(cache=True)
+@jit
 def _body(j):
     """State indices (position, velocity) of body j (0-based) of the laminar model."""
     if j == 0:
@@ -109,7 +109,7 @@ def _body(j):
     return 5 + 2 * (j - 1), 6 + 2 * (j - 1)
 
 
-@njit(cache=True)
+@jit
 def laminar_rhs(x, u, c, out):
     """Smooth right-hand side of the laminar-box model, eq. 6 (friction left out)."""
     _valve_and_oil(x, u, c, out)
@@ -135,7 +135,7 @@ def laminar_rhs(x, u, c, out):
         out[iv] = f / m + field + w2 * x[iy]
 
 
-@njit(cache=True)
+@jit
 def _valve_and_oil_jacobian(x, u, c, jac):
     k_q, k_c = load_flow_gains(x[3], x[2], c[C_KV], c[C_XLIM], c[C_DP], c[C_DT])
     jac[2, 1] = -c[C_EH] * c[C_AREA]
@@ -146,7 +146,7 @@ def _valve_and_oil_jacobian(x, u, c, jac):
     jac[4, 4] = -c[C_2ZWN]
 
 
-@njit(cache=True)
+@jit
 def rigid_jacobian(x, u, c, jac, jac_u):
     """Analytic ∂f/∂x and ∂f/∂u of :func:`rigid_rhs` (eq. 9); writes ``jac`` and ``jac_u``."""
     jac[:, :] = 0.0
@@ -160,7 +160,7 @@ def rigid_jacobian(x, u, c, jac, jac_u):
     jac_u[4, 0] = c[C_WN2] * c[C_INV_IMAX]
 
 
-@njit(cache=True)
+@jit
 def laminar_jacobian(x, u, c, jac, jac_u):
     """Analytic ∂f/∂x and ∂f/∂u of :func:`laminar_rhs`."""
     jac[:, :] = 0.0
@@ -187,7 +187,7 @@ def laminar_jacobian(x, u, c, jac, jac_u):
             jac[iv, iv] -= c[C_CV] / m
 
 
-@njit(cache=True)
+@jit
 def friction_magnitude_scale(u, c):
     """f0 = β w_n² of eq. 2 at centrifugal acceleration u_2 = u[1] (normalised spool/s²)."""
     return c[C_FRIC] * u[1] * c[C_WN2]
@@ -346,3 +346,48 @@ def build_plant(params: ShakerParameters, kind: str = "rigid", friction: bool = 
         c[C_CS] = 2.0 * box.damping_ratio * box.shear_stiffness / w1
         names = RIGID_STATES + tuple(f"{q}_{j}" for j in range(2, n + 1) for q in ("y", "y_dot"))
     return PlantModel(kind, params, c, len(names), names, friction)
+
+
+def integrate_constant_input(
+    model: PlantModel,
+    x0: np.ndarray,
+    current_a: float,
+    t_span: tuple[float, float],
+    t_eval: np.ndarray | None = None,
+    method: str = "Radau",
+    rtol: float = 1e-8,
+    atol: np.ndarray | None = None,
+    v_reg: float = FRICTION_REGULARIZATION,
+):
+    """Integrate the model under a constant valve current with :func:`scipy.integrate.solve_ivp`.
+
+    The reference integrator of the package: the regularised friction
+    (:meth:`PlantModel.rhs`) and the analytic Jacobian make it usable with the
+    stiff methods (Radau, BDF, LSODA) at tight tolerances. ``atol`` defaults
+    to a per-state scale (1e-12 m, 1e-10 m/s, 1e-2 Pa, 1e-12 spool, 1e-9 spool/s).
+
+    Returns
+    -------
+    scipy.integrate.OdeResult
+        As returned by ``solve_ivp``; raises ``RuntimeError`` if it failed.
+    """
+    from scipy.integrate import solve_ivp
+
+    u = model.inputs(current_a)
+    if atol is None:
+        atol = default_atol(model)
+    jac = None
+    if method in ("Radau", "BDF", "LSODA"):
+        def jac(t, x):
+            return model.jacobian(x, u, v_reg)[0]
+    sol = solve_ivp(lambda t, x: model.rhs(t, x, u, v_reg), t_span, x0, method=method, t_eval=t_eval,
+                    rtol=rtol, atol=atol, jac=jac)
+    if not sol.success:
+        raise RuntimeError(f"solve_ivp ({method}) failed: {sol.message}")
+    return sol
+
+
+def default_atol(model: PlantModel) -> np.ndarray:
+    """Absolute tolerances per state for ODE solvers, in each state's unit."""
+    scale = {"y": 1e-12, "y_dot": 1e-10, "p_L": 1e-2, "x_v": 1e-12, "x_v_dot": 1e-9}
+    return np.array([scale[name.rsplit("_", 1)[0] if name[-1].isdigit() else name] for name in model.state_names])

@@ -1,0 +1,43 @@
+"""Options shared by several commands (one definition each)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+import numpy as np
+
+from ..params import ShakerParameters, load_parameters
+
+param_file_option = click.option(
+    "--file", "param_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+    help="Parameter file (TOML, layout of `shaketable params --toml`); default: the shipped set.",
+)
+g_option = click.option("--g", "g_level", type=float, default=None,
+                        help="Centrifugal acceleration N in g (default: the parameter file's g_level).")
+json_option = click.option("--json", "as_json", is_flag=True, help="Print machine-readable JSON.")
+out_option = click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+                          default=Path("shaketable-out"), show_default=True, help="Output folder.")
+
+
+def parameters(param_file: Path | None, g_level: float | None = None) -> ShakerParameters:
+    """The parameter set a command works on: the file (or default), at ``--g`` if given."""
+    params = load_parameters(param_file)
+    return params if g_level is None else params.at_g(g_level)
+
+
+def _jsonable(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def echo_json(data) -> None:
+    """Print ``data`` as indented JSON (numpy arrays become lists; inf/nan become null)."""
+    text = json.dumps(data, indent=2, default=_jsonable, allow_nan=True)
+    click.echo(text.replace("NaN", "null").replace("Infinity", "null"))
