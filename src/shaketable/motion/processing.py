@@ -1,0 +1,357 @@
+"""Strong-motion processing: baseline, taper, pad, zero-phase band-pass, integration.
+
+The table follows a displacement history, so the record's acceleration must be
+turned into a displacement that does not drift and that starts and ends at
+rest. The steps, each optional and each reported with its parameters, follow
+common strong-motion practice (Boore & Bommer 2005, "Processing of
+strong-motion accelerograms"; Boore 2005, "On pads and filters"; the PEER
+NGA processing):
+
+1. **baseline**: remove the mean or the least-squares line of the acceleration;
+2. **taper**: a cosine (Tukey) taper at both ends, so the record starts and
+   ends at zero acceleration;
+3. **pad**: zeros at both ends, long enough for the acausal filter's
+   transients, ``1.5 n / f_c`` in all (Boore 2005); the pads are kept, since
+   the filtered motion extends into them (cutting them would make velocity
+   and displacement inconsistent with the acceleration);
+4. **band-pass**: a Butterworth of order n designed as a band-pass (or high-
+   or low-pass) and run forward and backward (``scipy.signal.sosfiltfilt``):
+   zero phase, amplitude response ``|H|²`` (-6 dB, amplitude 1/2, at each
+   corner). The low-pass corner is lowered to 0.8 × Nyquist where the record's
+   sampling cannot support it (reported);
+5. **integrate**: velocity and displacement exactly for an acceleration linear
+   between samples (:func:`integrate`);
+6. **end correction**: the smallest correction that leaves the table at rest:
+   a straight line ``c0 + c1 t`` over the whole padded span is removed from
+   the acceleration (and its exact integrals from velocity and displacement)
+   so that the final velocity and displacement are zero. Its period is the
+   length of the padded record, far below the high-pass corner.
+
+Acceleration, velocity and displacement stay consistent: the velocity and
+displacement are the integrals of the returned acceleration.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy import signal
+
+from ..errors import ParameterError
+from .records import Record
+
+_BASELINES = (None, "mean", "linear")
+
+
+@dataclass(frozen=True)
+class ProcessingSettings:
+    """Settings of :func:`process`; every step can be turned off.
+
+    Parameters
+    ----------
+    baseline : {"linear", "mean", None}
+        Remove the least-squares line ("linear", default) or the mean of the
+        acceleration, or nothing.
+    taper_fraction : float
+        Fraction of the record tapered by a cosine (Tukey window parameter
+        alpha: half of it at each end). Default 0.05 (2.5 % at each end,
+        0.75 s of a 30 s record); 0 turns it off.
+    highpass_hz : float or None
+        High-pass (low-cut) corner at prototype scale, Hz. Default 0.1 Hz
+        (10 s), the usual long-period limit of analogue and digital records
+        of moderate earthquakes and well below the 0.5 Hz of the SCT site;
+        None turns it off.
+    lowpass_hz : float or None
+        Low-pass (high-cut) corner, Hz. Default 25 Hz; lowered to 0.8 ×
+        Nyquist for records sampled too coarsely (SCT, dt = 0.02 s: 20 Hz);
+        None turns it off.
+    filter_order : int
+        Order n of the Butterworth design (run twice: zero phase). Default 4.
+    pad : bool
+        Zero-pad before filtering (default True), ``0.75 n / f_c`` at each
+        end for the lowest corner f_c.
+    end_correction : bool
+        Remove the linear acceleration baseline that brings the final
+        velocity and displacement to zero (default True).
+    """
+
+    baseline: str | None = "linear"
+    taper_fraction: float = 0.05
+    highpass_hz: float | None = 0.1
+    lowpass_hz: float | None = 25.0
+    filter_order: int = 4
+    pad: bool = True
+    end_correction: bool = True
+
+    def __post_init__(self) -> None:
+        if self.baseline not in _BASELINES:
+            raise ParameterError(f"processing baseline must be one of {_BASELINES}, got {self.baseline!r}")
+        if not 0.0 <= self.taper_fraction <= 1.0:
+            raise ParameterError(f"processing taper_fraction must be in [0, 1], got {self.taper_fraction}")
+        for name in ("highpass_hz", "lowpass_hz"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0.0):
+                raise ParameterError(f"processing {name} must be a positive frequency or None, got {value}")
+        if self.highpass_hz is not None and self.lowpass_hz is not None and self.highpass_hz >= self.lowpass_hz:
+            raise ParameterError(
+                f"processing highpass_hz ({self.highpass_hz}) must be below lowpass_hz ({self.lowpass_hz})"
+            )
+        if int(self.filter_order) != self.filter_order or not 1 <= self.filter_order <= 12:
+            raise ParameterError(f"processing filter_order must be an integer 1 to 12, got {self.filter_order}")
+
+    @classmethod
+    def none(cls) -> "ProcessingSettings":
+        """Settings that only integrate (no baseline, taper, pad, filter or correction)."""
+        return cls(baseline=None, taper_fraction=0.0, highpass_hz=None, lowpass_hz=None,
+                   pad=False, end_correction=False)
+
+
+@dataclass(frozen=True)
+class ProcessingStep:
+    """One step applied by :func:`process`, with its parameters (SI units)."""
+
+    name: str
+    params: dict[str, Any] = field(default_factory=dict)
+
+    def __str__(self) -> str:
+        args = ", ".join(f"{k}={_fmt(v)}" for k, v in self.params.items())
+        return f"{self.name}({args})" if args else self.name
+
+
+def _fmt(value: Any) -> str:
+    return f"{value:.6g}" if isinstance(value, float) else str(value)
+
+
+@dataclass(frozen=True, eq=False)
+class ProcessedMotion:
+    """A processed motion: consistent acceleration, velocity and displacement.
+
+    Attributes
+    ----------
+    dt_s : float
+        Time step, s.
+    acc_m_s2, vel_m_s, disp_m : numpy.ndarray
+        Acceleration (m/s²), velocity (m/s) and displacement (m), the latter
+        two the exact integrals of the first (piecewise-linear acceleration),
+        starting at rest.
+    t0_s : float
+        Time of the first sample on the record's clock (negative by the
+        length of the leading pad), s.
+    report : tuple of ProcessingStep
+        The steps applied, in order, with their parameters.
+    record : Record
+        The record processed.
+    settings : ProcessingSettings
+        The settings used.
+    band_hz : tuple of float
+        Frequency band kept, (high-pass corner or 0, low-pass corner or the
+        Nyquist frequency), Hz.
+    """
+
+    dt_s: float
+    acc_m_s2: np.ndarray
+    vel_m_s: np.ndarray
+    disp_m: np.ndarray
+    t0_s: float
+    report: tuple[ProcessingStep, ...]
+    record: Record
+    settings: ProcessingSettings
+    band_hz: tuple[float, float]
+
+    @property
+    def npts(self) -> int:
+        """Number of samples (pads included)."""
+        return int(self.acc_m_s2.size)
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """Sample times on the record's clock, s."""
+        return self.t0_s + self.dt_s * np.arange(self.npts)
+
+    @property
+    def duration_s(self) -> float:
+        """Time spanned by the samples (pads included), s."""
+        return (self.npts - 1) * self.dt_s
+
+    @property
+    def pga_m_s2(self) -> float:
+        """Peak acceleration after processing, m/s²."""
+        return float(np.max(np.abs(self.acc_m_s2)))
+
+    @property
+    def pgv_m_s(self) -> float:
+        """Peak velocity, m/s."""
+        return float(np.max(np.abs(self.vel_m_s)))
+
+    @property
+    def pgd_m(self) -> float:
+        """Peak displacement, m."""
+        return float(np.max(np.abs(self.disp_m)))
+
+
+def integrate(acc: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and displacement of an acceleration linear between samples.
+
+    Starting at rest (``v[0] = d[0] = 0``)::
+
+        v[k+1] = v[k] + dt (a[k] + a[k+1]) / 2
+        d[k+1] = d[k] + dt v[k] + dt² (2 a[k] + a[k+1]) / 6
+
+    exact for piecewise-linear acceleration (the trapezoidal rule for v, and
+    the exact integral of the resulting piecewise-quadratic v for d).
+
+    Parameters
+    ----------
+    acc : array_like
+        Acceleration, m/s².
+    dt_s : float
+        Time step, s.
+
+    Returns
+    -------
+    vel_m_s, disp_m : numpy.ndarray
+    """
+    a = np.asarray(acc, dtype=float)
+    vel = np.zeros_like(a)
+    disp = np.zeros_like(a)
+    if a.size < 2:
+        return vel, disp
+    vel[1:] = np.cumsum(0.5 * dt_s * (a[:-1] + a[1:]))
+    disp[1:] = np.cumsum(dt_s * vel[:-1] + dt_s**2 / 6.0 * (2.0 * a[:-1] + a[1:]))
+    return vel, disp
+
+
+def effective_band(settings: ProcessingSettings, dt_s: float) -> tuple[float | None, float | None, str]:
+    """High- and low-pass corners actually applied to a record sampled at ``dt_s``.
+
+    Returns ``(highpass_hz, lowpass_hz, note)``: the low-pass corner is lowered
+    to 0.8 × Nyquist when the requested one is above it (``note`` says so),
+    and dropped when the high-pass corner is not below that.
+    """
+    nyquist = 0.5 / dt_s
+    hp, lp, note = settings.highpass_hz, settings.lowpass_hz, ""
+    if lp is not None and lp > 0.8 * nyquist:
+        note = f"low-pass corner lowered from {lp:g} Hz to 0.8 x Nyquist = {0.8 * nyquist:g} Hz"
+        lp = 0.8 * nyquist
+    if hp is not None and hp >= 0.8 * nyquist:
+        raise ParameterError(f"high-pass corner {hp} Hz is not below 0.8 x Nyquist ({0.8 * nyquist:g} Hz)")
+    if hp is not None and lp is not None and hp >= lp:
+        raise ParameterError(f"high-pass corner {hp} Hz is not below the low-pass corner {lp:g} Hz")
+    return hp, lp, note
+
+
+def process(record: Record, settings: ProcessingSettings = ProcessingSettings()) -> ProcessedMotion:
+    """Process a record into a drift-free displacement history the table can follow.
+
+    Parameters
+    ----------
+    record : Record
+        The prototype-scale record.
+    settings : ProcessingSettings
+        Which steps to apply (module docstring); defaults after common
+        strong-motion practice.
+
+    Returns
+    -------
+    ProcessedMotion
+        Consistent acceleration, velocity and displacement, at rest at both
+        ends when the end correction is on, and the report of the steps.
+    """
+    dt = record.dt_s
+    acc = np.array(record.accel_m_s2, dtype=float)
+    report: list[ProcessingStep] = []
+
+    if settings.baseline == "mean":
+        offset = float(acc.mean())
+        acc -= offset
+        report.append(ProcessingStep("baseline", {"kind": "mean", "removed_m_s2": offset}))
+    elif settings.baseline == "linear":
+        trend = acc - signal.detrend(acc, type="linear")
+        acc -= trend
+        report.append(ProcessingStep("baseline", {"kind": "linear", "removed_start_m_s2": float(trend[0]),
+                                                  "removed_end_m_s2": float(trend[-1])}))
+
+    if settings.taper_fraction > 0.0:
+        acc *= signal.windows.tukey(acc.size, settings.taper_fraction)
+        report.append(ProcessingStep("taper", {"kind": "cosine (Tukey)", "fraction": settings.taper_fraction,
+                                               "each_end_s": 0.5 * settings.taper_fraction * record.duration_s}))
+
+    hp, lp, note = effective_band(settings, dt)
+    n_pad = 0
+    if settings.pad and (hp is not None or lp is not None):
+        fc = hp if hp is not None else lp
+        n_pad = int(math.ceil(0.75 * settings.filter_order / fc / dt))
+        acc = np.concatenate([np.zeros(n_pad), acc, np.zeros(n_pad)])
+        report.append(ProcessingStep("pad", {"each_end_s": n_pad * dt, "rule": "1.5 n / f_c in all (Boore 2005)"}))
+
+    if hp is not None or lp is not None:
+        if hp is not None and lp is not None:
+            sos = signal.butter(settings.filter_order, [hp, lp], btype="bandpass", fs=1.0 / dt, output="sos")
+            kind = "band-pass"
+        elif hp is not None:
+            sos = signal.butter(settings.filter_order, hp, btype="highpass", fs=1.0 / dt, output="sos")
+            kind = "high-pass"
+        else:
+            sos = signal.butter(settings.filter_order, lp, btype="lowpass", fs=1.0 / dt, output="sos")
+            kind = "low-pass"
+        acc = signal.sosfiltfilt(sos, acc, padtype=None)
+        params: dict[str, Any] = {"kind": f"Butterworth {kind}, zero phase (forward-backward)",
+                                  "order": settings.filter_order,
+                                  "highpass_hz": hp, "lowpass_hz": lp}
+        if note:
+            params["note"] = note
+        report.append(ProcessingStep("filter", params))
+
+    vel, disp = integrate(acc, dt)
+    report.append(ProcessingStep("integrate", {"method": "exact for piecewise-linear acceleration"}))
+
+    if settings.end_correction:
+        acc, vel, disp, removed = end_correction(acc, vel, disp, dt)
+        report.append(ProcessingStep("end_correction", removed))
+
+    for array in (acc, vel, disp):
+        array.flags.writeable = False
+    nyquist = 0.5 / dt
+    return ProcessedMotion(
+        dt_s=dt,
+        acc_m_s2=acc,
+        vel_m_s=vel,
+        disp_m=disp,
+        t0_s=record.t0_s - n_pad * dt,
+        report=tuple(report),
+        record=record,
+        settings=settings,
+        band_hz=(hp or 0.0, lp or nyquist),
+    )
+
+
+def end_correction(acc: np.ndarray, vel: np.ndarray, disp: np.ndarray,
+                   dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, float]]:
+    """Remove ``c0 + c1 τ`` (τ = t / T) from the acceleration so that v(T) = d(T) = 0.
+
+    ``vel`` and ``disp`` must be :func:`integrate` of ``acc``; their exact
+    integrals of the line are removed too. Returns the corrected histories
+    and what was removed (the final velocity and displacement before, the
+    line's end values).
+    """
+    n = acc.size
+    tau = np.linspace(0.0, 1.0, n)
+    basis = [np.ones(n), tau]
+    integrals = [integrate(b, dt) for b in basis]
+    matrix = np.array([[iv[-1] for iv, _ in integrals], [idd[-1] for _, idd in integrals]])
+    v_end, d_end = float(vel[-1]), float(disp[-1])
+    coef = np.linalg.solve(matrix, np.array([v_end, d_end]))
+    acc = acc - coef[0] * basis[0] - coef[1] * basis[1]
+    vel = vel - coef[0] * integrals[0][0] - coef[1] * integrals[1][0]
+    disp = disp - coef[0] * integrals[0][1] - coef[1] * integrals[1][1]
+    removed = {"final_velocity_m_s": v_end, "final_displacement_m": d_end,
+               "line_start_m_s2": float(coef[0]), "line_end_m_s2": float(coef[0] + coef[1])}
+    return acc, vel, disp, removed
+
+
+def settings_dict(settings: ProcessingSettings) -> dict[str, Any]:
+    """The settings as a plain dict (for JSON output)."""
+    return asdict(settings)

@@ -1,0 +1,193 @@
+"""Centrifuge scaling of a prototype motion into the table's model-scale reference.
+
+Similitude (paper eq. 1 and Table 1, :mod:`shaketable.similitude`): a model
+1/N the size of its prototype, spun at N g, sees the prototype earthquake
+with time ÷ N, displacement ÷ N, acceleration × N and velocity unchanged.
+
+The paper also plays motions whose time compression is not the g-level:
+Table 3 "w(t) ap=5g" (the record at 5 g, not compressed) and Table 4
+"w(t/10) ap=0g" (compressed 10 times, no centrifuge). So the time scale
+``time_scale`` (N_t: model time = prototype time / N_t) and the length scale
+``length_scale`` (N_L: model displacement = prototype displacement / N_L) are
+parameters in their own right:
+
+* by default ``time_scale = g_level`` (or 1 when ``g_level = 0``, no
+  centrifuge), and ``length_scale = time_scale``, which keeps velocities
+  unchanged as Table 1 does. This is a choice: "w(t) ap=5g" is then the
+  prototype record as it is, and "w(t/10) ap=0g" has displacement ÷ 10 and
+  acceleration × 10;
+* acceleration then scales as ``N_L⁻¹ N_t²`` (× N for N_t = N_L = N),
+  velocity as ``N_L⁻¹ N_t``;
+* ``amplitude_scale`` multiplies the motion on top (1 by default).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..similitude import scale_factor
+from .processing import ProcessedMotion, ProcessingSettings, ProcessingStep, end_correction, integrate, process
+from .records import Record
+from .resampling import resample
+
+
+@dataclass(frozen=True, eq=False)
+class Reference:
+    """The model-scale displacement reference at the controller's sample time.
+
+    Attributes
+    ----------
+    t_s : numpy.ndarray
+        Model time, s, from 0 at the start of the (padded) processed motion.
+    disp_m, vel_m_s, acc_m_s2 : numpy.ndarray
+        Model-scale displacement (m), velocity (m/s) and acceleration (m/s²),
+        at rest at both ends.
+    sample_time_s : float
+        Sample time, s (the controller's).
+    g_level : float
+        Centrifuge g-level N (0: no centrifuge).
+    time_scale, length_scale, amplitude_scale : float
+        N_t, N_L and the extra amplitude factor used (module docstring).
+    band_hz : tuple of float
+        The processed motion's band at model scale (prototype band × N_t), Hz.
+    motion : ProcessedMotion
+        The prototype-scale processed motion it came from.
+    report : tuple of ProcessingStep
+        Processing, scaling and resampling steps.
+    """
+
+    t_s: np.ndarray
+    disp_m: np.ndarray
+    vel_m_s: np.ndarray
+    acc_m_s2: np.ndarray
+    sample_time_s: float
+    g_level: float
+    time_scale: float
+    length_scale: float
+    amplitude_scale: float
+    band_hz: tuple[float, float]
+    motion: ProcessedMotion
+    report: tuple[ProcessingStep, ...]
+
+    @property
+    def npts(self) -> int:
+        """Number of samples."""
+        return int(self.t_s.size)
+
+    @property
+    def duration_s(self) -> float:
+        """Model-time span, s."""
+        return float(self.t_s[-1] - self.t_s[0])
+
+    @property
+    def peak_disp_m(self) -> float:
+        """Peak model displacement, m (the stroke the table needs, one way)."""
+        return float(np.max(np.abs(self.disp_m)))
+
+    @property
+    def peak_vel_m_s(self) -> float:
+        """Peak model velocity, m/s."""
+        return float(np.max(np.abs(self.vel_m_s)))
+
+    @property
+    def peak_acc_m_s2(self) -> float:
+        """Peak model acceleration, m/s²."""
+        return float(np.max(np.abs(self.acc_m_s2)))
+
+
+def scale_factors(time_scale: float, length_scale: float, amplitude_scale: float = 1.0) -> dict[str, float]:
+    """Model/prototype factors of time, displacement, velocity and acceleration (Table 1).
+
+    With N_t = N_L = N these are Table 1's 1/N, 1/N, 1 and N.
+    """
+    time = scale_factor("time", time_scale)
+    length = scale_factor("length", length_scale)
+    return {
+        "time": time,
+        "displacement": amplitude_scale * length,
+        "velocity": amplitude_scale * length / time,
+        "acceleration": amplitude_scale * length / time**2,
+    }
+
+
+def prepare_reference(
+    motion: Record | ProcessedMotion,
+    *,
+    g_level: float,
+    time_scale: float | None = None,
+    length_scale: float | None = None,
+    amplitude_scale: float = 1.0,
+    sample_time_s: float,
+    processing: ProcessingSettings = ProcessingSettings(),
+) -> Reference:
+    """Model-scale reference for the table from a prototype record (Table 1).
+
+    Parameters
+    ----------
+    motion : Record or ProcessedMotion
+        The prototype motion; a :class:`Record` is processed first with
+        ``processing``.
+    g_level : float
+        Centrifuge g-level N (eq. 1): 0 (no centrifuge) or ≥ 1.
+    time_scale : float, optional
+        Time compression N_t (model time = prototype time / N_t). Default
+        ``g_level``, or 1 when ``g_level`` is 0.
+    length_scale : float, optional
+        Displacement reduction N_L (model displacement = prototype / N_L).
+        Default ``time_scale``, so that velocity is preserved (Table 1).
+    amplitude_scale : float
+        Extra factor on the whole motion (default 1).
+    sample_time_s : float
+        The controller's sample time, s: the reference is resampled to it,
+        band-limited (:mod:`shaketable.motion.resampling`).
+    processing : ProcessingSettings
+        Used when ``motion`` is a raw :class:`Record`.
+
+    Returns
+    -------
+    Reference
+    """
+    g_level = float(g_level)
+    if not math.isfinite(g_level) or not (g_level == 0.0 or g_level >= 1.0):
+        raise ParameterError(f"g_level must be 0 (no centrifuge) or at least 1, got {g_level}")
+    n_t = float(time_scale) if time_scale is not None else (g_level if g_level >= 1.0 else 1.0)
+    n_l = float(length_scale) if length_scale is not None else n_t
+    for name, value in (("time_scale", n_t), ("length_scale", n_l), ("amplitude_scale", amplitude_scale)):
+        if not math.isfinite(value) or value <= 0.0:
+            raise ParameterError(f"{name} must be a positive number, got {value}")
+    sample_time_s = float(sample_time_s)
+    if not math.isfinite(sample_time_s) or sample_time_s <= 0.0:
+        raise ParameterError(f"sample_time_s must be positive, got {sample_time_s}")
+
+    processed = motion if isinstance(motion, ProcessedMotion) else process(motion, processing)
+    factors = scale_factors(n_t, n_l, amplitude_scale)
+    dt_model = processed.dt_s * factors["time"]
+    # Resample the acceleration (its spectrum is flat enough for the anti-imaging
+    # filter) and integrate it again at the new step: the displacement the
+    # table follows is then the exact double integral of the reference
+    # acceleration, free of resampling images that differentiation would
+    # amplify by (2 pi f)^2.
+    (acc,), method = resample([processed.acc_m_s2 * factors["acceleration"]], dt_model, sample_time_s)
+    vel, disp = integrate(acc, sample_time_s)
+    acc, vel, disp, removed = end_correction(acc, vel, disp, sample_time_s)
+    t = sample_time_s * np.arange(disp.size)
+    for array in (t, disp, vel, acc):
+        array.flags.writeable = False
+    steps = processed.report + (
+        ProcessingStep("scale", {"g_level": g_level, "time_scale": n_t, "length_scale": n_l,
+                                 "amplitude_scale": float(amplitude_scale), **{f"{k}_factor": v
+                                                                             for k, v in factors.items()}}),
+        ProcessingStep("resample", {"from_dt_s": dt_model, "to_dt_s": sample_time_s,
+                                    "method": f"acceleration: {method}; integrated again"}),
+        ProcessingStep("end_correction", removed),
+    )
+    f_lo, f_hi = processed.band_hz
+    return Reference(
+        t_s=t, disp_m=disp, vel_m_s=vel, acc_m_s2=acc, sample_time_s=sample_time_s, g_level=g_level,
+        time_scale=n_t, length_scale=n_l, amplitude_scale=float(amplitude_scale),
+        band_hz=(f_lo * n_t, min(f_hi * n_t, 0.5 / sample_time_s)), motion=processed, report=steps,
+    )

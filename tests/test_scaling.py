@@ -1,0 +1,122 @@
+"""Centrifuge scaling (Table 1), the paper's other cases, and band-limited resampling."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from records_helper import real_record_path
+from test_processing import wavelet
+
+from shaketable.errors import ParameterError
+from shaketable.metrics import acceleration_from_displacement
+from shaketable.motion import Record, load_record, prepare_reference, process
+from shaketable.motion.resampling import polyphase_ratio, resample
+from shaketable.motion.scaling import scale_factors
+from shaketable.similitude import scale_factor
+
+
+@pytest.fixture(scope="module")
+def mammoth():
+    return process(load_record(real_record_path("RSN245_MAMMOTH.K_K-LUL000.AT2")))
+
+
+@pytest.mark.parametrize("n", [10, 40])
+def test_table1_laws_on_a_real_record(mammoth, n):
+    # at the model's own time step nothing is resampled: the laws hold to round-off
+    ref = prepare_reference(mammoth, g_level=n, sample_time_s=mammoth.dt_s / n)
+    assert ref.peak_acc_m_s2 == pytest.approx(n * mammoth.pga_m_s2, rel=1e-12)  # acceleration × N
+    assert ref.duration_s == pytest.approx(mammoth.duration_s / n, rel=1e-12)  # time ÷ N
+    assert ref.peak_disp_m == pytest.approx(mammoth.pgd_m / n, rel=1e-12)  # displacement ÷ N
+    assert ref.peak_vel_m_s == pytest.approx(mammoth.pgv_m_s, rel=1e-12)  # velocity unchanged
+    assert (ref.time_scale, ref.length_scale, ref.g_level) == (n, n, n)
+    assert ref.band_hz == pytest.approx((0.1 * n, 25.0 * n))
+
+
+def test_table1_laws_hold_through_resampling(mammoth):
+    for ts in (1e-4, 1.0e-3 / 3.0, 2.2e-4):  # up 5/4, a non-polyphase ratio, another one
+        ref = prepare_reference(mammoth, g_level=10, sample_time_s=ts)
+        assert ref.t_s[1] - ref.t_s[0] == pytest.approx(ts)
+        assert ref.duration_s == pytest.approx(mammoth.duration_s / 10, abs=ts)
+        assert ref.peak_disp_m == pytest.approx(mammoth.pgd_m / 10, rel=2e-3)
+        assert ref.peak_vel_m_s == pytest.approx(mammoth.pgv_m_s, rel=5e-3)
+        assert ref.peak_acc_m_s2 == pytest.approx(10 * mammoth.pga_m_s2, rel=2e-2)
+        # the reference starts and ends at rest
+        for x, peak in ((ref.disp_m, ref.peak_disp_m), (ref.vel_m_s, ref.peak_vel_m_s)):
+            assert abs(x[0]) <= 1e-9 * peak and abs(x[-1]) <= 1e-9 * peak
+
+
+def test_scale_factors_are_table1():
+    for n in (1, 5, 40):
+        f = scale_factors(n, n)
+        assert f["time"] == scale_factor("time", n) == 1 / n
+        assert f["displacement"] == scale_factor("displacement", n) == 1 / n
+        assert f["velocity"] == pytest.approx(scale_factor("velocity", n))
+        assert f["acceleration"] == pytest.approx(scale_factor("acceleration", n))
+    assert scale_factors(10, 20, 2.0) == pytest.approx(
+        {"time": 0.1, "displacement": 0.1, "velocity": 1.0, "acceleration": 10.0})
+
+
+def _analytic_motion():
+    dt = 0.005
+    t = dt * np.arange(4001)
+    return Record(dt_s=dt, accel_m_s2=wavelet(t)[2], source="analytic"), t
+
+
+def test_paper_cases_table3_and_table4():
+    rec, _ = _analytic_motion()
+    proc = process(rec)
+    # Table 3, "w(t) ap=5g": played at 5 g without time compression, so as recorded
+    w5 = prepare_reference(proc, g_level=5, time_scale=1, sample_time_s=proc.dt_s)
+    np.testing.assert_allclose(w5.disp_m, proc.disp_m, rtol=0, atol=1e-12 * proc.pgd_m)
+    assert w5.g_level == 5 and w5.length_scale == 1
+    # Table 4, "w(t/10) ap=0g": compressed 10 times with no centrifuge
+    w10 = prepare_reference(proc, g_level=0, time_scale=10, sample_time_s=proc.dt_s / 10)
+    assert w10.duration_s == pytest.approx(proc.duration_s / 10)
+    assert w10.peak_disp_m == pytest.approx(proc.pgd_m / 10, rel=1e-12)
+    assert w10.peak_acc_m_s2 == pytest.approx(proc.pga_m_s2 * 10, rel=1e-12)
+    assert w10.peak_vel_m_s == pytest.approx(proc.pgv_m_s, rel=1e-12)
+    # no centrifuge, no compression: the prototype
+    w0 = prepare_reference(rec, g_level=0, sample_time_s=rec.dt_s)
+    assert (w0.time_scale, w0.length_scale) == (1.0, 1.0)
+    np.testing.assert_allclose(w0.disp_m, proc.disp_m, rtol=0, atol=1e-12 * proc.pgd_m)
+    # independent length scale: velocity × N_t / N_L, acceleration × N_t² / N_L, and an amplitude factor
+    wl = prepare_reference(proc, g_level=10, length_scale=20, amplitude_scale=2.0, sample_time_s=proc.dt_s / 10)
+    assert wl.peak_vel_m_s == pytest.approx(proc.pgv_m_s, rel=1e-12)
+    assert wl.peak_acc_m_s2 == pytest.approx(10 * proc.pga_m_s2, rel=1e-12)
+    assert wl.peak_disp_m == pytest.approx(proc.pgd_m / 10, rel=1e-12)
+
+
+@pytest.mark.parametrize("kwargs", [{"g_level": 0.5}, {"g_level": -1}, {"g_level": 10, "time_scale": 0},
+                                    {"g_level": 10, "sample_time_s": 0.0}])
+def test_bad_scaling(kwargs):
+    rec, _ = _analytic_motion()
+    kwargs = {"sample_time_s": 1e-3, **kwargs}
+    with pytest.raises(ParameterError):
+        prepare_reference(rec, **kwargs)
+
+
+@pytest.mark.parametrize("dt_out", [0.001, 0.004, 0.01, 0.0007, 0.005 / math.pi])
+def test_resampling_is_band_limited_accurate(dt_out):
+    dt_in = 0.005
+    t = dt_in * np.arange(4001)
+    disp, vel, acc = wavelet(t)
+    (a_out,), method = resample([acc], dt_in, dt_out)
+    t_out = dt_out * np.arange(a_out.size)
+    assert t_out[-1] <= t[-1] + 1e-12 and t_out[-1] > t[-1] - dt_out
+    exact = wavelet(t_out)[2]
+    assert np.max(np.abs(a_out - exact)) < 2e-3 * np.max(np.abs(acc)), method
+    assert ("polyphase (" in method) == (polyphase_ratio(dt_in, dt_out) is not None)
+
+
+def test_reference_displacement_is_smooth_and_consistent():
+    # the displacement the table follows has no resampling images: its second
+    # difference is the reference acceleration
+    rec, _ = _analytic_motion()
+    ref = prepare_reference(rec, g_level=20, sample_time_s=1e-4)
+    a2 = acceleration_from_displacement(ref.disp_m, ref.sample_time_s)
+    assert np.max(np.abs(a2 - ref.acc_m_s2)) < 1e-3 * ref.peak_acc_m_s2
+    exact = wavelet(ref.t_s * 20 + ref.motion.t0_s)
+    np.testing.assert_allclose(ref.disp_m, exact[0] / 20, atol=1e-3 * ref.peak_disp_m)
+    assert [s.name for s in ref.report][-3:] == ["scale", "resample", "end_correction"]

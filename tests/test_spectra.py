@@ -1,0 +1,116 @@
+"""Response and Fourier spectra against closed forms and an independent discretisation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+from test_processing import wavelet
+
+from shaketable.motion.spectra import (
+    fourier_amplitude,
+    nigam_jennings,
+    response_spectrum,
+    sdof_response,
+    spectral_band,
+)
+
+
+def harmonic_response(t, period, damping, omega_g, velocity=False):
+    """Closed form of ü + 2ζωu̇ + ω²u = -sin(Ω t), at rest at t = 0 (u, or u̇ with ``velocity``)."""
+    w = 2 * math.pi / period
+    den = (w * w - omega_g**2) ** 2 + (2 * damping * w * omega_g) ** 2
+    cs, cc = -(w * w - omega_g**2) / den, 2 * damping * w * omega_g / den  # u_p = cs sin + cc cos
+    wd = w * math.sqrt(1 - damping**2)
+    p = -cc
+    q = (damping * w * p - cs * omega_g) / wd
+    if velocity:
+        return cs * omega_g * np.cos(omega_g * t) - cc * omega_g * np.sin(omega_g * t) + np.exp(
+            -damping * w * t) * ((wd * q - damping * w * p) * np.cos(wd * t)
+                                 - (wd * p + damping * w * q) * np.sin(wd * t))
+    return cs * np.sin(omega_g * t) + cc * np.cos(omega_g * t) + np.exp(-damping * w * t) * (
+        p * np.cos(wd * t) + q * np.sin(wd * t))
+
+
+@pytest.mark.parametrize("omega, damping, dt", [(10.0, 0.05, 0.01), (300.0, 0.2, 0.003), (3.0, 0.0, 0.02),
+                                                (60.0, 0.9, 0.001)])
+def test_nigam_jennings_matches_the_matrix_exponential(omega, damping, dt):
+    # independent: exact discretisation of [u, u̇, a_g, ȧ_g] by the matrix exponential (van Loan)
+    m = np.zeros((4, 4))
+    m[:2, :2] = [[0.0, 1.0], [-omega**2, -2 * damping * omega]]
+    m[:2, 2] = [0.0, -1.0]
+    m[2, 3] = 1.0
+    e = expm(m * dt)
+    a, b = nigam_jennings(omega, damping, dt)
+    np.testing.assert_allclose(a, e[:2, :2], atol=1e-12 * np.abs(e[:2, :2]).max())
+    np.testing.assert_allclose(b[:, 1], e[:2, 3] / dt, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(b[:, 0], e[:2, 2] - e[:2, 3] / dt, rtol=1e-9, atol=1e-15)
+
+
+@pytest.mark.parametrize("period, omega_g", [(0.5, 2 * math.pi * 1.3), (1.0, 2 * math.pi * 1.0), (0.2, 9.0)])
+def test_sdof_response_to_harmonic_input_matches_closed_form(period, omega_g):
+    dt = 0.001
+    t = dt * np.arange(20001)
+    u, v = sdof_response(np.sin(omega_g * t), dt, period, 0.05, velocity=True)
+    exact = harmonic_response(t, period, 0.05, omega_g)
+    # linear interpolation of the sine between samples: error ~ (Ω dt)² / 8
+    assert np.max(np.abs(u - exact)) < 1e-4 * np.max(np.abs(exact))
+    exact_v = harmonic_response(t, period, 0.05, omega_g, velocity=True)
+    assert np.max(np.abs(v - exact_v)) < 1e-4 * np.max(np.abs(exact_v))
+    assert abs(exact[0]) < 1e-15 and abs(exact_v[0]) < 1e-15  # the closed form starts at rest
+
+
+def test_response_spectrum_of_harmonic_input():
+    dt = 0.002
+    t = dt * np.arange(15001)
+    omega_g = 2 * math.pi * 2.0
+    periods = np.array([0.1, 0.3, 0.5, 1.0, 3.0])
+    rs = response_spectrum(np.sin(omega_g * t), dt, periods, 0.05)
+    t_fine = np.linspace(0.0, t[-1], 300001)
+    for period, sd in zip(periods, rs.sd_m):
+        assert sd == pytest.approx(np.max(np.abs(harmonic_response(t_fine, period, 0.05, omega_g))), rel=2e-3)
+    np.testing.assert_allclose(rs.psa_m_s2, (2 * math.pi / periods) ** 2 * rs.sd_m)
+    np.testing.assert_allclose(rs.psv_m_s, (2 * math.pi / periods) * rs.sd_m)
+    # resonance, long after the start: steady amplitude 1 / (2 ζ ω²)
+    res = response_spectrum(np.sin(omega_g * t), dt, [0.5], 0.05)
+    assert res.sd_m[0] == pytest.approx(1 / (2 * 0.05 * omega_g**2), rel=1e-3)
+
+
+def test_response_spectrum_limits():
+    dt = 0.005
+    t = dt * np.arange(8001)
+    disp, _, acc = wavelet(t, tc=15.0)
+    rs = response_spectrum(acc, dt, [0.005, 0.01, 200.0])
+    # a stiff oscillator follows the ground: PSA → PGA; a soft one stays put: SD → PGD
+    assert rs.psa_m_s2[0] == pytest.approx(np.max(np.abs(acc)), rel=1e-3)
+    assert rs.psa_m_s2[1] == pytest.approx(np.max(np.abs(acc)), rel=5e-3)
+    assert rs.sd_m[2] == pytest.approx(np.max(np.abs(disp)), rel=2e-2)
+
+
+def test_short_periods_are_refined_exactly():
+    # a period of 2 steps is computed on the piecewise-linear input refined 5 times
+    rng = np.random.default_rng(2)
+    acc = rng.standard_normal(400)
+    dt = 0.01
+    fine = np.interp(np.arange(399 * 5 + 1) / 5, np.arange(400), acc)
+    rs = response_spectrum(acc, dt, [0.02])
+    direct = np.max(np.abs(sdof_response(fine, dt / 5, 0.02, 0.05)))
+    assert rs.sd_m[0] == pytest.approx(direct, rel=1e-12)
+    assert rs.sd_m[0] > np.max(np.abs(sdof_response(acc, dt, 0.02, 0.05)))
+
+
+def test_fourier_amplitude_of_a_sine_and_parseval():
+    dt, n = 0.01, 1000
+    t = dt * np.arange(n)
+    x = 3.0 * np.sin(2 * math.pi * 5.0 * t)
+    f, amp = fourier_amplitude(x, dt)
+    k = int(np.argmax(amp))
+    assert f[k] == pytest.approx(5.0)
+    assert amp[k] == pytest.approx(3.0 * n * dt / 2)
+    # Parseval: Σ x² dt = (2 Σ' |X|² - |X_0|² - |X_N/2|²) / (n dt)
+    energy = (2 * np.sum(amp**2) - amp[0] ** 2 - amp[-1] ** 2) / (n * dt)
+    assert energy == pytest.approx(np.sum(x**2) * dt, rel=1e-12)
+    lo, hi = spectral_band(x, dt)
+    assert lo == pytest.approx(5.0) and hi == pytest.approx(5.0)
