@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import signal
+from scipy.fft import next_fast_len
 
 #: Default periods of a response spectrum, s: 0.01 to 10 s, 100 log-spaced values.
 DEFAULT_PERIODS_S = np.logspace(-2, 1, 100)
@@ -78,7 +79,7 @@ def spectral_band(x: np.ndarray, dt_s: float, fraction: float = 0.99) -> tuple[f
     ``(1 + fraction) / 2`` of the one-sided spectral energy. Applied to an
     acceleration this is the "bandwidth of the earthquake".
     """
-    f, amp = fourier_amplitude(x, dt_s)
+    f, amp = fourier_amplitude(x, dt_s, next_fast_len(np.size(x), real=True))
     energy = np.cumsum(amp**2)
     if energy[-1] <= 0.0:
         return 0.0, float(f[-1])

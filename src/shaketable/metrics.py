@@ -1,0 +1,233 @@
+"""Tracking quality of a shaking-table run: reference w(t) against output y(t).
+
+The paper scores a run by the spectral index of eq. 17 (:func:`index_eq17`).
+Geotechnical users also judge a shake by how well its time history, Fourier
+amplitudes and 5 %-damped response spectrum match the target;
+:func:`run_metrics` returns all of these from the two displacement histories.
+
+Accelerations are obtained from the displacement histories, the same way for
+w and y (:func:`acceleration_from_displacement`), so that reference and
+output are compared like for like.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from scipy import signal
+from scipy.fft import next_fast_len
+
+from .errors import ParameterError
+from .motion.spectra import fourier_amplitude, response_spectrum, spectral_band
+
+
+def _pair(w: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    w = np.asarray(w, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    if w.size != y.size:
+        raise ParameterError(f"reference and output must have the same length, got {w.size} and {y.size}")
+    if w.size < 2:
+        raise ParameterError("reference and output need at least 2 samples")
+    if not (np.all(np.isfinite(w)) and np.all(np.isfinite(y))):
+        raise ParameterError("reference and output must be finite")
+    return w, y
+
+
+def _check_dt(dt_s: float) -> float:
+    dt_s = float(dt_s)
+    if not math.isfinite(dt_s) or dt_s <= 0.0:
+        raise ParameterError(f"sample time must be positive, got {dt_s}")
+    return dt_s
+
+
+def acceleration_from_displacement(disp_m: np.ndarray, dt_s: float) -> np.ndarray:
+    """Acceleration by the central second difference ``(d[k+1] - 2 d[k] + d[k-1]) / dt²``, m/s².
+
+    The two end values repeat their neighbours'.
+    """
+    d = np.asarray(disp_m, dtype=float)
+    acc = np.empty_like(d)
+    acc[1:-1] = (d[2:] - 2.0 * d[1:-1] + d[:-2]) / dt_s**2
+    acc[0], acc[-1] = acc[1], acc[-2]
+    return acc
+
+
+def reference_band(w_m: np.ndarray, dt_s: float, fraction: float = 0.99) -> tuple[float, float]:
+    """Band of the reference: the central ``fraction`` of the energy of its acceleration, Hz.
+
+    See :func:`shaketable.motion.spectra.spectral_band`; the acceleration is
+    :func:`acceleration_from_displacement` of ``w_m``.
+    """
+    return spectral_band(acceleration_from_displacement(w_m, dt_s), dt_s, fraction)
+
+
+def index_eq17(w: np.ndarray, y: np.ndarray, dt_s: float, *, f_max_hz: float | None = None,
+               nfft: int | None = None) -> float:
+    """The paper's performance index, eq. 17, as written.
+
+    ``I = 2 Σ_{n=0}^{N} (|w(f)| − |y(f)|)² T_c``,  ``f = n / (2 T_c)``,
+    with ``w(f) = F{w(n T_c)}`` and ``y(f) = F{y(n T_c)}``.
+
+    Reading of the symbols (the paper does not define them further):
+
+    * ``T_c`` is the sample time of the discrete reference and output (the
+      controller's), ``dt_s`` here;
+    * ``F`` and ``|w(f)|``: the paper's Matlab convention, ``fft(w, NFFT) / L``
+      with L the number of samples and ``NFFT = 2^nextpow2(L)`` (zero
+      padding), i.e. ``|w(f_n)| = |Σ_k w_k e^{-2πi k n / NFFT}| / L``, in the
+      unit of w (m for displacements);
+    * ``f = n / (2 T_c)`` is read as Matlab's one-sided frequency axis
+      ``f = Fs/2 · linspace(0, 1, NFFT/2 + 1)``, i.e. bin n is at
+      ``f_n = n / (NFFT T_c)``, n = 0 … NFFT/2 (the paper left out the
+      ``1 / (NFFT/2)``);
+    * the sum runs over the one-sided bins n = 0 … N, where the horizon N is
+      the last bin at or below ``f_max_hz``; the leading 2 and the factor
+      ``T_c`` are applied as written.
+
+    Parameters
+    ----------
+    w, y : array_like
+        Reference and output displacement histories, m, sampled at ``dt_s``.
+    dt_s : float
+        Sample time T_c, s.
+    f_max_hz : float, optional
+        Frequency horizon, Hz. Default: the band of the reference, the upper
+        frequency of the central 99 % of the energy of its acceleration
+        (:func:`reference_band`), "the bandwidth of the earthquake".
+    nfft : int, optional
+        FFT length (≥ L); default the next power of two.
+
+    Returns
+    -------
+    float
+        I, in m² s.
+    """
+    w, y = _pair(w, y)
+    dt_s = _check_dt(dt_s)
+    n_samples = w.size
+    n_fft = 1 << (n_samples - 1).bit_length() if nfft is None else int(nfft)
+    if n_fft < n_samples:
+        raise ParameterError(f"nfft ({n_fft}) must be at least the number of samples ({n_samples})")
+    if f_max_hz is None:
+        f_max_hz = reference_band(w, dt_s)[1]
+    if not f_max_hz >= 0.0:
+        raise ParameterError(f"f_max_hz must be non-negative, got {f_max_hz}")
+    n_max = min(n_fft // 2, int(math.floor(f_max_hz * n_fft * dt_s * (1.0 + 1e-12))))
+    w_amp = np.abs(np.fft.rfft(w, n_fft)[: n_max + 1]) / n_samples
+    y_amp = np.abs(np.fft.rfft(y, n_fft)[: n_max + 1]) / n_samples
+    return float(2.0 * np.sum((w_amp - y_amp) ** 2) * dt_s)
+
+
+def time_delay(w: np.ndarray, y: np.ndarray, dt_s: float, max_delay_s: float | None = None) -> float:
+    """Delay of y behind w from the peak of their cross-correlation, s (positive: y lags).
+
+    The peak is refined by a parabola through the three samples around it.
+    ``max_delay_s`` bounds the lags searched (default a tenth of the record).
+    """
+    w, y = _pair(w, y)
+    dt_s = _check_dt(dt_s)
+    corr = signal.correlate(y - y.mean(), w - w.mean(), mode="full", method="fft")
+    lags = signal.correlation_lags(y.size, w.size, mode="full")
+    max_lag = int(round((0.1 * w.size * dt_s if max_delay_s is None else max_delay_s) / dt_s))
+    keep = np.abs(lags) <= max_lag
+    corr, lags = corr[keep], lags[keep]
+    k = int(np.argmax(corr))
+    shift = 0.0
+    if 0 < k < corr.size - 1:
+        c0, c1, c2 = corr[k - 1], corr[k], corr[k + 1]
+        denom = c0 - 2.0 * c1 + c2
+        if denom < 0.0:
+            shift = 0.5 * (c0 - c2) / denom
+    return float((lags[k] + shift) * dt_s)
+
+
+def run_metrics(t_s: np.ndarray, w_m: np.ndarray, y_m: np.ndarray, *, band_hz: tuple[float, float] | None = None,
+                f_max_hz: float | None = None, max_delay_s: float | None = None, damping: float = 0.05,
+                n_periods: int = 30) -> dict[str, Any]:
+    """Tracking metrics of one run.
+
+    Parameters
+    ----------
+    t_s : array_like
+        Uniform sample times, s.
+    w_m, y_m : array_like
+        Reference and output displacement, m.
+    band_hz : (float, float), optional
+        Band over which the Fourier and response-spectrum ratios are taken,
+        Hz; default the band of the reference (:func:`reference_band`).
+    f_max_hz : float, optional
+        Horizon of eq. 17, Hz; default the upper end of ``band_hz``.
+    max_delay_s : float, optional
+        Largest delay searched (:func:`time_delay`).
+    damping : float
+        Damping of the response spectra (default 0.05).
+    n_periods : int
+        Number of log-spaced periods of the response spectra over the band.
+
+    Returns
+    -------
+    dict
+        ``index_eq17`` (m² s, :func:`index_eq17`); ``nrmse``: RMS of y − w
+        over RMS of w; ``rms_error_m``; ``peak_error_m``: max |y − w|;
+        ``peak_error_rel``: that over max |w|; ``peak_reference_m``,
+        ``peak_output_m``; ``delay_s`` (:func:`time_delay`); ``pga_ratio``:
+        peak output over peak reference acceleration; ``fourier_ratio``:
+        ``sqrt(Σ|A_y|² / Σ|A_w|²)`` of the acceleration Fourier spectra over
+        the band; ``rs_ratio``, ``rs_ratio_min``, ``rs_ratio_max``: mean,
+        min and max of PSA_y / PSA_w over the periods of the band;
+        ``band_lo_hz``, ``band_hi_hz``, ``eq17_horizon_hz``.
+    """
+    w, y = _pair(w_m, y_m)
+    t = np.asarray(t_s, dtype=float).ravel()
+    if t.size != w.size:
+        raise ParameterError(f"t_s has {t.size} samples, the histories {w.size}")
+    dt = _check_dt(t[1] - t[0])
+    if not np.allclose(np.diff(t), dt, rtol=1e-6, atol=0.0):
+        raise ParameterError("t_s must be uniformly spaced")
+    nyquist = 0.5 / dt
+    acc_w = acceleration_from_displacement(w, dt)
+    acc_y = acceleration_from_displacement(y, dt)
+    f_lo, f_hi = spectral_band(acc_w, dt) if band_hz is None else (float(band_hz[0]), float(band_hz[1]))
+    f_hi = min(f_hi, nyquist)
+    f_lo = max(f_lo, 1.0 / (w.size * dt))
+    if not f_lo < f_hi:
+        raise ParameterError(f"empty band ({f_lo:g} to {f_hi:g} Hz)")
+    horizon = f_hi if f_max_hz is None else float(f_max_hz)
+
+    err = y - w
+    rms_w = float(np.sqrt(np.mean(w**2)))
+    peak_w = float(np.max(np.abs(w)))
+    rms_e = float(np.sqrt(np.mean(err**2)))
+
+    n_fast = next_fast_len(w.size, real=True)  # zero padding to a fast length
+    f, amp_w = fourier_amplitude(acc_w, dt, n_fast)
+    _, amp_y = fourier_amplitude(acc_y, dt, n_fast)
+    in_band = (f >= f_lo) & (f <= f_hi)
+    energy_w = float(np.sum(amp_w[in_band] ** 2))
+    fourier_ratio = math.sqrt(float(np.sum(amp_y[in_band] ** 2)) / energy_w) if energy_w > 0 else float("nan")
+
+    periods = np.logspace(math.log10(1.0 / f_hi), math.log10(1.0 / f_lo), int(n_periods))
+    psa_w = response_spectrum(acc_w, dt, periods, damping).psa_m_s2
+    psa_y = response_spectrum(acc_y, dt, periods, damping).psa_m_s2
+    ratio = np.where(psa_w > 0.0, psa_y / np.where(psa_w > 0.0, psa_w, 1.0), np.nan)
+
+    return {
+        "index_eq17": index_eq17(w, y, dt, f_max_hz=horizon),
+        "nrmse": rms_e / rms_w if rms_w > 0 else float("nan"),
+        "rms_error_m": rms_e,
+        "peak_error_m": float(np.max(np.abs(err))),
+        "peak_error_rel": float(np.max(np.abs(err))) / peak_w if peak_w > 0 else float("nan"),
+        "peak_reference_m": peak_w,
+        "peak_output_m": float(np.max(np.abs(y))),
+        "delay_s": time_delay(w, y, dt, max_delay_s),
+        "pga_ratio": float(np.max(np.abs(acc_y)) / np.max(np.abs(acc_w))) if np.any(acc_w) else float("nan"),
+        "fourier_ratio": fourier_ratio,
+        "rs_ratio": float(np.nanmean(ratio)),
+        "rs_ratio_min": float(np.nanmin(ratio)),
+        "rs_ratio_max": float(np.nanmax(ratio)),
+        "band_lo_hz": f_lo,
+        "band_hi_hz": f_hi,
+        "eq17_horizon_hz": horizon,
+    }

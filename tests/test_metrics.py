@@ -1,0 +1,125 @@
+"""Run metrics: eq. 17 on hand-computed cases, and the tracking metrics on known distortions."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from test_processing import wavelet
+
+from shaketable.errors import ParameterError
+from shaketable.metrics import acceleration_from_displacement, index_eq17, run_metrics, time_delay
+
+# ---------------------------------------------------------------------- eq. 17
+
+
+def test_eq17_impulse_by_hand():
+    # w = [1, 0, 0, 0], L = NFFT = 4: fft(w)/L = 1/4 at every bin; one-sided bins n = 0, 1, 2
+    # I = 2 Tc Σ (1/4 - 0)² = 2 · 0.5 · 3/16
+    w, y = np.array([1.0, 0, 0, 0]), np.zeros(4)
+    assert index_eq17(w, y, 0.5, f_max_hz=10.0) == pytest.approx(0.1875, rel=1e-15)
+    # bins at f_n = n / (NFFT Tc) = n / 2 Hz: a 0.5 Hz horizon keeps n = 0, 1
+    assert index_eq17(w, y, 0.5, f_max_hz=0.5) == pytest.approx(2 * 0.5 * 2 / 16, rel=1e-15)
+    assert index_eq17(w, y, 0.5, f_max_hz=0.0) == pytest.approx(2 * 0.5 / 16, rel=1e-15)
+
+
+def test_eq17_zero_padding_by_hand():
+    # L = 3 → NFFT = 4: fft([1, 1, 1, 0]) = [3, -i, 1, i]; ÷ L = [1, 1/3, 1/3]; Tc = 1
+    w, y = np.ones(3), np.zeros(3)
+    assert index_eq17(w, y, 1.0, f_max_hz=1.0) == pytest.approx(2 * (1 + 1 / 9 + 1 / 9), rel=1e-14)
+    # explicit NFFT = 3: fft = [3, 0, 0] ÷ 3 → one-sided bins n = 0, 1
+    assert index_eq17(w, y, 1.0, f_max_hz=1.0, nfft=3) == pytest.approx(2.0, rel=1e-14)
+
+
+def test_eq17_cosine_by_hand():
+    # a cosine on bin 4 of 64: |fft|/L = 1/2 there, 0 elsewhere; y = w/2 leaves (1/2 - 1/4)² on one bin
+    n, tc = 64, 0.01
+    w = np.cos(2 * math.pi * 4 * np.arange(n) / n)
+    assert index_eq17(w, 0.5 * w, tc, f_max_hz=1e3) == pytest.approx(2 * tc * 0.25**2, rel=1e-12)
+    # bin 4 is at 4 / (64 · 0.01) = 6.25 Hz: a horizon below it sees nothing
+    assert index_eq17(w, 0.5 * w, tc, f_max_hz=6.2) == pytest.approx(0.0, abs=1e-30)
+
+
+def test_eq17_properties():
+    t = 0.01 * np.arange(2000)
+    w = wavelet(t)[0]
+    assert index_eq17(w, w, 0.01) == 0.0
+    base = index_eq17(w, np.zeros_like(w), 0.01, f_max_hz=50.0)
+    assert index_eq17(w, 0.8 * w, 0.01, f_max_hz=50.0) == pytest.approx(0.04 * base, rel=1e-12)
+    # it compares magnitudes only: a pure delay (within the record) costs nothing
+    delayed = np.concatenate([np.zeros(7), w[:-7]])
+    assert index_eq17(w, delayed, 0.01, f_max_hz=50.0) < 1e-12 * base
+    with pytest.raises(ParameterError, match="same length"):
+        index_eq17(w, w[:-1], 0.01)
+    with pytest.raises(ParameterError, match="nfft"):
+        index_eq17(w, w, 0.01, nfft=100)
+
+
+# ------------------------------------------------------------------ run metrics
+
+
+@pytest.fixture(scope="module")
+def motion():
+    dt = 0.001
+    t = dt * np.arange(20001)
+    return t, wavelet(t)[0]
+
+
+def test_run_metrics_perfect_tracking(motion):
+    t, w = motion
+    m = run_metrics(t, w, w.copy())
+    for key in ("index_eq17", "nrmse", "peak_error_m"):
+        assert m[key] == 0.0
+    assert m["delay_s"] == pytest.approx(0.0, abs=1e-12)
+    for key in ("fourier_ratio", "rs_ratio", "rs_ratio_min", "rs_ratio_max", "pga_ratio"):
+        assert m[key] == pytest.approx(1.0, rel=1e-12)
+    # the wavelet's band is centred on its 1 Hz
+    assert 0.3 < m["band_lo_hz"] < 1.0 < m["band_hi_hz"] < 2.0
+
+
+def test_run_metrics_gain_error(motion):
+    t, w = motion
+    m = run_metrics(t, w, 0.9 * w)
+    assert m["nrmse"] == pytest.approx(0.1, rel=1e-12)
+    assert m["peak_error_m"] == pytest.approx(0.1 * np.max(np.abs(w)), rel=1e-12)
+    assert m["peak_error_rel"] == pytest.approx(0.1, rel=1e-12)
+    for key in ("fourier_ratio", "rs_ratio", "rs_ratio_min", "rs_ratio_max", "pga_ratio"):
+        assert m[key] == pytest.approx(0.9, rel=1e-9)
+    assert m["delay_s"] == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("shift_samples", [12.0, 2.5])
+def test_run_metrics_delay(motion, shift_samples):
+    t, w = motion
+    dt = t[1]
+    f = np.fft.rfftfreq(4 * w.size, dt)  # band-limited fractional delay
+    y = np.fft.irfft(np.fft.rfft(w, 4 * w.size) * np.exp(-2j * math.pi * f * shift_samples * dt))[: w.size]
+    m = run_metrics(t, w, y)
+    assert m["delay_s"] == pytest.approx(shift_samples * dt, abs=0.05 * dt)
+    assert m["rs_ratio"] == pytest.approx(1.0, abs=1e-3)  # a delay does not change the spectra
+    assert m["fourier_ratio"] == pytest.approx(1.0, abs=1e-6)
+    # the tracking error of a delay τ on a 1 Hz motion: about 2π f τ of its RMS
+    assert m["nrmse"] == pytest.approx(2 * math.pi * 1.0 * shift_samples * dt, rel=0.1)
+
+
+def test_run_metrics_band_and_horizon(motion):
+    t, w = motion
+    y = 0.9 * w
+    m = run_metrics(t, w, y, band_hz=(0.5, 2.0), f_max_hz=1.5)
+    assert (m["band_lo_hz"], m["band_hi_hz"], m["eq17_horizon_hz"]) == (0.5, 2.0, 1.5)
+    assert m["index_eq17"] == pytest.approx(index_eq17(w, y, t[1], f_max_hz=1.5))
+    assert run_metrics(t, w, y)["index_eq17"] == pytest.approx(index_eq17(w, y, t[1]))
+    with pytest.raises(ParameterError, match="uniformly"):
+        run_metrics(np.r_[t[:-1], t[-1] + 0.5], w, y)
+    with pytest.raises(ParameterError, match="empty band"):
+        run_metrics(t, w, y, band_hz=(3.0, 2.0))
+
+
+def test_acceleration_from_displacement_and_delay_helper():
+    dt = 0.01
+    t = dt * np.arange(100)
+    np.testing.assert_allclose(acceleration_from_displacement(0.5 * 3.0 * t**2, dt), 3.0, rtol=1e-9)
+    w = np.exp(-(((t - 0.4) / 0.05) ** 2))
+    assert time_delay(w, np.roll(w, 3), dt) == pytest.approx(0.03, abs=1e-3)
+    assert time_delay(w, np.roll(w, -3), dt) == pytest.approx(-0.03, abs=1e-3)
