@@ -1,0 +1,192 @@
+"""``shaketable record``: read a strong-motion record, report its measures, plot it.
+
+``record info FILE`` prints the time step, length, PGA, PGV, PGD, Arias
+intensity, significant duration and dominant frequency; ``record plot FILE``
+writes acceleration, velocity and displacement histories and the Fourier
+amplitude and 5 %-damped response spectra as PNG. Instead of FILE, ``--paper
+NAME`` reads one of the paper's earthquakes from the records folder and
+``--synthetic`` makes a seeded stochastic motion (no record needed).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from ..errors import RecordError
+from ..motion.measures import summary
+from ..motion.paper import PAPER_RECORD_NAMES, paper_record
+from ..motion.processing import ProcessedMotion, ProcessingSettings, process
+from ..motion.records import Record, load_record
+from ..motion.synthetic import synthetic_record
+from .options import echo_json, json_option, out_option
+
+
+def _source_options(func):
+    options = [
+        click.argument("file", required=False, type=click.Path(dir_okay=False, path_type=Path)),
+        click.option("--component", "-c", default=None,
+                     help="Channel: 1-based column number (time not counted) or a known name (e.g. EW)."),
+        click.option("--units", "-u", default=None, help="Units of the file's values: g, m/s2 or cm/s2."),
+        click.option("--dt", "dt_s", type=float, default=None, help="Time step, s (single-column files)."),
+        click.option("--paper", type=click.Choice(PAPER_RECORD_NAMES, case_sensitive=False), default=None,
+                     help="One of the paper's earthquakes, from the records folder (SHAKETABLE_RECORDS)."),
+        click.option("--synthetic", is_flag=True, help="A seeded stochastic motion instead of a file."),
+        click.option("--seed", type=int, default=0, show_default=True, help="Seed of --synthetic."),
+        click.option("--highpass", "highpass_hz", type=float, default=0.1, show_default=True,
+                     help="High-pass corner, Hz (0: none)."),
+        click.option("--lowpass", "lowpass_hz", type=float, default=25.0, show_default=True,
+                     help="Low-pass corner, Hz (0: none)."),
+    ]
+    for option in reversed(options):
+        func = option(func)
+    return func
+
+
+def _load(file, component, units, dt_s, paper, synthetic, seed) -> Record:
+    if synthetic and (file is not None or paper is not None):
+        raise RecordError("give FILE, --paper or --synthetic, not several")
+    if synthetic:
+        return synthetic_record(seed)
+    if paper is not None:  # FILE, if given, is the user's own file for that earthquake
+        return paper_record(paper, path=file, component=component, units=units, dt_s=dt_s)
+    if file is None:
+        raise RecordError("no record: give FILE, --paper NAME or --synthetic")
+    return load_record(file, component=component, units=units, dt_s=dt_s)
+
+
+def _settings(highpass_hz: float, lowpass_hz: float) -> ProcessingSettings:
+    return ProcessingSettings(highpass_hz=highpass_hz or None, lowpass_hz=lowpass_hz or None)
+
+
+@click.group("record")
+def command() -> None:
+    """Read strong-motion records (PEER AT2, column files), report and plot them."""
+
+
+@command.command("info")
+@_source_options
+@json_option
+def info(file, component, units, dt_s, paper, synthetic, seed, highpass_hz, lowpass_hz, as_json):
+    """Time step, length, PGA, PGV, PGD, Arias intensity, D5-95 and dominant frequency of a record.
+
+    PGA is that of the record as stored; PGV and PGD are after the default
+    processing (baseline, taper, pad, zero-phase band-pass), since the raw
+    integrals drift.
+    """
+    record = _load(file, component, units, dt_s, paper, synthetic, seed)
+    data = summary(record, _settings(highpass_hz, lowpass_hz))
+    if as_json:
+        echo_json(data)
+        return
+    rows = [
+        ("source", data["source"]),
+        ("event", data["event"]),
+        ("station", data["station"]),
+        ("component", data["component"]),
+        ("dt", f"{data['dt_s']:g} s"),
+        ("npts", f"{data['npts']}"),
+        ("duration", f"{data['duration_s']:.3f} s (from t = {data['t0_s']:g} s)"),
+        ("PGA", f"{data['pga_m_s2']:.4f} m/s² = {data['pga_g']:.4f} g at t = {data['pga_time_s']:.3f} s"),
+        ("PGV", f"{data['pgv_m_s']:.4f} m/s (processed)"),
+        ("PGD", f"{data['pgd_m']:.4f} m (processed)"),
+        ("Arias intensity", f"{data['arias_m_s']:.4f} m/s"),
+        ("D5-95", f"{data['significant_duration_s']:.2f} s (from t = {data['significant_duration_start_s']:.2f} s)"),
+        ("dominant frequency", f"{data['dominant_frequency_hz']:.3f} Hz (1/3-octave smoothed FAS peak)"),
+        ("mean period", f"{data['mean_period_s']:.3f} s"),
+        ("predominant period", f"{data['predominant_period_s']:.3f} s (peak of 5 % PSA)"),
+    ]
+    for name, value in rows:
+        if value:
+            click.echo(f"{name:19s} {value}")
+    for i, step in enumerate(data["processing"]):
+        click.echo(f"{'processing' if i == 0 else '':19s} {step}")
+
+
+@command.command("plot")
+@_source_options
+@out_option
+def plot(file, component, units, dt_s, paper, synthetic, seed, highpass_hz, lowpass_hz, out_dir):
+    """Plot acceleration, velocity, displacement, Fourier amplitude and response spectrum to PNG."""
+    record = _load(file, component, units, dt_s, paper, synthetic, seed)
+    processed = process(record, _settings(highpass_hz, lowpass_hz))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stem = _stem(record, file, paper, seed)
+    for path in plot_record(processed, out_dir, stem):
+        click.echo(str(path))
+
+
+def _stem(record: Record, file, paper, seed) -> str:
+    if paper is not None and file is None:
+        return paper
+    if file is None:
+        return f"synthetic-{seed}"
+    comp = record.component.replace(" ", "") if record.component else ""
+    name = Path(file).stem
+    return f"{name}-{comp}" if comp and comp.lower() not in name.lower() else name
+
+
+def plot_record(processed: ProcessedMotion, out_dir: Path, stem: str) -> list[Path]:
+    """Write ``<stem>-histories.png`` and ``<stem>-spectra.png``; return their paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from ..motion.spectra import fourier_amplitude, response_spectrum, smoothed
+    from ..units import STANDARD_GRAVITY
+
+    record = processed.record
+    title = record.label()
+    paths = []
+
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True, constrained_layout=True)
+    t = processed.time_s
+    axes[0].plot(record.time_s, record.accel_m_s2 / STANDARD_GRAVITY, lw=0.6, color="0.6", label="as recorded")
+    axes[0].plot(t, processed.acc_m_s2 / STANDARD_GRAVITY, lw=0.6, color="C0", label="processed")
+    axes[0].set_ylabel("acceleration (g)")
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[1].plot(t, processed.vel_m_s * 100.0, lw=0.8, color="C1")
+    axes[1].set_ylabel("velocity (cm/s)")
+    axes[2].plot(t, processed.disp_m * 100.0, lw=0.8, color="C2")
+    axes[2].set_ylabel("displacement (cm)")
+    axes[2].set_xlabel("time (s)")
+    for ax, peak, unit in ((axes[1], processed.pgv_m_s * 100, "cm/s"), (axes[2], processed.pgd_m * 100, "cm")):
+        ax.text(0.01, 0.92, f"peak {peak:.3g} {unit}", transform=ax.transAxes, fontsize=8, va="top")
+    axes[0].text(0.01, 0.92, f"PGA {record.pga_m_s2 / STANDARD_GRAVITY:.4g} g", transform=axes[0].transAxes,
+                 fontsize=8, va="top")
+    for ax in axes:
+        ax.grid(True, lw=0.3)
+    fig.suptitle(title, fontsize=10)
+    path = out_dir / f"{stem}-histories.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    paths.append(path)
+
+    fig, (ax_f, ax_r) = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
+    f, amp = fourier_amplitude(processed.acc_m_s2, processed.dt_s)
+    keep = f > 0
+    ax_f.loglog(f[keep], amp[keep], lw=0.4, color="0.7", label="|A(f)|")
+    ax_f.loglog(f[keep], smoothed(f, amp)[keep], lw=1.2, color="C0", label="1/3-octave smoothed")
+    lo, hi = processed.band_hz
+    for edge in (lo, hi):
+        if edge > 0:
+            ax_f.axvline(edge, color="C3", lw=0.8, ls="--")
+    ax_f.set_xlabel("frequency (Hz)")
+    ax_f.set_ylabel("Fourier amplitude (m/s)")
+    ax_f.set_xlim(max(f[1], 0.01), f[-1])
+    ax_f.legend(fontsize=8)
+    ax_f.grid(True, which="both", lw=0.3)
+    rs = response_spectrum(processed.acc_m_s2, processed.dt_s, np.logspace(-2, 1, 120))
+    ax_r.semilogx(rs.periods_s, rs.psa_m_s2 / STANDARD_GRAVITY, color="C0")
+    ax_r.set_xlabel("period (s)")
+    ax_r.set_ylabel("PSA, 5 % damping (g)")
+    ax_r.grid(True, which="both", lw=0.3)
+    fig.suptitle(title, fontsize=10)
+    path = out_dir / f"{stem}-spectra.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    paths.append(path)
+    return paths
