@@ -10,7 +10,7 @@ from records_helper import real_record_path
 
 from shaketable.errors import ParameterError
 from shaketable.motion import ProcessingSettings, Record, load_record, process
-from shaketable.motion.processing import effective_band, integrate
+from shaketable.motion.processing import effective_band, integrate, trim_quiet
 
 
 def wavelet(t, d0=0.1, f0=1.0, tc=10.0, width=2.0):
@@ -154,3 +154,22 @@ def test_real_record_ends_at_rest_and_matches_published_peaks():
     assert p.pgd_m == pytest.approx(0.21, abs=0.03)
     # the processed acceleration keeps the record's PGA to within 1 %
     assert p.pga_m_s2 == pytest.approx(rec.pga_m_s2, rel=0.01)
+
+
+def test_trim_quiet_keeps_the_motion_and_the_rest_state():
+    dt = 0.005
+    t = dt * np.arange(4001)
+    disp, _, acc = wavelet(t)
+    p = process(_record(acc, dt))
+    for fraction in (1e-4, 1e-3):
+        q = trim_quiet(p, fraction)
+        assert q.duration_s < p.duration_s - 30.0  # most of the 2 x 30 s of pads is quiet
+        k = int(round((q.t0_s - p.t0_s) / dt))
+        np.testing.assert_allclose(q.disp_m, p.disp_m[k:k + q.npts], atol=5 * fraction * p.pgd_m)
+        assert q.disp_m[0] == 0.0 and q.vel_m_s[0] == 0.0
+        assert abs(q.disp_m[-1]) < 1e-12 * p.pgd_m and abs(q.vel_m_s[-1]) < 1e-12 * p.pgv_m_s
+        v, d = integrate(q.acc_m_s2, dt)
+        np.testing.assert_allclose(d, q.disp_m, atol=1e-12 * p.pgd_m)
+        assert q.report[-1].name == "trim"
+    with pytest.raises(ParameterError):
+        trim_quiet(p, 0.0)

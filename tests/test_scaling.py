@@ -120,3 +120,13 @@ def test_reference_displacement_is_smooth_and_consistent():
     exact = wavelet(ref.t_s * 20 + ref.motion.t0_s)
     np.testing.assert_allclose(ref.disp_m, exact[0] / 20, atol=1e-3 * ref.peak_disp_m)
     assert [s.name for s in ref.report][-3:] == ["scale", "resample", "end_correction"]
+
+
+def test_trimmed_reference_is_shorter_and_at_rest():
+    rec, _ = _analytic_motion()
+    full = prepare_reference(rec, g_level=10, sample_time_s=2e-4)
+    short = prepare_reference(rec, g_level=10, sample_time_s=2e-4, trim=1e-3)
+    assert short.duration_s < full.duration_s - 3.0
+    assert short.peak_disp_m == pytest.approx(full.peak_disp_m, rel=5e-3)
+    assert short.disp_m[0] == 0.0 and abs(short.disp_m[-1]) < 1e-9 * short.peak_disp_m
+    assert "trim" in [s.name for s in short.report]

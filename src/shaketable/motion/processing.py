@@ -34,7 +34,7 @@ displacement are the integrals of the returned acceleration.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -350,6 +350,74 @@ def end_correction(acc: np.ndarray, vel: np.ndarray, disp: np.ndarray,
     removed = {"final_velocity_m_s": v_end, "final_displacement_m": d_end,
                "line_start_m_s2": float(coef[0]), "line_end_m_s2": float(coef[0] + coef[1])}
     return acc, vel, disp, removed
+
+
+def _ramp(t: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """w(t) falling from 1 to 0 over [0, tau] (quintic smoothstep) and its two derivatives."""
+    x = np.clip(t / tau, 0.0, 1.0)
+    w = 1.0 - (10 * x**3 - 15 * x**4 + 6 * x**5)
+    w1 = -(30 * x**2 - 60 * x**3 + 30 * x**4) / tau
+    w2 = -(60 * x - 180 * x**2 + 120 * x**3) / tau**2
+    return w, w1, w2
+
+
+def trim_quiet(motion: ProcessedMotion, fraction: float) -> ProcessedMotion:
+    """Cut the quiet lead-in and tail of a processed motion, keeping it at rest at both ends.
+
+    The pads that the acausal filter needs (:func:`process`) hold only a
+    faint precursor and coda; a table run need not spend time on them. The
+    samples before the first and after the last where any of |a|, |v|, |d|
+    exceeds ``fraction`` of its peak are dropped. The small displacement d0
+    and velocity v0 left at each cut are removed by subtracting
+    ``(d0 + v0 t) w(t)``, with w a smooth ramp from 1 to 0 over
+    ``tau = min(T / 4, 1 / f_highpass)``, from the displacement, and its
+    second derivative from the acceleration; the acceleration is then
+    integrated again from rest with the end correction, so the three stay
+    consistent and start and end at rest. The motion changes by about
+    ``fraction`` of its peaks.
+
+    Parameters
+    ----------
+    motion : ProcessedMotion
+    fraction : float
+        Threshold relative to each peak, e.g. 1e-3.
+
+    Returns
+    -------
+    ProcessedMotion
+        The shorter motion, its report extended by a "trim" step.
+    """
+    if not 0.0 < fraction < 1.0:
+        raise ParameterError(f"trim fraction must be in (0, 1), got {fraction}")
+    loud = np.zeros(motion.npts, dtype=bool)
+    for x in (motion.acc_m_s2, motion.vel_m_s, motion.disp_m):
+        peak = np.max(np.abs(x))
+        if peak > 0.0:
+            loud |= np.abs(x) > fraction * peak
+    where = np.flatnonzero(loud)
+    first, last = (int(where[0]), int(where[-1])) if where.size else (0, motion.npts - 1)
+    first, last = max(first - 1, 0), min(last + 1, motion.npts - 1)
+    dt = motion.dt_s
+    t = dt * np.arange(last - first + 1)
+    duration = float(t[-1])
+    f_lo = motion.band_hz[0]
+    tau = min(0.25 * duration, 1.0 / f_lo) if f_lo > 0.0 else 0.25 * duration
+    acc = np.array(motion.acc_m_s2[first:last + 1])
+    for k, s in ((first, t), (last, duration - t)):  # start, then end (time reversed)
+        d0, v0 = float(motion.disp_m[k]), float(motion.vel_m_s[k])
+        v0 = v0 if k == first else -v0  # the end ramp runs backwards in time
+        w, w1, w2 = _ramp(s, tau)
+        acc -= 2.0 * v0 * w1 + (d0 + v0 * s) * w2
+    vel, disp = integrate(acc, dt)
+    acc, vel, disp, removed = end_correction(acc, vel, disp, dt)
+    for array in (acc, vel, disp):
+        array.flags.writeable = False
+    step = ProcessingStep("trim", {"fraction": fraction, "cut_start_s": first * dt,
+                                   "cut_end_s": (motion.npts - 1 - last) * dt, "ramp_s": tau,
+                                   "residual_velocity_m_s": removed["final_velocity_m_s"],
+                                   "residual_displacement_m": removed["final_displacement_m"]})
+    return replace(motion, acc_m_s2=acc, vel_m_s=vel, disp_m=disp, t0_s=motion.t0_s + first * dt,
+                   report=motion.report + (step,))
 
 
 def settings_dict(settings: ProcessingSettings) -> dict[str, Any]:

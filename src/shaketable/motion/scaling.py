@@ -30,7 +30,15 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..similitude import scale_factor
-from .processing import ProcessedMotion, ProcessingSettings, ProcessingStep, end_correction, integrate, process
+from .processing import (
+    ProcessedMotion,
+    ProcessingSettings,
+    ProcessingStep,
+    end_correction,
+    integrate,
+    process,
+    trim_quiet,
+)
 from .records import Record
 from .resampling import resample
 
@@ -123,6 +131,7 @@ def prepare_reference(
     amplitude_scale: float = 1.0,
     sample_time_s: float,
     processing: ProcessingSettings = ProcessingSettings(),
+    trim: float | None = None,
 ) -> Reference:
     """Model-scale reference for the table from a prototype record (Table 1).
 
@@ -146,6 +155,11 @@ def prepare_reference(
         band-limited (:mod:`shaketable.motion.resampling`).
     processing : ProcessingSettings
         Used when ``motion`` is a raw :class:`Record`.
+    trim : float, optional
+        Drop the quiet start and end of the padded motion, below this
+        fraction of the peaks (e.g. 1e-3), to shorten the run
+        (:func:`~shaketable.motion.processing.trim_quiet`). Default None:
+        keep the pads whole.
 
     Returns
     -------
@@ -164,6 +178,8 @@ def prepare_reference(
         raise ParameterError(f"sample_time_s must be positive, got {sample_time_s}")
 
     processed = motion if isinstance(motion, ProcessedMotion) else process(motion, processing)
+    if trim is not None:
+        processed = trim_quiet(processed, trim)
     factors = scale_factors(n_t, n_l, amplitude_scale)
     dt_model = processed.dt_s * factors["time"]
     # Resample the acceleration (its spectrum is flat enough for the anti-imaging
