@@ -27,9 +27,9 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from .hydraulics import signed_sqrt
+from .hydraulics import load_flow_gains, signed_sqrt
 from .params import ShakerParameters
-from .plant import C_DP, C_DT, C_KV, INPUTS, build_plant
+from .plant import C_DP, C_DT, C_KV, C_XLIM, INPUTS, build_plant
 from .similitude import angular_velocity, centrifugal_acceleration, rpm
 
 
@@ -124,19 +124,26 @@ def open_loop_bandwidth_hz(params: ShakerParameters, kind: str = "rigid") -> flo
     """Small-signal open-loop bandwidth, valve current → table velocity, Hz.
 
     The −3 dB frequency: the lowest frequency at which ``|G(jω)|`` falls below
-    ``1/√2`` of the ideal velocity gain :func:`velocity_gain` (the level the
-    response has at low frequency, where the valve is a pure flow source).
-    Evaluated on the linearisation at rest with python-control.
+    ``1/√2`` of the level the response has at low frequency, where the valve
+    is a pure flow source: ``K_q / (A i_max)`` with the flow gain K_q at the
+    operating point (at a g-level the load pressure holding the centrifugal
+    load lowers K_q below its zero-load value of :func:`velocity_gain`).
+    Evaluated on the linearisation at rest with python-control, from 1 Hz to
+    ~3 kHz: ``inf`` if it never falls that low, ``nan`` if it already has at 1 Hz.
     """
     lin = linearize(params, kind, output="y_dot")
     sys = lin.to_control()
     f = np.logspace(0.0, 3.5, 3000)
     mag = np.abs(sys(2j * np.pi * f)).ravel()
-    level = velocity_gain(params) / math.sqrt(2.0)
+    c = build_plant(params, kind).coeffs
+    k_q, _ = load_flow_gains(lin.x0[3], lin.x0[2], c[C_KV], c[C_XLIM], c[C_DP], c[C_DT])
+    level = k_q / (params.actuator.piston_area * params.valve.rated_current) / math.sqrt(2.0)
     below = np.flatnonzero(mag < level)
     if below.size == 0:
         return float("inf")
     j = below[0]
+    if j == 0:
+        return float("nan")
     # Interpolate the crossing in log-frequency.
     t = (mag[j - 1] - level) / (mag[j - 1] - mag[j])
     return float(10 ** (math.log10(f[j - 1]) + t * (math.log10(f[j]) - math.log10(f[j - 1]))))
