@@ -1,0 +1,140 @@
+"""Dither: a high-frequency current added to the controller output against valve friction.
+
+The paper (Table 4, ref. [19]) adds a dither to the valve current to
+compensate the friction of the spool (eq. 2), but gives neither its shape,
+amplitude nor frequency. What sizes it:
+
+Amplitude
+    A spool at rest breaks free when the drive ``w_n² (i/i_max − x_v)``
+    exceeds the static friction ``β w_n² (1 + c_s)`` of eq. 2 (``β`` =
+    friction per acceleration × N g), i.e. when the current departs from the
+    one that holds the spool by more than the *break-away current*
+    ``i_max β (1 + c_s)`` (:func:`breakaway_current_a`): 2.1 mA = 5.1 % of
+    rated at 10 g, 8.2 mA (21 %) at 40 g with the default valve. A dither of
+    at least that amplitude keeps the spool moving, which turns the dead band
+    into a smooth (averaged) friction.
+Frequency
+    Well above the loop's crossover (≈ 20 Hz), so that the loop does not
+    fight it (|S| ≈ 1 there), and above the oil-column resonance (62 Hz) so
+    that the table hardly moves with it: the default 200 Hz = 2.5 f_n of the
+    valve moves the spool at 16 % of the quasi-static amplitude and the table
+    by < 1 µm at 10 g. It must be below the Nyquist frequency of the samples
+    it is evaluated at (:meth:`Dither.check_sampling`).
+
+The simulator evaluates :meth:`Dither.current` at the control samples and
+adds it to the controller output before the current limit. Waveforms have
+cosine phase (maximum at t = 0), so that a dither at exactly half the sample
+rate alternates ±amplitude instead of sampling its zeros.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import DesignError
+from ..params import ShakerParameters
+from ..similitude import centrifugal_acceleration
+
+WAVEFORMS = ("sine", "square", "triangle")
+
+#: Default dither frequency as a multiple of the valve's natural frequency.
+FREQUENCY_PER_VALVE_FREQUENCY = 2.5
+
+
+@dataclass(frozen=True)
+class Dither:
+    """Additive dither on the valve current.
+
+    Attributes
+    ----------
+    waveform : {"sine", "square", "triangle"}
+        Shape, cosine phase (value ``+amplitude`` at t = 0).
+    amplitude_a : float
+        Peak current, A (0 disables the dither).
+    frequency_hz : float
+        Frequency, Hz.
+    """
+
+    waveform: str = "sine"
+    amplitude_a: float = 0.0
+    frequency_hz: float = 200.0
+
+    def __post_init__(self) -> None:
+        if self.waveform not in WAVEFORMS:
+            raise DesignError(f"dither waveform: must be one of {', '.join(WAVEFORMS)}, got {self.waveform!r}")
+        if not (math.isfinite(self.amplitude_a) and self.amplitude_a >= 0.0):
+            raise DesignError(f"dither amplitude_a: must be >= 0 A, got {self.amplitude_a!r}")
+        if not (math.isfinite(self.frequency_hz) and self.frequency_hz > 0.0):
+            raise DesignError(f"dither frequency_hz: must be > 0 Hz, got {self.frequency_hz!r}")
+
+    def current(self, t_s: np.ndarray) -> np.ndarray:
+        """Dither current (A) at times ``t_s`` (s)."""
+        t = np.asarray(t_s, dtype=float)
+        phase = np.mod(self.frequency_hz * t, 1.0)  # cycles, in [0, 1)
+        if self.waveform == "sine":
+            shape = np.cos(2.0 * math.pi * phase)
+        elif self.waveform == "square":
+            # +1 on the first half cycle: samples at exactly half a cycle fall on -1.
+            shape = np.where(phase < 0.5 - 1e-9, 1.0, -1.0)
+            shape = np.where(phase > 1.0 - 1e-9, 1.0, shape)
+        else:
+            shape = 4.0 * np.abs(phase - 0.5) - 1.0
+        return self.amplitude_a * shape
+
+    def check_sampling(self, sample_time_s: float) -> None:
+        """Raise :class:`DesignError` if the dither is not below (or, for a square wave, at) Nyquist."""
+        nyquist = 0.5 / sample_time_s
+        ok = self.frequency_hz <= nyquist * (1 + 1e-12) if self.waveform == "square" else self.frequency_hz < nyquist
+        if not ok:
+            raise DesignError(
+                f"dither frequency_hz: {self.frequency_hz:g} Hz is not below the Nyquist frequency "
+                f"{nyquist:g} Hz of the samples it is evaluated at; lower it or raise the sample rate"
+            )
+
+
+def breakaway_current_a(params: ShakerParameters) -> float:
+    """Current step (A) that breaks a resting spool free at the parameter set's g-level.
+
+    ``i_max β (1 + c_s)``, β = ``friction_per_acceleration × N g`` (eq. 2).
+    """
+    v = params.valve
+    beta = v.friction_per_acceleration * centrifugal_acceleration(params.centrifuge.g_level)
+    return v.rated_current * beta * (1.0 + v.stribeck_ratio)
+
+
+def friction_dither(
+    params: ShakerParameters,
+    sample_time_s: float,
+    margin: float = 1.5,
+    waveform: str = "sine",
+    frequency_hz: float | None = None,
+) -> Dither:
+    """A dither sized against the valve friction at the parameter set's g-level.
+
+    Parameters
+    ----------
+    params : ShakerParameters
+        The shaker (its g-level sets the friction).
+    sample_time_s : float
+        Sample time the dither is evaluated at (the controller's), s.
+    margin : float
+        Amplitude over the break-away current (:func:`breakaway_current_a`). Default 1.5.
+    waveform : str
+        Shape, default ``"sine"``. When the default frequency does not fit below
+        Nyquist a square wave at Nyquist (alternating ± each sample) is used.
+    frequency_hz : float, optional
+        Default ``2.5 × valve natural frequency`` (200 Hz for the default valve).
+    """
+    if not (math.isfinite(margin) and margin >= 0.0):
+        raise DesignError(f"dither margin: must be >= 0, got {margin!r}")
+    nyquist = 0.5 / sample_time_s
+    if frequency_hz is None:
+        frequency_hz = FREQUENCY_PER_VALVE_FREQUENCY * params.valve.natural_frequency
+        if frequency_hz >= nyquist:
+            frequency_hz, waveform = nyquist, "square"
+    dither = Dither(waveform, margin * breakaway_current_a(params), frequency_hz)
+    dither.check_sampling(sample_time_s)
+    return dither

@@ -1,0 +1,277 @@
+"""Generalised predictive control in RST form (paper eqs. 15-16).
+
+Model (CARIMA)
+--------------
+Eq. 9-10 with ``u_2 = 0`` discretised with a zero-order hold at the GPC sample
+time gives ``A(z⁻¹) y(t) = B(z⁻¹) u(t)``, ``A = 1 + a₁z⁻¹ + … + a₅z⁻⁵``,
+``B = b₁z⁻¹ + … + b₅z⁻⁵`` (u in A, y in m). The CARIMA disturbance
+``e(t)/Δ`` (``Δ = 1 − z⁻¹``, C = 1) gives the predictor of Clarke, Mohtadi &
+Tuffs (1987): with the Diophantine identities ``1 = E_j ΔA + z⁻ʲ F_j``
+(deg E_j = j − 1), ``E_j B' = g₀ + … + g_{j−1} z^{-(j−1)} + z⁻ʲ H_j``
+(``B = z⁻¹ B'``, g the step-response coefficients)::
+
+    ŷ(t+j|t) = Σ_{i<j} g_i Δu(t+j−1−i) + H_j Δu(t−1) + F_j y(t)
+
+Control law
+-----------
+Minimising eq. 15, ``J = Σ_{j=N1}^{N2} (ŷ(t+j) − w)² + λ Σ_{i<Nu} Δu(t+i)²``,
+with a constant future reference ``w`` gives, with ``k`` the first row of
+``(GᵀG + λI)⁻¹Gᵀ`` (G the dynamic matrix of the g_i)::
+
+    S(z⁻¹) u(t) = T(z⁻¹) w(t) − R(z⁻¹) y(t)                       (eq. 16)
+    S = Δ (1 + z⁻¹ Σ_j k_j H_j),   R = Σ_j k_j F_j,   T = Σ_j k_j = R(1)
+
+S(1) = 0 (integral action) and T = R(1) (unit static gain from w to y).
+
+λ in the units of the model
+---------------------------
+λ weighs A² against m², so its value depends on the units and on the sample
+rate (the g_i grow as the sample time grows). The setting :attr:`GpcSettings.lam`
+is therefore *relative*: ``λ = lam · tr(GᵀG)/Nu`` (m²/A²); for Nu = 1 the
+gain is simply ``gᵀ/(gᵀg (1 + lam))``. The paper's ``λ = 10⁻⁶`` in its own,
+unknown units is reproduced literally in SI with ``lam_si=1e-6``. Measured
+on the default shaker at 10 g with N1 = 1, N2 = 5, Nu = 1 (sampled loop):
+
+=======  =====================  ==================================================
+rate     λ                      result
+=======  =====================  ==================================================
+150 Hz   lam = 0 … 4            stable; PM 31-38°, GM 5-11 dB, bandwidth 8-10 Hz
+250 Hz   lam = 0                stable; PM 36°, GM 4.6 dB, Ms 2.5, bandwidth 17 Hz
+250 Hz   lam = 1 (default)      stable; PM 33°, GM 6.0 dB, Ms 2.2, bandwidth 19.5 Hz
+300 Hz   lam = 1                stable; PM 32°, GM 5.7 dB, bandwidth 25 Hz, loses
+                                stability for a flow gain 1.6× nominal
+500 Hz   lam = 0 … 1            stable but GM ≤ 2.5 dB, Ms 4-8
+1 kHz    lam_si = 10⁻⁶ (paper)  stable, but Ms 19 and PM −14° at one of three
+                                crossovers: rejected (no margin)
+1 kHz    lam_si = 6·10⁻⁴ … 10⁻² unstable
+≥ 2 kHz  lam_si = 10⁻⁶ … 10⁻²   unstable
+=======  =====================  ==================================================
+
+Why: the ZOH model of this relative-degree-5 plant has sampling zeros
+outside the unit circle at every useful rate (|z| = 1.3 and 12 at 250 Hz,
+2.0 and 20 at 1 kHz); a five-sample horizon that is short against the
+plant's response (valve 80 Hz and oil column 62 Hz, ζ ≈ 0.06: the velocity
+step response takes ≈ 16 ms to become a ramp) makes the control law close to
+minimum-variance, which cancels those zeros. The default rate, **250 Hz**,
+makes the N2 = 5 horizon 20 ms, longer than that response time, as the
+paper ties N2 to the response time, and with lam = 1 it is stable for flow
+gains from 0.4 to 2 times nominal (the spread over the load pressures of
+40 g). Longer horizons at faster rates are better (1 kHz, N2 = 20, Nu = 2,
+lam = 1: PM 48°, GM 9.4 dB, Ms 1.6, bandwidth 20 Hz) but are not the
+paper's N2; the bandwidth of this GPC stays ≈ 20 Hz because Nu ≤ 3 moves
+leave the oil-column resonance undamped.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import scipy.signal
+
+from ..errors import DesignError
+from ..params import ShakerParameters
+from .analysis import analyze, require_margins
+from .base import DiscreteController
+from .model import check_sample_rate, design_plant
+
+
+@dataclass(frozen=True)
+class GpcSettings:
+    """Settings of the GPC-RST design (defaults justified in the module docstring).
+
+    Attributes
+    ----------
+    sample_rate_hz : float
+        GPC sample rate, Hz. Default 250.
+    n1, n2 : int
+        Prediction horizon, samples (eq. 15). Defaults 1 and 5 (the paper's).
+    nu : int
+        Control horizon, samples. Default 1 (the paper's).
+    lam : float
+        Relative move weight, dimensionless: ``λ = lam · tr(GᵀG)/Nu`` m²/A².
+        Default 1.
+    lam_si : float or None
+        Absolute λ, m²/A²; overrides ``lam`` when given (``1e-6`` is the
+        paper's number taken in SI).
+    """
+
+    sample_rate_hz: float = 250.0
+    n1: int = 1
+    n2: int = 5
+    nu: int = 1
+    lam: float = 1.0
+    lam_si: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("n1", "n2", "nu"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise DesignError(f"{name}: must be a whole number >= 1, got {v!r}")
+        if self.n2 < self.n1:
+            raise DesignError(f"n2: must be >= n1 ({self.n1}), got {self.n2}")
+        if self.nu > self.n2 - self.n1 + 1:
+            raise DesignError(f"nu: must be <= n2 - n1 + 1 = {self.n2 - self.n1 + 1}, got {self.nu}")
+        if not (math.isfinite(self.lam) and self.lam >= 0.0):
+            raise DesignError(f"lam: must be >= 0, got {self.lam!r}")
+        if self.lam_si is not None and not (math.isfinite(self.lam_si) and self.lam_si >= 0.0):
+            raise DesignError(f"lam_si: must be >= 0 m^2/A^2, got {self.lam_si!r}")
+
+
+def carima_model(params: ShakerParameters, sample_time_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """ZOH model ``A(z⁻¹) y = B(z⁻¹) u`` of eq. 9 (u_2 = 0): coefficients in powers of z⁻¹.
+
+    Returns
+    -------
+    A : ndarray
+        ``[1, a₁, …, a_n]`` (monic).
+    B : ndarray
+        ``[0, b₁, …, b_n]`` (m/A; ``b₀ = 0``: one sample of delay from the hold).
+    """
+    gd = design_plant(params).discrete(sample_time_s)
+    num, den = scipy.signal.ss2tf(gd.A, gd.B, gd.C, gd.D)
+    num = np.atleast_2d(num)[0]
+    a = den / den[0]
+    b = num / den[0]
+    b = np.concatenate([np.zeros(a.size - b.size), b])
+    b[0] = 0.0
+    return a, b
+
+
+def diophantine(a: np.ndarray, n2: int) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """``E_j``, ``F_j`` of ``1 = E_j(z⁻¹) ΔA(z⁻¹) + z⁻ʲ F_j(z⁻¹)`` for j = 1 … n2.
+
+    The recursion of Clarke et al. (1987): ``E_1 = 1``, ``F_1 = z (1 − ΔA)``,
+    ``E_{j+1} = E_j + f_{j,0} z⁻ʲ``, ``f_{j+1,i} = f_{j,i+1} − f_{j,0} ã_{i+1}``.
+    """
+    at = np.convolve(a, [1.0, -1.0])
+    na = at.size - 1
+    f = -at[1:].copy()
+    e = np.array([1.0])
+    es, fs = [e.copy()], [f.copy()]
+    for _ in range(1, n2):
+        f0 = f[0]
+        e = np.concatenate([e, [f0]])
+        f = np.concatenate([f[1:], [0.0]]) - f0 * at[1:]
+        es.append(e.copy())
+        fs.append(f.copy())
+    assert all(x.size == na for x in fs)
+    return es, fs
+
+
+def dynamic_matrix(g: np.ndarray, n1: int, n2: int, nu: int) -> np.ndarray:
+    """Dynamic matrix of step-response coefficients: row j (= n1 … n2), column k (Δu(t+k))."""
+    m = np.zeros((n2 - n1 + 1, nu))
+    for row, j in enumerate(range(n1, n2 + 1)):
+        for k in range(nu):
+            if j - 1 - k >= 0:
+                m[row, k] = g[j - 1 - k]
+    return m
+
+
+def step_coefficients(a: np.ndarray, b: np.ndarray, n2: int) -> np.ndarray:
+    """Step-response coefficients ``g₀ … g_{n2−1}`` (m/A) of ``y = z⁻¹ B'/A · u``."""
+    es, _ = diophantine(a, n2)
+    return np.convolve(es[-1], b[1:])[:n2]
+
+
+def lambda_si(a: np.ndarray, b: np.ndarray, settings: GpcSettings) -> float:
+    """λ of eq. 15 in m²/A² for these settings (``lam_si``, or ``lam`` relative to tr(GᵀG)/Nu)."""
+    if settings.lam_si is not None:
+        return float(settings.lam_si)
+    g = dynamic_matrix(step_coefficients(a, b, settings.n2), settings.n1, settings.n2, settings.nu)
+    return float(settings.lam * np.trace(g.T @ g) / settings.nu)
+
+
+def gpc_rst(a: np.ndarray, b: np.ndarray, n1: int, n2: int, nu: int, lam: float):
+    """Closed-form GPC polynomials ``R, S, T`` (eq. 16) for the CARIMA model ``A, B``.
+
+    Parameters
+    ----------
+    a, b : ndarray
+        Model of :func:`carima_model` (powers of z⁻¹, ``b[0] = 0``).
+    n1, n2, nu : int
+        Horizons of eq. 15.
+    lam : float
+        Move weight λ, m²/A² (absolute).
+
+    Returns
+    -------
+    R, S, T : ndarray
+        Coefficients in powers of z⁻¹; S monic with S(1) = 0.
+    """
+    es, fs = diophantine(a, n2)
+    bp = b[1:]
+    g = np.convolve(es[-1], bp)[:n2]
+    gm = dynamic_matrix(g, n1, n2, nu)
+    k = np.linalg.solve(gm.T @ gm + lam * np.eye(nu), gm.T)[0]
+    na = fs[0].size
+    r = np.zeros(na)
+    h = np.zeros(bp.size - 1)
+    for kj, j in zip(k, range(n1, n2 + 1)):
+        gj = np.convolve(es[j - 1], bp)
+        r += kj * fs[j - 1]
+        h += kj * gj[j:j + h.size]
+    s = np.convolve([1.0, -1.0], np.concatenate([[1.0], h]))
+    return r, s, np.array([k.sum()])
+
+
+def rst_state_space(r: np.ndarray, s: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, ...]:
+    """State space of ``u = (T w − R y)/S``: inputs ``[w, y]``, output u (observable form).
+
+    The transposed (single-input, two-output) system ``[T/S; −R/S]`` is put
+    in controller canonical form by :func:`scipy.signal.tf2ss`, and transposed.
+    """
+    n = max(r.size, s.size, t.size)
+    pad = lambda p: np.concatenate([p, np.zeros(n - p.size)])
+    a, b, c, d = scipy.signal.tf2ss(np.vstack([pad(t), -pad(r)]), pad(s))
+    return a.T, c.T, b.T, d.T
+
+
+def design_gpc_rst(
+    params: ShakerParameters, settings: GpcSettings = GpcSettings(), check: bool = True
+) -> DiscreteController:
+    """Design the GPC-RST controller at ``params.centrifuge.g_level``.
+
+    Parameters
+    ----------
+    params : ShakerParameters
+        The shaker.
+    settings : GpcSettings
+        Design settings.
+    check : bool
+        Raise :class:`DesignError` for an unstable design or one without
+        margin (default).
+
+    Returns
+    -------
+    DiscreteController
+        ``name="gpc-rst"``; ``design`` holds ``Ts_s``, ``plant: {A, B}``,
+        ``R, S, T`` (powers of z⁻¹; SI: u in A, y and w in m), ``lambda_si``,
+        the settings and the analysis.
+    """
+    ts = check_sample_rate(settings.sample_rate_hz)
+    a, b = carima_model(params, ts)
+    lam = lambda_si(a, b, settings)
+    r, s, t = gpc_rst(a, b, settings.n1, settings.n2, settings.nu, lam)
+    ak, bk, ck, dk = rst_state_space(r, s, t)
+    info = {
+        "Ts_s": ts, "plant": {"A": a, "B": b}, "R": r, "S": s, "T": t,
+        "lambda_si": lam, "g_level": params.centrifuge.g_level,
+        "step_coefficients": step_coefficients(a, b, settings.n2),
+        "controller_state": "observable canonical form of u = (T w - R y)/S",
+        "settings": asdict(settings),
+    }
+    ctrl = DiscreteController("gpc-rst", ts, ak, bk, ck, dk, params.valve.current_limit, info)
+    result = analyze(ctrl, params)
+    ctrl = DiscreteController("gpc-rst", ts, ak, bk, ck, dk, params.valve.current_limit,
+                              {**info, "analysis": result.as_dict()})
+    if check and not result.has_margins:
+        require_margins(
+            result, f"gpc-rst at {params.centrifuge.g_level:g} g",
+            f"lower sample_rate_hz (now {settings.sample_rate_hz:g}) so that n2 = {settings.n2} samples "
+            f"cover the plant's response, or raise "
+            + (f"lam_si (now {settings.lam_si:g})" if settings.lam_si is not None else f"lam (now {settings.lam:g})"),
+        )
+    return ctrl

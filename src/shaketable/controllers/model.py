@@ -1,0 +1,109 @@
+"""The design plant of the controllers: eq. 9-10 at rest, with u_2 = 0, well scaled.
+
+The linearisation of :func:`shaketable.linearize.linearize` is in SI units,
+whose entries span 1e-5 (``A/M`` in m/(s² Pa)) to 1e10 (``2 A E / V`` in
+Pa/m): Riccati solvers, ``c2d`` and transfer-function conversions lose most of
+their digits on it. Every controller design therefore works in *physically
+scaled* coordinates ``x = T x̃`` with the diagonal ``T`` of
+:func:`state_scales`: each state is divided by the largest value it can take
+on this shaker (half stroke, no-load velocity, supply pressure drop, port
+limit, spool velocity at the valve's natural frequency). In these coordinates
+the entries of ``Ã`` lie between 1 and ~10³ for the default shaker. Results are
+mapped back to SI where they are reported (gains ``K_f``, ``K_c``, polynomials).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+from ..errors import DesignError
+from ..linearize import linearize
+from ..params import ShakerParameters
+
+
+def state_scales(params: ShakerParameters) -> np.ndarray:
+    """Scale of each rigid-model state ``[y, ẏ, p_L, x_v, ẋ_v]`` in SI units.
+
+    Half stroke (m), no-load table velocity at full opening (m/s), available
+    pressure drop ``p_s − p_t`` (Pa), port limit (normalised opening) and
+    spool velocity ``2π f_n x_lim`` (1/s).
+    """
+    v, s, a = params.valve, params.supply, params.actuator
+    dp = s.supply_pressure - s.tank_pressure
+    velocity = v.rated_flow * math.sqrt(dp / v.rated_pressure_drop) * v.spool_limit / a.piston_area
+    return np.array([
+        a.stroke / 2.0,
+        velocity,
+        dp,
+        v.spool_limit,
+        2.0 * math.pi * v.natural_frequency * v.spool_limit,
+    ])
+
+
+@dataclass(frozen=True)
+class DesignPlant:
+    """Linear design model from valve current (A) to table displacement (m), eqs. 9-10.
+
+    Attributes
+    ----------
+    A, B, C : ndarray
+        SI matrices (5×5, 5×1, 1×5) of the rigid model at rest, u_2 = 0
+        (the input column of the valve current only).
+    state_scale : ndarray
+        Diagonal of ``T`` (:func:`state_scales`).
+    input_scale, output_scale : float
+        Rated valve current (A) and half stroke (m): the scales of u and y.
+    g_level : float
+        Centrifuge g-level N of the linearisation.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    state_scale: np.ndarray
+    input_scale: float
+    output_scale: float
+    g_level: float
+
+    def scaled_ss(self) -> control.StateSpace:
+        """Continuous plant in scaled state ``x̃ = T⁻¹ x``; input still in A, output in m."""
+        t = self.state_scale
+        return control.ss(self.A * t[None, :] / t[:, None], self.B / t[:, None], self.C * t[None, :], 0.0)
+
+    def discrete(self, sample_time_s: float) -> control.StateSpace:
+        """Zero-order-hold discretisation (exact for a piecewise-constant current) in scaled states."""
+        return control.c2d(self.scaled_ss(), sample_time_s, "zoh")
+
+
+def design_plant(params: ShakerParameters) -> DesignPlant:
+    """Linearise the rigid model at rest at the parameter set's g-level (eq. 9-10).
+
+    Raises
+    ------
+    DesignError
+        If the linearisation is not finite (e.g. a parameter set that puts the
+        rest state outside the valve's authority).
+    """
+    lin = linearize(params, "rigid")
+    a, b, c = lin.A, lin.B[:, :1], lin.C
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        raise DesignError("the linearised plant is not finite at this g-level (check centrifuge.g_level)")
+    return DesignPlant(
+        A=a, B=b, C=c,
+        state_scale=state_scales(params),
+        input_scale=params.valve.rated_current,
+        output_scale=params.actuator.stroke / 2.0,
+        g_level=params.centrifuge.g_level,
+    )
+
+
+def check_sample_rate(sample_rate_hz: float, name: str = "sample_rate_hz") -> float:
+    """Validate a controller sample rate (Hz) and return the sample time (s)."""
+    f = float(sample_rate_hz)
+    if not math.isfinite(f) or f <= 0.0:
+        raise DesignError(f"{name}: must be a positive number of Hz, got {sample_rate_hz}")
+    return 1.0 / f
