@@ -129,12 +129,19 @@ def loop_margins(loop, w: np.ndarray) -> Margins:
 
 
 def bandwidth_rad_s(response, w: np.ndarray) -> float:
-    """First frequency (rad/s) where ``|response(w)|`` falls 3 dB below its low-frequency value.
+    """First frequency (rad/s) where ``|response(w)|`` falls 3 dB below its DC value.
+
+    The DC value is the response at ω = 0 when finite, else at the grid's first point.
 
     Returns the top of the grid when it never does.
     """
     h = np.abs(response(w))
-    level = h[0] / math.sqrt(2.0)
+    try:
+        with np.errstate(all="ignore"):
+            dc = float(np.abs(response(np.array([0.0]))[0]))
+    except np.linalg.LinAlgError:  # a factor with a pole at DC (the plant's integrator)
+        dc = math.nan
+    level = (dc if math.isfinite(dc) and dc > 0.0 else h[0]) / math.sqrt(2.0)
     below = np.flatnonzero(h < level)
     if below.size == 0:
         return float(w[-1])
