@@ -18,8 +18,9 @@ Frequency
     fight it (|S| ≈ 1 there), and above the oil-column resonance (62 Hz) so
     that the table hardly moves with it: the default 200 Hz = 2.5 f_n of the
     valve moves the spool at 16 % of the quasi-static amplitude and the table
-    by < 1 µm at 10 g. It must be below the Nyquist frequency of the samples
-    it is evaluated at (:meth:`Dither.check_sampling`).
+    by 1.1 µm at 10 g (1.5 × break-away, linear model). It must be below
+    the Nyquist frequency of the samples it is evaluated at
+    (:meth:`Dither.check_sampling`).
 
 The simulator evaluates :meth:`Dither.current` at the control samples and
 adds it to the controller output before the current limit. Waveforms have

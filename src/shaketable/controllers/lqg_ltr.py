@@ -60,23 +60,29 @@ on K_c at 40 g: 4·10⁻⁷ relative error for the Schur solution alone,
 1.4·10⁻⁶ for ``control.lqr`` on matrix-balanced SI matrices, < 10⁻¹⁰ after
 refinement (the refinement converges to the same digits from either).
 
-Default tuning, measured on the default shaker at 10 g, 5 kHz (margins of
-the sampled loop; ``E`` the bulk modulus):
+Default tuning, measured on the default shaker at 10 g, 5 kHz (sampled loop;
+"E" the bulk modulus, "flow" the valve's rated flow, each changed in the
+plant only; ``max|KS|`` the current per metre of sensor noise):
 
-==========  =========  ======  =====  ====  =======================
-target, Hz  achieved   PM, °   GM,dB   Ms   stable for E down to
-==========  =========  ======  =====  ====  =======================
-16 (paper)  see docs   ≈ 67    ≈ 18   1.2   0.6 E
-30          see docs   ≈ 65    ≈ 15   1.3   0.8 E
-50          see docs   ≈ 62    ≈ 12   1.4   0.9 E
-==========  =========  ======  =====  ====  =======================
+==========  ============  =====  ======  ====  ========  ===========  ===========
+target, Hz  achieved, Hz  PM, °  GM, dB   Ms   max|KS|   stable for   stable for
+            (T_ry −3 dB)                       A/m       E down to    flow ×
+==========  ============  =====  ======  ====  ========  ===========  ===========
+16 (paper)  17.0          66.7   20.0    1.15   403      0.5 E        0.4 … 2
+30          33.1          65.5   15.2    1.29   813      0.8 E        0.4 … 2
+50          58.2          62.1   12.0    1.44  1417      0.9 E        0.4 … 2
+==========  ============  =====  ======  ====  ========  ===========  ===========
 
 Higher targets keep good nominal margins (LTR inverts the plant) but the
 controller cancels the lightly damped oil-column resonance (62 Hz, ζ ≈ 0.06)
-and becomes fragile to its frequency; 30 Hz (188 rad/s, about twice the
-paper's 100 rad/s) keeps 20 % bulk-modulus tolerance and flow-gain
-tolerance from 0.4 to 2 times nominal (the flow gain at 40 g varies that much
-with the load pressure).
+and becomes fragile to its frequency. The default, 30 Hz (188 rad/s, about
+twice the paper's 100 rad/s), keeps 20 % bulk-modulus tolerance and the whole
+spread of flow gain of the nonlinear valve at 40 g (0.4 to 1.6 times the
+linearised value over the load pressures), at 1 mA of current per µm of
+sensor noise. The margins hardly depend on the g-level (the plant's −Mω²
+stiffness is 2.6 kN/m at 10 g against the oil column's 6.9 MN/m): at
+1/10/20/40 g GM = 15.2/15.2/15.1/14.9 dB, PM = 65.5/65.5/65.7/66.4°,
+bandwidth 33.2/33.1/33.1/33.0 Hz.
 """
 
 from __future__ import annotations
