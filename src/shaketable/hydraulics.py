@@ -36,23 +36,23 @@ from __future__ import annotations
 
 import math
 
-from ._jit import jit
+from ._jit import jit_inline
 
 
-@jit
+@jit_inline
 def signed_sqrt(d: float, d_t: float) -> float:
     """Signed square root with a laminar region: ``d / (d² + d_t²)^(1/4)`` (Pa^½)."""
     return d / math.sqrt(math.sqrt(d * d + d_t * d_t))
 
 
-@jit
+@jit_inline
 def signed_sqrt_slope(d: float, d_t: float) -> float:
     """Derivative of :func:`signed_sqrt` with respect to ``d``."""
     q = d * d + d_t * d_t
     return (0.5 * d * d + d_t * d_t) / q**1.25
 
 
-@jit
+@jit_inline
 def load_flow(x_v: float, p_l: float, k_v: float, x_lim: float, dp: float, d_t: float) -> float:
     """Load flow Q_L (m³/s) through the valve, eq. 3 as resolved above.
 
@@ -73,7 +73,7 @@ def load_flow(x_v: float, p_l: float, k_v: float, x_lim: float, dp: float, d_t: 
     return 0.0
 
 
-@jit
+@jit_inline
 def load_flow_gains(x_v: float, p_l: float, k_v: float, x_lim: float, dp: float, d_t: float):
     """Flow gain K_q = ∂Q/∂x_v (m³/s) and flow-pressure coefficient K_c = -∂Q/∂p_L (m³/(s Pa)).
 
@@ -92,19 +92,19 @@ def load_flow_gains(x_v: float, p_l: float, k_v: float, x_lim: float, dp: float,
     return k_q, k_c
 
 
-@jit
+@jit_inline
 def friction_level(v: float, f0: float, c_s: float, v_s: float) -> float:
     """Magnitude of the spool friction (eq. 2) at spool velocity v: ``f0 (1 + c_s e^{-|v|/v_s})``."""
     return f0 * (1.0 + c_s * math.exp(-abs(v) / v_s))
 
 
-@jit
+@jit_inline
 def friction_regularized(v: float, f0: float, c_s: float, v_s: float, v_reg: float) -> float:
     """Eq. 2 friction with ``sign(v)`` replaced by ``tanh(v / v_reg)``, for ODE solvers (1/s²)."""
     return friction_level(v, f0, c_s, v_s) * math.tanh(v / v_reg)
 
 
-@jit
+@jit_inline
 def friction_regularized_slope(v: float, f0: float, c_s: float, v_s: float, v_reg: float) -> float:
     """Derivative of :func:`friction_regularized` with respect to v."""
     e = math.exp(-abs(v) / v_s)
@@ -113,7 +113,7 @@ def friction_regularized_slope(v: float, f0: float, c_s: float, v_s: float, v_re
     return f0 * (-c_s * e * sgn / v_s * t + (1.0 + c_s * e) * (1.0 - t * t) / v_reg)
 
 
-@jit
+@jit_inline
 def friction_velocity_step(v: float, f0: float, c_s: float, v_s: float, h: float) -> float:
     """Exact effect of the friction of eq. 2 alone on the spool velocity over a time h.
 

@@ -48,6 +48,7 @@ from .hydraulics import (
     load_flow_gains,
     signed_sqrt,
 )
+from .errors import SimulationError
 from .params import ShakerParameters
 from .similitude import centrifugal_acceleration
 
@@ -188,6 +189,32 @@ def laminar_jacobian(x, u, c, jac, jac_u):
 
 
 @jit
+def linear_rhs(x, u, c, out):
+    """Right-hand side of a linear model ``ẋ = A (x - x0) + B (u - u0)`` packed by :func:`build_linear_plant`."""
+    n = int(c[0])
+    a0, b0, x00 = 1, 1 + n * n, 1 + n * n + 2 * n
+    u00 = x00 + n
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += c[a0 + i * n + j] * (x[j] - c[x00 + j])
+        for j in range(2):
+            acc += c[b0 + i * 2 + j] * (u[j] - c[u00 + j])
+        out[i] = acc
+
+
+@jit
+def linear_jacobian(x, u, c, jac, jac_u):
+    """∂f/∂x = A and ∂f/∂u = B of :func:`linear_rhs`."""
+    n = int(c[0])
+    for i in range(n):
+        for j in range(n):
+            jac[i, j] = c[1 + i * n + j]
+        for j in range(2):
+            jac_u[i, j] = c[1 + n * n + i * 2 + j]
+
+
+@jit
 def friction_magnitude_scale(u, c):
     """f0 = β w_n² of eq. 2 at centrifugal acceleration u_2 = u[1] (normalised spool/s²)."""
     return c[C_FRIC] * u[1] * c[C_WN2]
@@ -217,12 +244,12 @@ class PlantModel:
     @property
     def smooth_rhs(self):
         """The compiled smooth right-hand side ``f(x, u, c, out)`` (no friction)."""
-        return rigid_rhs if self.kind == "rigid" else laminar_rhs
+        return {"rigid": rigid_rhs, "laminar": laminar_rhs, "linear": linear_rhs}[self.kind]
 
     @property
     def compiled_jacobian(self):
         """The compiled analytic Jacobian ``J(x, u, c, jac, jac_u)`` of :attr:`smooth_rhs`."""
-        return rigid_jacobian if self.kind == "rigid" else laminar_jacobian
+        return {"rigid": rigid_jacobian, "laminar": laminar_jacobian, "linear": linear_jacobian}[self.kind]
 
     def inputs(self, current_a: float) -> np.ndarray:
         """The input vector ``[i, u_2]`` for a valve current in A."""
@@ -295,8 +322,9 @@ class PlantModel:
             x[unknown] += step[:-1]
             u[0] += step[-1]
             if np.all(np.abs(step[:-1]) <= 1e-13 * (1.0 + np.abs(x[unknown]))):
-                break
-        return x, float(u[0])
+                return x, float(u[0])
+        raise SimulationError(f"no rest state found at y0 = {y0} m: Newton's method did not converge "
+                              "(is the load beyond the actuator's force, piston_area x supply pressure?)")
 
 
 def build_plant(params: ShakerParameters, kind: str = "rigid", friction: bool = True) -> PlantModel:
@@ -346,6 +374,21 @@ def build_plant(params: ShakerParameters, kind: str = "rigid", friction: bool = 
         c[C_CS] = 2.0 * box.damping_ratio * box.shear_stiffness / w1
         names = RIGID_STATES + tuple(f"{q}_{j}" for j in range(2, n + 1) for q in ("y", "y_dot"))
     return PlantModel(kind, params, c, len(names), names, friction)
+
+
+def build_linear_plant(params: ShakerParameters, a: np.ndarray, b: np.ndarray, x0: np.ndarray,
+                       u0: np.ndarray) -> PlantModel:
+    """A linear plant ``ẋ = A (x - x0) + B (u - u0)`` the simulator can run like the nonlinear ones.
+
+    Takes the matrices of :func:`shaketable.linearize.linearize` (rigid
+    layout of states, B columns ``[i, u_2]``); used to check the simulator
+    against an exact discrete-time computation. No friction.
+    """
+    n = a.shape[0]
+    if a.shape != (n, n) or b.shape != (n, 2) or len(x0) != n or len(u0) != 2:
+        raise ValueError("linear plant needs A (n x n), B (n x 2), x0 (n) and u0 (2)")
+    c = np.concatenate([[n], np.ravel(a), np.ravel(b), x0, u0]).astype(float)
+    return PlantModel("linear", params, c, n, RIGID_STATES[:n], False)
 
 
 def integrate_constant_input(

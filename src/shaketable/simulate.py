@@ -1,16 +1,21 @@
 """Sampled-data closed loop: discrete controller, zero-order hold, nonlinear plant.
 
-At each control sample ``t_k = k T_s`` the loop
+The loop advances on the grid of the reference, ``t_k = k dt``. Every
+``M = T_s / dt`` samples (``M = 1`` by default) the controller
 
 1. measures the table displacement (plus optional seeded white noise);
-2. runs the discrete controller ``u_k = C x_k + D [r_k, y_k]``,
-   ``x_{k+1} = A x_k + B [r_k, y_k]`` (every design of
-   :mod:`shaketable.controllers` has this form);
-3. adds the dither and the operating-point current, and limits the valve
+2. computes ``u = C x + D [r, y]``, ``x ← A x + B [r, y]`` (every design of
+   :mod:`shaketable.controllers` has this form), held in between (ZOH);
+
+and at every sample of the grid the valve amplifier
+
+3. adds the operating-point current and the dither, and limits the valve
    current to ±``current_limit`` (the time spent in the limit is reported,
    never hidden);
-4. holds that current constant (zero-order hold) while the continuous plant
-   is integrated to ``t_{k+1}``.
+4. holds that current while the continuous plant is integrated to ``t_{k+1}``.
+
+A slow controller (GPC at a few hundred Hz) is thus judged on the same fine
+grid, against the same reference, as a fast one.
 
 Integration between samples (:func:`simulate`, compiled with numba): ``m``
 classical Runge-Kutta 4 substeps of the *smooth* right-hand side, each
@@ -38,7 +43,9 @@ from ._jit import jit
 
 from .errors import SimulationError
 from .hydraulics import friction_level, friction_velocity_step
-from .plant import C_STRIB, C_VS, FRICTION_REGULARIZATION, PlantModel, friction_magnitude_scale, integrate_constant_input, laminar_rhs, rigid_rhs
+from .plant import C_STRIB, C_VS, FRICTION_REGULARIZATION, PlantModel, friction_magnitude_scale, integrate_constant_input, laminar_rhs, linear_rhs, rigid_rhs
+
+_KINDS = {"rigid": 0, "laminar": 1, "linear": 2}
 
 #: Largest ``h |λ|max`` of an RK4 substep (see module docstring).
 STEP_STIFFNESS = 1.0
@@ -92,8 +99,10 @@ def substeps_for(plant: PlantModel, sample_time_s: float) -> int:
 def _rhs(kind, x, u, c, out):
     if kind == 0:
         rigid_rhs(x, u, c, out)
-    else:
+    elif kind == 1:
         laminar_rhs(x, u, c, out)
+    else:
+        linear_rhs(x, u, c, out)
 
 
 @jit
@@ -135,8 +144,13 @@ def _freeze_spool(stuck, k):
 
 
 @jit
-def _closed_loop(kind, c, x0, u2, ac, bc, cc, dc, r, noise, extra_current, i_limit, ts, nsub, f0, hist):
-    """Compiled loop; ``hist`` (N x 7) receives y, ẏ, ÿ, p_L, x_v, i and saturation flag per sample."""
+def _closed_loop(kind, c, x0, u2, ac, bc, cc, dc, r, noise, extra_current, i_limit, dt, ratio, nsub, f0, hist):
+    """Compiled loop; ``hist`` (N x 7) receives y, ẏ, ÿ, p_L, x_v, i and a saturation flag per output sample.
+
+    The controller runs every ``ratio`` output samples of ``dt``; its command
+    is held in between, and the extra current (operating point + dither) is
+    added at every output sample, ahead of the current limit.
+    """
     n = x0.size
     x = x0.copy()
     xc = np.zeros(ac.shape[0])
@@ -144,24 +158,26 @@ def _closed_loop(kind, c, x0, u2, ac, bc, cc, dc, r, noise, extra_current, i_lim
     u = np.zeros(2)
     u[1] = u2
     k1, k2, k3, k4, xt = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    h = ts / nsub
+    h = dt / nsub
+    cmd = 0.0
     for k in range(r.size):
-        y_meas = x[0] + noise[k]
-        cmd = dc[0, 0] * r[k] + dc[0, 1] * y_meas
-        for j in range(xc.size):
-            cmd += cc[0, j] * xc[j]
+        if k % ratio == 0:
+            y_meas = x[0] + noise[k]
+            cmd = dc[0, 0] * r[k] + dc[0, 1] * y_meas
+            for j in range(xc.size):
+                cmd += cc[0, j] * xc[j]
+            for i in range(xc.size):
+                acc = bc[i, 0] * r[k] + bc[i, 1] * y_meas
+                for j in range(xc.size):
+                    acc += ac[i, j] * xc[j]
+                xc_new[i] = acc
+            xc[:] = xc_new
         current = cmd + extra_current[k]
         sat = 0.0
         if current > i_limit:
             current, sat = i_limit, 1.0
         elif current < -i_limit:
             current, sat = -i_limit, 1.0
-        for i in range(xc.size):
-            acc = bc[i, 0] * r[k] + bc[i, 1] * y_meas
-            for j in range(xc.size):
-                acc += ac[i, j] * xc[j]
-            xc_new[i] = acc
-        xc[:] = xc_new
         u[0] = current
         _rhs(kind, x, u, c, k1)
         hist[k, 0] = x[0]
@@ -175,8 +191,19 @@ def _closed_loop(kind, c, x0, u2, ac, bc, cc, dc, r, noise, extra_current, i_lim
             _rk4_friction_step(kind, x, u, c, h, f0, k1, k2, k3, k4, xt)
 
 
-def _loop_inputs(plant, controller, reference_m, noise_std_m, noise_seed, dither):
-    """Operating point, noise and extra current shared by both loop implementations."""
+@dataclass(frozen=True)
+class _LoopSetup:
+    r: np.ndarray
+    x0: np.ndarray
+    t: np.ndarray
+    dt: float
+    ratio: int
+    noise: np.ndarray
+    extra: np.ndarray
+
+
+def _loop_inputs(plant, controller, reference_m, sample_time_s, noise_std_m, noise_seed, dither) -> _LoopSetup:
+    """Checks, operating point, noise and extra current shared by both loop implementations."""
     r = np.ascontiguousarray(reference_m, dtype=float)
     if r.ndim != 1 or r.size < 2:
         raise SimulationError("reference must be a 1-D array of at least 2 samples")
@@ -188,13 +215,19 @@ def _loop_inputs(plant, controller, reference_m, noise_std_m, noise_seed, dither
             f"reference peak {np.max(np.abs(r)) * 1e3:.1f} mm exceeds the half stroke {half * 1e3:.1f} mm "
             "(actuator.stroke): scale the motion down or use a longer stroke"
         )
+    dt = float(controller.Ts_s if sample_time_s is None else sample_time_s)
+    ratio = int(round(controller.Ts_s / dt))
+    if ratio < 1 or abs(ratio * dt - controller.Ts_s) > 1e-9 * controller.Ts_s:
+        raise SimulationError(
+            f"the controller's sample time {controller.Ts_s:g} s must be a whole multiple of the reference's {dt:g} s"
+        )
     x0, i0 = plant.equilibrium(float(r[0]))
-    t = np.arange(r.size) * controller.Ts_s
+    t = np.arange(r.size) * dt
     noise = np.random.default_rng(noise_seed).normal(0.0, noise_std_m, r.size) if noise_std_m > 0 else np.zeros(r.size)
     extra = np.full(r.size, i0)
     if dither is not None:
         extra = extra + dither.current(t)
-    return r, x0, t, noise, extra
+    return _LoopSetup(r, x0, t, dt, ratio, noise, extra)
 
 
 def simulate(
@@ -202,6 +235,7 @@ def simulate(
     controller,
     reference_m: np.ndarray,
     *,
+    sample_time_s: float | None = None,
     noise_std_m: float = 0.0,
     noise_seed: int = 0,
     dither=None,
@@ -217,44 +251,49 @@ def simulate(
         Discrete controller with inputs ``[r, y]`` (m) and output the valve
         current (A), sample time ``Ts_s`` and ``current_limit_a``.
     reference_m : ndarray
-        Reference table displacement at the controller's samples, m (mid-stroke = 0).
+        Reference table displacement, m (mid-stroke = 0), sampled at ``sample_time_s``.
+    sample_time_s : float, optional
+        Sample time of the reference and of the returned histories, s; the
+        controller's ``Ts_s`` must be a whole multiple of it (a slow
+        controller is then judged on the same fine grid as a fast one).
+        Default: the controller's sample time.
     noise_std_m : float
         Standard deviation of white measurement noise on the displacement, m.
     noise_seed : int
         Seed of the noise generator.
     dither : Dither, optional
-        Additive valve-current dither (evaluated at the control samples).
+        Additive valve-current dither, produced by the valve amplifier: it is
+        evaluated at every output sample, not only at the controller's.
     substeps : int, optional
-        RK4 substeps per sample; default :func:`substeps_for`.
+        RK4 substeps per output sample; default :func:`substeps_for`.
     """
-    r, x0, t, noise, extra = _loop_inputs(plant, controller, reference_m, noise_std_m, noise_seed, dither)
-    nsub = substeps or substeps_for(plant, controller.Ts_s)
-    hist = np.empty((r.size, 7))
-    f0 = float(friction_magnitude_scale(plant.inputs(0.0), plant.coeffs))
-    kind = 0 if plant.kind == "rigid" else 1
+    setup = _loop_inputs(plant, controller, reference_m, sample_time_s, noise_std_m, noise_seed, dither)
+    nsub = substeps or substeps_for(plant, setup.dt)
+    hist = np.empty((setup.r.size, 7))
+    f0 = float(friction_magnitude_scale(plant.inputs(0.0), plant.coeffs)) if plant.friction else 0.0
     start = time.perf_counter()
-    _closed_loop(kind, plant.coeffs, x0, plant.u2, *_controller_arrays(controller), r, noise, extra,
-                 float(controller.current_limit_a), float(controller.Ts_s), nsub, f0, hist)
+    _closed_loop(_KINDS[plant.kind], plant.coeffs, setup.x0, plant.u2, *_controller_arrays(controller), setup.r,
+                 setup.noise, setup.extra, float(controller.current_limit_a), setup.dt, setup.ratio, nsub, f0, hist)
     wall = time.perf_counter() - start
-    return _result(plant, t, r, hist, wall, {"substeps": nsub, "integrator": "RK4 + exact friction (Strang)"})
+    return _result(plant, setup, hist, wall, {"substeps": nsub, "integrator": "RK4 + exact friction (Strang)"})
 
 
 def _controller_arrays(controller):
     return tuple(np.ascontiguousarray(np.atleast_2d(m), dtype=float) for m in (controller.A, controller.B, controller.C, controller.D))
 
 
-def _result(plant, t, r, hist, wall, info) -> SimulationResult:
+def _result(plant, setup: _LoopSetup, hist, wall, info) -> SimulationResult:
     dp = plant.params.supply.supply_pressure - plant.params.supply.tank_pressure
     y = hist[:, 0]
     if not np.all(np.isfinite(hist)):
         raise SimulationError("the closed loop diverged (non-finite state): the design is unstable on this plant")
     return SimulationResult(
-        t_s=t, reference_m=r, displacement_m=y, velocity_m_s=hist[:, 1], acceleration_m_s2=hist[:, 2],
+        t_s=setup.t, reference_m=setup.r, displacement_m=y, velocity_m_s=hist[:, 1], acceleration_m_s2=hist[:, 2],
         load_pressure_pa=hist[:, 3], spool=hist[:, 4], current_a=hist[:, 5],
         saturated_fraction=float(np.mean(hist[:, 6])),
         stroke_exceeded=bool(np.max(np.abs(y)) > plant.params.actuator.stroke / 2.0),
         pressure_exceeded_fraction=float(np.mean(np.abs(hist[:, 3]) > dp)),
-        wall_time_s=wall, info=info,
+        wall_time_s=wall, info={**info, "controller_ratio": setup.ratio},
     )
 
 
@@ -263,6 +302,7 @@ def simulate_ode(
     controller,
     reference_m: np.ndarray,
     *,
+    sample_time_s: float | None = None,
     method: str = "Radau",
     rtol: float = 1e-8,
     v_reg: float = FRICTION_REGULARIZATION,
@@ -275,22 +315,26 @@ def simulate_ode(
     Written independently of the compiled loop (plain Python), with the
     friction regularised by ``tanh(ẋ_v / v_reg)``; use a stiff method
     (Radau, LSODA) with friction on. ``method="RK45"`` is the analogue of the
-    paper's Simulink ODE45.
+    paper's Simulink ODE45. Arguments as :func:`simulate`.
     """
-    r, x, t, noise, extra = _loop_inputs(plant, controller, reference_m, noise_std_m, noise_seed, dither)
+    s = _loop_inputs(plant, controller, reference_m, sample_time_s, noise_std_m, noise_seed, dither)
     ac, bc, cc, dc = _controller_arrays(controller)
     xc = np.zeros(ac.shape[0])
-    hist = np.empty((r.size, 7))
+    x = s.x0
+    hist = np.empty((s.r.size, 7))
+    cmd = 0.0
     start = time.perf_counter()
-    for k in range(r.size):
-        e = np.array([r[k], x[0] + noise[k]])
-        cmd = float((cc @ xc + dc @ e)[0]) + extra[k]
-        current = float(np.clip(cmd, -controller.current_limit_a, controller.current_limit_a))
-        xc = ac @ xc + bc @ e
+    for k in range(s.r.size):
+        if k % s.ratio == 0:
+            e = np.array([s.r[k], x[0] + s.noise[k]])
+            cmd = float((cc @ xc + dc @ e)[0])
+            xc = ac @ xc + bc @ e
+        wanted = cmd + s.extra[k]
+        current = float(np.clip(wanted, -controller.current_limit_a, controller.current_limit_a))
         hist[k] = (x[0], x[1], plant.rhs(0.0, x, plant.inputs(current), v_reg)[1], x[2], x[3], current,
-                   float(current != cmd))
-        sol = integrate_constant_input(plant, x, current, (t[k], t[k] + controller.Ts_s), method=method,
+                   float(current != wanted))
+        sol = integrate_constant_input(plant, x, current, (s.t[k], s.t[k] + s.dt), method=method,
                                        rtol=rtol, v_reg=v_reg)
         x = sol.y[:, -1]
     wall = time.perf_counter() - start
-    return _result(plant, t, r, hist, wall, {"integrator": f"solve_ivp {method}, rtol {rtol:g}"})
+    return _result(plant, s, hist, wall, {"integrator": f"solve_ivp {method}, rtol {rtol:g}"})

@@ -1,0 +1,124 @@
+"""The sampled-data closed-loop simulator against independent computations."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+
+from shaketable.controllers import design_gpc_rst, design_lqg_ltr
+from shaketable.errors import SimulationError
+from shaketable.linearize import linearize
+from shaketable.params import default_parameters
+from shaketable.plant import build_linear_plant, build_plant
+from shaketable.simulate import simulate, simulate_ode, substeps_for
+
+DESIGNS = {"lqg-ltr": design_lqg_ltr, "gpc-rst": design_gpc_rst}
+
+
+@pytest.fixture(scope="module")
+def params10():
+    return default_parameters().at_g(10)
+
+
+@pytest.fixture(scope="module", params=sorted(DESIGNS))
+def controller10(request, params10):
+    return DESIGNS[request.param](params10)
+
+
+def chirp_reference(ts: float, duration: float, amp: float = 2e-3, f0: float = 2.0, f1: float = 40.0):
+    """A smooth swept sine starting at rest (m), sampled at ts."""
+    t = np.arange(0.0, duration, ts)
+    ramp = np.minimum(t / (0.2 * duration), 1.0) ** 2
+    phase = 2 * np.pi * (f0 * t + 0.5 * (f1 - f0) / duration * t**2)
+    return amp * ramp * np.sin(phase)
+
+
+def discrete_loop_response(lin, ctrl, r):
+    """Exact samples of the loop: plant ZOH-discretised by python-control, closed with the controller."""
+    plant = control.c2d(control.ss(lin.A, lin.B[:, [0]], lin.C, 0), ctrl.Ts_s, method="zoh")
+    ad, bd, cp = plant.A, plant.B, plant.C
+    ac, bc, cc, dc = (np.atleast_2d(m) for m in (ctrl.A, ctrl.B, ctrl.C, ctrl.D))
+    n, m = ad.shape[0], ac.shape[0]
+    # u = cc xc + dc_r r + dc_y cp x
+    a_cl = np.block([[ad + bd @ dc[:, [1]] @ cp, bd @ cc], [bc[:, [1]] @ cp, ac]])
+    b_cl = np.vstack([bd @ dc[:, [0]], bc[:, [0]]])
+    c_cl = np.hstack([cp, np.zeros((1, m))])
+    loop = control.ss(a_cl, b_cl, c_cl, 0, ctrl.Ts_s)
+    resp = control.forced_response(loop, T=np.arange(r.size) * ctrl.Ts_s, U=r, X0=np.zeros(n + m))
+    return np.ravel(resp.outputs)
+
+
+def test_linear_plant_matches_exact_discrete_loop(params10, controller10):
+    lin = linearize(params10)
+    plant = build_linear_plant(params10, lin.A, lin.B, lin.x0, lin.u0)
+    r = chirp_reference(controller10.Ts_s, 0.3, amp=1e-4)
+    # RK4 substeps of h |λ|max <= 0.05: its error (~(h λ)^5 / 120 a step) is far below the tolerance.
+    res = simulate(plant, controller10, r, substeps=20 * substeps_for(plant, controller10.Ts_s))
+    assert res.saturated_fraction == 0.0
+    exact = discrete_loop_response(lin, controller10, r)
+    assert np.max(np.abs(res.displacement_m - exact)) < 1e-6 * np.max(np.abs(exact))
+
+
+@pytest.mark.parametrize("kind", ["rigid", "laminar"])
+@pytest.mark.parametrize("friction", [False, True])
+def test_compiled_loop_agrees_with_solve_ivp(params10, kind, friction):
+    ctrl = design_lqg_ltr(params10)
+    plant = build_plant(params10, kind, friction=friction)
+    r = chirp_reference(ctrl.Ts_s, 0.06)
+    fast = simulate(plant, ctrl, r)
+    ref = simulate_ode(plant, ctrl, r, method="Radau", rtol=1e-8, v_reg=1e-4)
+    peak = np.max(np.abs(ref.displacement_m))
+    # Stated tolerance: 1e-4 of the peak without friction, 1e-2 with it (first-order stick-slip events).
+    tol = 1e-2 if friction else 1e-4
+    assert np.max(np.abs(fast.displacement_m - ref.displacement_m)) < tol * peak
+
+
+def test_friction_result_does_not_depend_on_step_size(params10):
+    ctrl = design_lqg_ltr(params10)
+    plant = build_plant(params10, "rigid", friction=True)
+    r = chirp_reference(ctrl.Ts_s, 0.2)
+    m = substeps_for(plant, ctrl.Ts_s)
+    coarse = simulate(plant, ctrl, r, substeps=m)
+    fine = simulate(plant, ctrl, r, substeps=8 * m)
+    assert np.max(np.abs(coarse.displacement_m - fine.displacement_m)) < 1e-2 * np.max(np.abs(fine.displacement_m))
+
+
+@pytest.mark.parametrize("name", sorted(DESIGNS))
+@pytest.mark.parametrize("g", [1.0, 10.0, 40.0])
+def test_zero_steady_state_error_to_a_step(name, g):
+    params = default_parameters().at_g(g)
+    ctrl = DESIGNS[name](params)
+    n = int(0.4 / ctrl.Ts_s)
+    r = np.full(n, 1e-3)
+    r[: n // 10] = np.linspace(0.0, 1e-3, n // 10)  # a steep but feasible ramp to 1 mm
+    res = simulate(build_plant(params, "rigid", friction=False), ctrl, r)
+    assert abs(res.displacement_m[-1] - 1e-3) < 1e-3 * 1e-3
+    assert np.ptp(res.displacement_m[-n // 10:]) < 1e-6
+
+
+def test_current_limit_is_applied_and_reported(params10):
+    ctrl = design_lqg_ltr(params10)
+    r = np.full(int(0.05 / ctrl.Ts_s), 0.02)  # a 20 mm step: far beyond the valve's flow
+    r[0] = 0.0
+    res = simulate(build_plant(params10), ctrl, r)
+    assert np.max(np.abs(res.current_a)) <= ctrl.current_limit_a * (1 + 1e-12)
+    assert res.saturated_fraction > 0.05
+
+
+def test_reference_beyond_the_stroke_is_refused(params10):
+    ctrl = design_lqg_ltr(params10)
+    r = np.linspace(0.0, 0.06, 100)  # 60 mm > 50 mm half stroke
+    with pytest.raises(SimulationError, match="half stroke"):
+        simulate(build_plant(params10), ctrl, r)
+
+
+def test_noise_is_seeded(params10):
+    ctrl = design_lqg_ltr(params10)
+    r = chirp_reference(ctrl.Ts_s, 0.02)
+    plant = build_plant(params10)
+    a = simulate(plant, ctrl, r, noise_std_m=1e-6, noise_seed=3)
+    b = simulate(plant, ctrl, r, noise_std_m=1e-6, noise_seed=3)
+    c = simulate(plant, ctrl, r, noise_std_m=1e-6, noise_seed=4)
+    assert np.array_equal(a.displacement_m, b.displacement_m)
+    assert not np.array_equal(a.displacement_m, c.displacement_m)
