@@ -259,6 +259,8 @@ def _parse_entry(key: str, entry: Any, meta: dict, origin: str):
     extra = sorted(set(entry) - {"value", "unit", "source"})
     if extra:
         raise ParameterError(f"{origin}: {key}: unknown field {extra[0]!r} (use value, unit, source)")
+    if not isinstance(entry.get("source", ""), str):
+        raise ParameterError(f"{origin}: {key}: source must be a string")
     value, unit, dimension = entry["value"], entry["unit"], meta["dimension"]
     test, reason = _RULES[meta["rule"]]
     if dimension == "choice":

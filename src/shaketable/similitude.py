@@ -85,8 +85,8 @@ def angular_velocity(g_level: float, radius_m: float) -> float:
 
 def g_level(angular_velocity_rad_s: float, radius_m: float) -> float:
     """g-level N = ω² R / g of a centrifuge spinning at ω (rad/s) at radius R (m) (eq. 1)."""
-    if radius_m <= 0.0:
-        raise ValueError(f"radius_m must be positive, got {radius_m}")
+    if not math.isfinite(radius_m) or radius_m <= 0.0:
+        raise ValueError(f"radius_m must be a positive finite number, got {radius_m}")
     return angular_velocity_rad_s**2 * radius_m / STANDARD_GRAVITY
 
 

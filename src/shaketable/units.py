@@ -13,6 +13,8 @@ for, which is how a parameter file with a wrong unit is rejected.
 
 from __future__ import annotations
 
+from .errors import ShaketableError
+
 #: Standard acceleration of gravity, m/s² (CGPM 1901, exact).
 STANDARD_GRAVITY = 9.80665
 
@@ -44,7 +46,7 @@ UNITS: dict[str, dict[str, float]] = {
 }
 
 
-class UnitError(ValueError):
+class UnitError(ShaketableError):
     """A unit that is unknown or that does not fit the quantity."""
 
 

@@ -1,9 +1,11 @@
 """The ``shaketable`` command line.
 
 Each sub-command lives in a module of this package next to the part of the
-library it drives. Errors raised for bad input (:class:`~shaketable.errors.ShaketableError`)
-and unreadable files end the command with a one-line message on stderr and a
-non-zero exit status, never a traceback.
+library it drives, imported only when that command runs (so ``shaketable
+params`` does not load the controller or simulation stack). Errors raised
+for bad input (:class:`~shaketable.errors.ShaketableError`) and unreadable
+files end the command with a one-line message on stderr and a non-zero exit
+status, never a traceback.
 """
 
 from __future__ import annotations
@@ -15,10 +17,27 @@ import click
 
 from ..errors import ShaketableError
 
-_COMMAND_MODULES = ("params", "linearize", "figure", "record", "design", "simulate", "paper")
+#: Command name -> module of this package defining ``command``.
+COMMANDS = {
+    "params": "params",
+    "linearize": "linearize",
+    "figure": "figure",
+    "record": "record",
+    "design": "design",
+    "simulate": "simulate",
+    "paper": "paper",
+}
 
 
 class _Group(click.Group):
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return list(COMMANDS)
+
+    def get_command(self, ctx: click.Context, name: str):
+        if name not in COMMANDS:
+            return None
+        return importlib.import_module(f"{__name__}.{COMMANDS[name]}").command
+
     def invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
@@ -31,13 +50,3 @@ class _Group(click.Group):
 @click.version_option(package_name="shaketable")
 def main() -> None:
     """Design and simulate the control system of a centrifuge shaking table."""
-
-
-for _name in _COMMAND_MODULES:
-    try:
-        _module = importlib.import_module(f"{__name__}.{_name}")
-    except ModuleNotFoundError as _exc:  # a command whose module is not written yet
-        if _exc.name != f"{__name__}.{_name}":
-            raise
-        continue
-    main.add_command(_module.command)

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
-import numpy as np
-
 from ..params import ShakerParameters, load_parameters
+from ..serialization import dumps
 
 param_file_option = click.option(
     "--file", "param_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
@@ -27,17 +25,6 @@ def parameters(param_file: Path | None, g_level: float | None = None) -> ShakerP
     return params if g_level is None else params.at_g(g_level)
 
 
-def _jsonable(obj):
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
-
-
 def echo_json(data) -> None:
-    """Print ``data`` as indented JSON (numpy arrays become lists; inf/nan become null)."""
-    text = json.dumps(data, indent=2, default=_jsonable, allow_nan=True)
-    click.echo(text.replace("NaN", "null").replace("Infinity", "null"))
+    """Print ``data`` as indented, strict JSON (:func:`shaketable.serialization.dumps`)."""
+    click.echo(dumps(data))
