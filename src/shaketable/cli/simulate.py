@@ -1,0 +1,109 @@
+"""``shaketable simulate``: one closed-loop run on a record (or the synthetic motion)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from ..controllers import Dither, design_gpc_rst, design_lqg_ltr
+from ..errors import SimulationError
+from ..figures.run import draw_run
+from ..figures.style import save_csv
+from ..metrics import run_metrics
+from ..motion import PAPER_EARTHQUAKES, load_record, paper_record, prepare_reference, process, synthetic_record
+from ..plant import build_plant
+from ..simulate import simulate
+from ..study import control_effort
+from .options import echo_json, g_option, json_option, out_option, param_file_option, parameters
+
+DESIGNS = {"lqg-ltr": design_lqg_ltr, "gpc-rst": design_gpc_rst}
+
+
+def _record(source: str, component, units, dt_s):
+    if source == "synthetic":
+        return synthetic_record()
+    if source.lower() in PAPER_EARTHQUAKES and not Path(source).exists():
+        return paper_record(source.lower())
+    return load_record(source, component=component, units=units, dt_s=dt_s)
+
+
+@click.command("simulate")
+@click.argument("record")
+@click.option("--controller", type=click.Choice(sorted(DESIGNS)), default="lqg-ltr", show_default=True)
+@g_option
+@click.option("--time-scale", type=float, default=None, help="Time compression N_t (default: the g-level, Table 1).")
+@click.option("--length-scale", type=float, default=None, help="Displacement reduction N_L (default: the time scale).")
+@click.option("--peak-mm", type=float, default=None,
+              help="Normalise the reference to this peak displacement, mm (instead of --length-scale).")
+@click.option("--friction/--no-friction", default=True, show_default=True, help="Valve friction of eq. 2.")
+@click.option("--dither", "dither_amplitude_ma", type=float, default=0.0, show_default=True,
+              help="Dither amplitude on the valve current, mA (0: no dither).")
+@click.option("--dither-frequency", type=float, default=150.0, show_default=True, help="Dither frequency, Hz.")
+@click.option("--dither-waveform", type=click.Choice(["sine", "square", "triangle"]), default="sine", show_default=True)
+@click.option("--noise-um", type=float, default=0.0, show_default=True,
+              help="RMS measurement noise on the displacement, micrometres.")
+@click.option("--output-rate", "output_rate_hz", type=float, default=5000.0, show_default=True,
+              help="Rate of the reference and of the output histories, Hz (the controller's rate must divide it).")
+@click.option("--model", "kind", type=click.Choice(["rigid", "laminar"]), default="rigid", show_default=True)
+@click.option("--component", default=None, help="Channel: 1-based column or a catalogued name (e.g. EW).")
+@click.option("--units", default=None, help="Acceleration units of a column file: g, m/s2, cm/s2.")
+@click.option("--dt", "dt_s", type=float, default=None, help="Time step of a single-column file, s.")
+@param_file_option
+@out_option
+@json_option
+def command(record, controller, g_level, time_scale, length_scale, peak_mm, friction, dither_amplitude_ma,
+            dither_frequency, dither_waveform, noise_um, output_rate_hz, kind, component, units, dt_s, param_file, out_dir, as_json):
+    """Simulate the closed loop tracking RECORD (a file, a paper earthquake name, or 'synthetic').
+
+    The record is processed, scaled to model scale (Table 1: time and
+    displacement divided by the time scale, default the g-level), and tracked
+    by the chosen controller on the nonlinear plant. Writes the time
+    histories (CSV) and a plot to --out, prints the metrics.
+    """
+    params = parameters(param_file, g_level)
+    g = params.centrifuge.g_level
+    ctrl = DESIGNS[controller](params)
+    motion = process(_record(record, component, units, dt_s))
+    n_t = time_scale if time_scale is not None else (g if g >= 1 else 1.0)
+    amplitude = 1.0
+    if peak_mm is not None:
+        if length_scale is not None:
+            raise SimulationError("give either --peak-mm or --length-scale, not both")
+        length_scale, amplitude = 1.0, peak_mm * 1e-3 / motion.pgd_m
+    dt = 1.0 / output_rate_hz
+    ref = prepare_reference(motion, g_level=g, time_scale=n_t, length_scale=length_scale,
+                            amplitude_scale=amplitude, sample_time_s=dt)
+    dither = Dither(dither_waveform, dither_amplitude_ma * 1e-3, dither_frequency) if dither_amplitude_ma > 0 else None
+    res = simulate(build_plant(params, kind, friction=friction), ctrl, ref.disp_m, sample_time_s=dt,
+                   noise_std_m=noise_um * 1e-6, dither=dither)
+    metrics = {**run_metrics(res.t_s, res.reference_m, res.displacement_m, band_hz=ref.band_hz),
+               **control_effort(res.current_a, dt)}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files = [save_csv(out_dir / "simulation.csv", res.columns()), *draw_run(res, out_dir / "simulation.png")]
+    summary = {
+        "metrics": metrics, "simulated_time_s": res.simulated_time_s, "wall_time_s": res.wall_time_s,
+        "real_time_factor": res.simulated_time_s / res.wall_time_s if res.wall_time_s > 0 else None,
+        "controller": controller, "controller_ts_s": ctrl.Ts_s, "g_level": g, "model": kind, "friction": friction,
+        "dither": None if dither is None else {"waveform": dither_waveform, "amplitude_a": dither.amplitude_a,
+                                               "frequency_hz": dither_frequency},
+        "reference": {"time_scale": ref.time_scale, "length_scale": ref.length_scale,
+                      "amplitude_scale": ref.amplitude_scale, "peak_displacement_m": ref.peak_disp_m,
+                      "peak_velocity_m_s": ref.peak_vel_m_s, "peak_acceleration_m_s2": ref.peak_acc_m_s2,
+                      "band_hz": list(ref.band_hz)},
+        "saturated_fraction": res.saturated_fraction, "stroke_exceeded": res.stroke_exceeded,
+        "pressure_exceeded_fraction": res.pressure_exceeded_fraction, "substeps": res.info.get("substeps"),
+        "files": [str(f) for f in files],
+    }
+    if as_json:
+        echo_json(summary)
+        return
+    click.echo(f"{controller.upper()} at {g:g} g, {kind} model, friction {'on' if friction else 'off'}: "
+               f"{res.simulated_time_s:.2f} s simulated in {res.wall_time_s:.3f} s "
+               f"({summary['real_time_factor']:.0f}x real time)")
+    for key in ("index_eq17", "nrmse", "peak_error_m", "delay_s", "rs_ratio", "fourier_ratio", "current_rms_a",
+                "current_tv_a"):
+        click.echo(f"  {key:16s} {metrics[key]:.4g}")
+    click.echo(f"  saturated        {res.saturated_fraction:.1%}")
+    for f in files:
+        click.echo(str(f))

@@ -1,0 +1,110 @@
+"""Figures 5 and 6 of the paper's study.
+
+Figure 5: valve current of both controllers over part of a Table 2 record
+(the paper used Umbria; here Umbria when a file is given, otherwise Long
+Valley / Mammoth Lakes). Figure 6: spectrum magnitude of the reference and
+of the output, Mexico City record, at the g-levels of Table 3 (LQG-LTR).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..params import ShakerParameters
+from .style import save_csv, save_figure
+
+
+def draw_figure5(hists: dict, out_dir: Path, window_s: float = 5.0) -> list[Path]:
+    """Control signals of both controllers on the first Table 2 record available."""
+    import matplotlib.pyplot as plt
+
+    from ..study import CONTROLLERS
+
+    record = next((r for r in ("umbria", "mammoth") if all(("table2", r, k) in hists for k in CONTROLLERS)), None)
+    if record is None:
+        return []
+    first = hists[("table2", record, CONTROLLERS[0])]
+    # Window on the strongest part: centred on the reference's peak velocity.
+    t, w = first["t_s"], first["reference_m"]
+    k_peak = int(np.argmax(np.abs(np.gradient(w))))
+    sel = np.abs(t - t[k_peak]) <= window_s / 2
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    data = {"t_s": t[sel]}
+    axes[0].plot(t[sel], w[sel] * 1e3, "k", lw=1, label="reference")
+    for k in CONTROLLERS:
+        h = hists[("table2", record, k)]
+        # Controllers may run at different rates: interpolate onto the first one's samples.
+        y = np.interp(t[sel], h["t_s"], h["displacement_m"])
+        i = np.interp(t[sel], h["t_s"], h["current_a"])
+        axes[0].plot(t[sel], y * 1e3, lw=0.8, label=f"output, {k.upper()}")
+        axes[1].plot(t[sel], i * 1e3, lw=0.8, label=k.upper())
+        data[f"displacement_{k}_m"] = y
+        data[f"current_{k}_a"] = i
+    data["reference_m"] = w[sel]
+    axes[0].set_ylabel("displacement (mm)")
+    axes[1].set_ylabel("valve current (mA)")
+    axes[1].set_xlabel("time (s)")
+    axes[0].set_title(f"Figure 5: control signal, {record} record, 0 g")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    return [save_figure(fig, out_dir / "figure5.png"), save_csv(out_dir / "figure5.csv", data)]
+
+
+def draw_figure6(hists: dict, out_dir: Path) -> list[Path]:
+    """|W(f)| and |Y(f)| of the Table 3 cases (LQG-LTR), on log axes."""
+    import matplotlib.pyplot as plt
+
+    from ..motion import fourier_amplitude
+
+    keys = [k for k in hists if k[0] == "table3" and k[2] == "lqg-ltr"]
+    if not keys:
+        return []
+    fig, ax = plt.subplots(figsize=(8, 5))
+    paths = []
+    for j, key in enumerate(keys):
+        h = hists[key]
+        dt = h["t_s"][1] - h["t_s"][0]
+        f, aw = fourier_amplitude(h["reference_m"], dt)
+        _, ay = fourier_amplitude(h["displacement_m"], dt)
+        keep = f > 0
+        line, = ax.loglog(f[keep], aw[keep], lw=0.8, label=f"reference {key[1]}")
+        ax.loglog(f[keep], ay[keep], "--", color=line.get_color(), lw=0.8, label=f"output {key[1]}")
+        stride = max(1, keep.sum() // 4000)
+        name = key[1].replace(" ", "_").replace("/", "÷").replace("(", "").replace(")", "")
+        paths.append(save_csv(out_dir / f"figure6_{j + 1}_{name}.csv",
+                              {"f_hz": f[keep][::stride], "reference_amplitude_m_s": aw[keep][::stride],
+                               "output_amplitude_m_s": ay[keep][::stride]}))
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("Fourier amplitude of displacement (m s)")
+    ax.set_title("Figure 6: spectrum of reference and output, Mexico City, LQG-LTR")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    return [save_figure(fig, out_dir / "figure6.png")] + paths
+
+
+def _figure_from_cases(out_dir: Path, params: ShakerParameters, which: str, draw) -> list[Path]:
+    from ..motion import records_dir
+    from ..study import _FIGURE_CASES, StudySettings, load_motions, paper_cases, run_case
+
+    settings = StudySettings()
+    motions, _ = load_motions(records_dir(), None, settings)
+    hists = {}
+    for case in paper_cases():
+        key = (case.table, case.column, case.controller)
+        if _FIGURE_CASES.get(key) == which and case.record in motions:
+            _, res = run_case(case, params, motions[case.record], settings)
+            hists[key] = res.columns()
+    return draw(hists, out_dir)
+
+
+def figure5(out_dir: Path, params: ShakerParameters) -> list[Path]:
+    """Run the Table 2 cases Figure 5 needs and draw it."""
+    return _figure_from_cases(out_dir, params, "figure5", draw_figure5)
+
+
+def figure6(out_dir: Path, params: ShakerParameters) -> list[Path]:
+    """Run the Table 3 cases Figure 6 needs and draw it."""
+    return _figure_from_cases(out_dir, params, "figure6", draw_figure6)

@@ -1,0 +1,121 @@
+"""Tables of the paper's study: Markdown (ours beside the paper's, with verdicts) and CSV."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+from .study import CONTROLLERS, PAPER_INDEX
+
+TITLES = {
+    "table2": "Table 2. Performance without centrifugal acceleration (0 g, no time compression)",
+    "table3": "Table 3. Mexico City 1985, different centrifugal accelerations, no valve friction",
+    "table4": "Table 4. Mexico City 1985, different centrifugal accelerations, with valve friction",
+}
+
+#: Extra columns of every table (the metrics the paper lacks and the control effort).
+EXTRA = (("nrmse", "NRMSE", "{:.3g}"), ("rs_ratio", "PSA ratio", "{:.3f}"), ("peak_error_m", "peak err (mm)", "{:.3g}"),
+         ("delay_s", "delay (ms)", "{:.3g}"), ("current_rms_a", "i RMS (mA)", "{:.3g}"),
+         ("current_tv_a", "i total variation (A)", "{:.3g}"), ("saturated_fraction", "saturated", "{:.1%}"))
+_SCALE = {"peak_error_m": 1e3, "delay_s": 1e3, "current_rms_a": 1e3}
+
+
+def _cell(rows, column, controller):
+    return next((r for r in rows if r["column"] == column and r["controller"] == controller), None)
+
+
+def _fmt(value, spec="{:.3g}"):
+    return "n/a" if value is None else spec.format(value)
+
+
+def verdicts(table: str, rows: list[dict]) -> list[str]:
+    """Whether our results keep the paper's orderings in ``table`` (one sentence each)."""
+    cols = list(PAPER_INDEX[table])
+    ours = {(r["column"], r["controller"]): r.get("index_eq17") for r in rows}
+    paper = {(c, k): PAPER_INDEX[table][c][k] for c in cols for k in CONTROLLERS}
+    out = []
+    avail = [c for c in cols if all(ours.get((c, k)) is not None for k in CONTROLLERS)]
+    for c in avail:
+        p_win = min(CONTROLLERS, key=lambda k: paper[(c, k)])
+        o_win = min(CONTROLLERS, key=lambda k: ours[(c, k)])
+        out.append(f"{c}: paper's better controller {p_win.upper()}, ours {o_win.upper()} — "
+                   + ("ordering kept." if p_win == o_win else "ordering NOT kept."))
+    if table in ("table3", "table4"):
+        trend = cols if table == "table3" else cols[:2]
+        for k in CONTROLLERS:
+            seq = [ours.get((c, k)) for c in trend]
+            if None in seq:
+                continue
+            p_up = all(paper[(a, k)] < paper[(b, k)] for a, b in zip(trend, trend[1:]))
+            o_up = all(x < y for x, y in zip(seq, seq[1:]))
+            out.append(f"{k.upper()}: the index {'grows' if p_up else 'does not grow'} from {trend[0]} to {trend[-1]} "
+                       f"in the paper, ours {'grows' if o_up else 'does not grow'} — "
+                       + ("kept." if p_up == o_up else "NOT kept."))
+    if table == "table4":
+        for k in CONTROLLERS:
+            a, b = ours.get((cols[1], k)), ours.get((cols[2], k))
+            if a is None or b is None:
+                continue
+            out.append(f"{k.upper()}: dither lowers the index in the paper ({paper[(cols[1], k)]:.3g} → "
+                       f"{paper[(cols[2], k)]:.3g}); ours {a:.3g} → {b:.3g} — " + ("kept." if b < a else "NOT kept."))
+    return out
+
+
+def markdown_table(table: str, rows: list[dict]) -> str:
+    """One table of the study as Markdown: eq. 17 index (paper | ours), extra metrics, verdicts."""
+    cols = list(PAPER_INDEX[table])
+    lines = [f"## {TITLES[table]}", ""]
+    head = "| Controller | " + " | ".join(f"{_label(rows, c)} paper | ours" for c in cols) + " |"
+    lines += [head, "|" + "---|" * (1 + 2 * len(cols))]
+    for k in CONTROLLERS:
+        cells = []
+        for c in cols:
+            r = _cell(rows, c, k)
+            cells += [f"{PAPER_INDEX[table][c][k]:.4g}", _fmt(r and r.get("index_eq17"), "{:.4g}")]
+        lines.append(f"| {k.upper()} | " + " | ".join(cells) + " |")
+    lines += ["", "Eq. 17 index in m² s (our reading of its symbols: `shaketable.metrics.index_eq17`). "
+              "Absolute values are not comparable with the paper's, whose amplitudes and FFT scaling are "
+              "unknown; orderings are.", ""]
+    lines += ["| Case | Controller | " + " | ".join(h for _, h, _ in EXTRA) + " |", "|" + "---|" * (2 + len(EXTRA))]
+    for r in rows:
+        if r.get("index_eq17") is None:
+            lines.append(f"| {r['column']} | {r['controller'].upper()} | " + " | ".join("n/a" for _ in EXTRA) + " |")
+            continue
+        vals = [_fmt(None if r.get(key) is None else r[key] * _SCALE.get(key, 1.0), spec) for key, _, spec in EXTRA]
+        lines.append(f"| {r['column']} | {r['controller'].upper()} | " + " | ".join(vals) + " |")
+    lines += ["", "Orderings:", ""] + [f"- {v}" for v in verdicts(table, rows)]
+    notes = sorted({r["note"] for r in rows if r.get("note")})
+    if notes:
+        lines += [""] + [f"- {n}" for n in notes]
+    return "\n".join(lines) + "\n"
+
+
+def _label(rows, column):
+    r = next((r for r in rows if r["column"] == column), None)
+    return r.get("record_label", column) if r and r["table"] == "table2" else column
+
+
+def write_tables(summary: dict, out_dir: Path) -> list[Path]:
+    """Write ``tables.md`` and one CSV per table; returns the files."""
+    files = []
+    parts = ["# The paper's study, reproduced by shaketable", ""]
+    settings = summary.get("settings", {})
+    parts.append(f"Every reference is normalised to a peak displacement of "
+                 f"{settings.get('peak_displacement_m', float('nan')) * 1e3:g} mm (the paper: \"the same magnitude "
+                 f"in all cases\"); plant model: {settings.get('model')}; records: {settings.get('records')}.")
+    for name, note in summary.get("notes", {}).items():
+        parts.append(f"\n**{name}**: {note}")
+    parts.append("")
+    for table in ("table2", "table3", "table4"):
+        rows = summary[table]
+        parts.append(markdown_table(table, rows))
+        path = out_dir / f"{table}.csv"
+        keys = sorted({k for r in rows for k in r})
+        with path.open("w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=keys)
+            writer.writeheader()
+            writer.writerows(rows)
+        files.append(path)
+    md = out_dir / "tables.md"
+    md.write_text("\n".join(parts))
+    return [md] + files
