@@ -55,7 +55,7 @@ def test_gains_equal_independent_riccati_solutions(default, g, placement):
     np.testing.assert_allclose(d.G, gg, rtol=0, atol=0)
     t = _balanced(aa)
     ti = 1.0 / t
-    a_s, b_s, c_s, g_s = ti[:, None] * aa * t[None, :], ti[:, None] * ba, ca * t[None, :], ti[:, None] * gg
+    a_s, c_s, g_s = ti[:, None] * aa * t[None, :], ca * t[None, :], ti[:, None] * gg
     # Kalman filter through python-control, with G passed explicitly (lqe(sys, ...) would take G = B).
     l_s, _, _ = control.lqe(a_s, g_s, c_s, np.array([[d.q]]), np.array([[1.0]]))
     kf_scaled, ref_scaled = d.Kf / d.scale[:, None], t[:, None] * l_s / d.scale[:, None]

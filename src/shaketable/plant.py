@@ -419,12 +419,11 @@ def integrate_constant_input(
     u = model.inputs(current_a)
     if atol is None:
         atol = default_atol(model)
-    jac = None
+    options = {}
     if method in ("Radau", "BDF", "LSODA"):
-        def jac(t, x):
-            return model.jacobian(x, u, v_reg)[0]
+        options["jac"] = lambda t, x: model.jacobian(x, u, v_reg)[0]
     sol = solve_ivp(lambda t, x: model.rhs(t, x, u, v_reg), t_span, x0, method=method, t_eval=t_eval,
-                    rtol=rtol, atol=atol, jac=jac)
+                    rtol=rtol, atol=atol, **options)
     if not sol.success:
         raise RuntimeError(f"solve_ivp ({method}) failed: {sol.message}")
     return sol

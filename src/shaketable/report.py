@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
+from .motion import PAPER_EARTHQUAKES
 from .study import CONTROLLERS, PAPER_INDEX
 
 TITLES = {
@@ -15,9 +16,9 @@ TITLES = {
 
 #: Extra columns of every table (the metrics the paper lacks and the control effort).
 EXTRA = (("nrmse", "NRMSE", "{:.3g}"), ("rs_ratio", "PSA ratio", "{:.3f}"), ("peak_error_m", "peak err (mm)", "{:.3g}"),
-         ("delay_s", "delay (ms)", "{:.3g}"), ("current_rms_a", "i RMS (mA)", "{:.3g}"),
-         ("current_tv_a", "i total variation (A)", "{:.3g}"), ("saturated_fraction", "saturated", "{:.1%}"))
-_SCALE = {"peak_error_m": 1e3, "delay_s": 1e3, "current_rms_a": 1e3}
+         ("delay_s", "delay (ms)", "{:.3g}"), ("command_rms_a", "u RMS (mA)", "{:.3g}"),
+         ("command_tv_a", "u total variation (A)", "{:.3g}"), ("saturated_fraction", "saturated", "{:.1%}"))
+_SCALE = {"peak_error_m": 1e3, "delay_s": 1e3, "command_rms_a": 1e3}
 
 
 def _cell(rows, column, controller):
@@ -38,8 +39,8 @@ def verdicts(table: str, rows: list[dict]) -> list[str]:
     for c in avail:
         p_win = min(CONTROLLERS, key=lambda k: paper[(c, k)])
         o_win = min(CONTROLLERS, key=lambda k: ours[(c, k)])
-        out.append(f"{c}: paper's better controller {p_win.upper()}, ours {o_win.upper()} — "
-                   + ("ordering kept." if p_win == o_win else "ordering NOT kept."))
+        line = f"{c}: paper's better controller {p_win.upper()}, ours {o_win.upper()} — "
+        out.append(line + ("ordering kept." if p_win == o_win else "ordering NOT kept: " + _why(rows, c, o_win)))
     if table in ("table3", "table4"):
         trend = cols if table == "table3" else cols[:2]
         for k in CONTROLLERS:
@@ -59,6 +60,22 @@ def verdicts(table: str, rows: list[dict]) -> list[str]:
             out.append(f"{k.upper()}: dither lowers the index in the paper ({paper[(cols[1], k)]:.3g} → "
                        f"{paper[(cols[2], k)]:.3g}); ours {a:.3g} → {b:.3g} — " + ("kept." if b < a else "NOT kept."))
     return out
+
+
+def _why(rows: list[dict], column: str, winner: str) -> str:
+    """Why our eq. 17 winner differs from the paper's, from the other metrics of the same cells."""
+    cell = {k: _cell(rows, column, k) for k in CONTROLLERS}
+    other = next(k for k in CONTROLLERS if k != winner)
+    w, o = cell[winner], cell[other]
+    if o["nrmse"] < w["nrmse"]:
+        return (f"eq. 17 compares spectral magnitudes only, so {winner.upper()}'s delay "
+                f"({w['delay_s'] * 1e3:.3g} ms against {o['delay_s'] * 1e3:.3g} ms) costs it nothing there; "
+                f"in the time domain {other.upper()} tracks better (NRMSE {o['nrmse']:.3g} against {w['nrmse']:.3g}).")
+    bw = {k: cell[k].get("closed_loop_bandwidth_hz") for k in CONTROLLERS}
+    bw_text = "" if None in bw.values() else (
+        f", with closed-loop bandwidths {bw[winner]:.3g} Hz against {bw[other]:.3g} Hz")
+    return (f"our {winner.upper()} design is also better in the time domain (NRMSE {w['nrmse']:.3g} against "
+            f"{o['nrmse']:.3g}){bw_text}; the paper's designs are not given in enough detail to match.")
 
 
 def markdown_table(table: str, rows: list[dict]) -> str:
@@ -92,7 +109,7 @@ def markdown_table(table: str, rows: list[dict]) -> str:
 
 def _label(rows, column):
     r = next((r for r in rows if r["column"] == column), None)
-    return r.get("record_label", column) if r and r["table"] == "table2" else column
+    return PAPER_EARTHQUAKES[column].label if r and r["table"] == "table2" else column
 
 
 def write_tables(summary: dict, out_dir: Path) -> list[Path]:
@@ -104,7 +121,7 @@ def write_tables(summary: dict, out_dir: Path) -> list[Path]:
                  f"{settings.get('peak_displacement_m', float('nan')) * 1e3:g} mm (the paper: \"the same magnitude "
                  f"in all cases\"); plant model: {settings.get('model')}; records: {settings.get('records')}.")
     for name, note in summary.get("notes", {}).items():
-        parts.append(f"\n**{name}**: {note}")
+        parts.append(f"\n**{PAPER_EARTHQUAKES[name].label}**: {note}")
     parts.append("")
     for table in ("table2", "table3", "table4"):
         rows = summary[table]

@@ -23,9 +23,9 @@ wrapped by Strang splitting in half-steps of the valve friction (eq. 2)
 applied exactly (:func:`~shaketable.hydraulics.friction_velocity_step`).
 The friction is set-valued at zero spool velocity (stiction); the split
 step treats it as such, so no regularisation and no step-size dependent
-chattering enter. ``m`` is chosen so that ``h |λ|max ≤ 1`` for the fastest
-eigenvalue of the linearised plant (RK4's stability limit is 2.78), which
-for the laminar box is its highest plate mode.
+chattering enter. ``m`` is chosen so that ``h |λ|max ≤`` :data:`STEP_STIFFNESS`
+for the fastest eigenvalue of the linearised plant, which for the laminar box
+is its highest plate mode.
 
 :func:`simulate_ode` runs the same loop with :func:`scipy.integrate.solve_ivp`
 between samples (any method; friction regularised by tanh): the reference
@@ -47,8 +47,12 @@ from .plant import C_STRIB, C_VS, FRICTION_REGULARIZATION, PlantModel, friction_
 
 _KINDS = {"rigid": 0, "laminar": 1, "linear": 2}
 
-#: Largest ``h |λ|max`` of an RK4 substep (see module docstring).
-STEP_STIFFNESS = 1.0
+#: Largest ``h |λ|max`` of an RK4 substep. RK4 is stable up to 2.83 on the imaginary
+#: axis; 2 keeps a margin for any damping of the fastest mode. The fastest modes (the
+#: laminar box's top plate modes, 4 kHz) are far above any reference and barely excited:
+#: against Radau (rtol 1e-8) the table displacement differs by 1e-6 of its peak at 2
+#: and 5e-8 at 1, for twice the cost (benchmarks/bench_simulate.py, tests/test_simulate.py).
+STEP_STIFFNESS = 2.0
 
 
 @dataclass(frozen=True)
@@ -56,7 +60,9 @@ class SimulationResult:
     """Time histories of a closed-loop run, sampled at the control instants t_k.
 
     All SI: displacement m, velocity m/s, acceleration m/s², pressure Pa,
-    spool opening normalised (1 = rated), current A.
+    spool opening normalised (1 = rated), current A. ``current_a`` is the
+    valve current (command + operating-point current + dither, limited);
+    ``command_a`` the controller's output alone.
     """
 
     t_s: np.ndarray
@@ -67,6 +73,7 @@ class SimulationResult:
     load_pressure_pa: np.ndarray
     spool: np.ndarray
     current_a: np.ndarray
+    command_a: np.ndarray
     saturated_fraction: float
     stroke_exceeded: bool
     pressure_exceeded_fraction: float
@@ -84,6 +91,7 @@ class SimulationResult:
             "t_s": self.t_s, "reference_m": self.reference_m, "displacement_m": self.displacement_m,
             "velocity_m_s": self.velocity_m_s, "acceleration_m_s2": self.acceleration_m_s2,
             "load_pressure_pa": self.load_pressure_pa, "spool": self.spool, "current_a": self.current_a,
+            "command_a": self.command_a,
         }
 
 
@@ -145,7 +153,8 @@ def _freeze_spool(stuck, k):
 
 @jit
 def _closed_loop(kind, c, x0, u2, ac, bc, cc, dc, r, noise, extra_current, i_limit, dt, ratio, nsub, f0, hist):
-    """Compiled loop; ``hist`` (N x 7) receives y, ẏ, ÿ, p_L, x_v, i and a saturation flag per output sample.
+    """Compiled loop; ``hist`` (N x 8) receives y, ẏ, ÿ, p_L, x_v, i, a saturation flag and the
+    controller's command per output sample.
 
     The controller runs every ``ratio`` output samples of ``dt``; its command
     is held in between, and the extra current (operating point + dither) is
@@ -187,6 +196,7 @@ def _closed_loop(kind, c, x0, u2, ac, bc, cc, dc, r, noise, extra_current, i_lim
         hist[k, 4] = x[3]
         hist[k, 5] = current
         hist[k, 6] = sat
+        hist[k, 7] = cmd
         for _ in range(nsub):
             _rk4_friction_step(kind, x, u, c, h, f0, k1, k2, k3, k4, xt)
 
@@ -269,7 +279,7 @@ def simulate(
     """
     setup = _loop_inputs(plant, controller, reference_m, sample_time_s, noise_std_m, noise_seed, dither)
     nsub = substeps or substeps_for(plant, setup.dt)
-    hist = np.empty((setup.r.size, 7))
+    hist = np.empty((setup.r.size, 8))
     f0 = float(friction_magnitude_scale(plant.inputs(0.0), plant.coeffs)) if plant.friction else 0.0
     start = time.perf_counter()
     _closed_loop(_KINDS[plant.kind], plant.coeffs, setup.x0, plant.u2, *_controller_arrays(controller), setup.r,
@@ -289,7 +299,7 @@ def _result(plant, setup: _LoopSetup, hist, wall, info) -> SimulationResult:
         raise SimulationError("the closed loop diverged (non-finite state): the design is unstable on this plant")
     return SimulationResult(
         t_s=setup.t, reference_m=setup.r, displacement_m=y, velocity_m_s=hist[:, 1], acceleration_m_s2=hist[:, 2],
-        load_pressure_pa=hist[:, 3], spool=hist[:, 4], current_a=hist[:, 5],
+        load_pressure_pa=hist[:, 3], spool=hist[:, 4], current_a=hist[:, 5], command_a=hist[:, 7],
         saturated_fraction=float(np.mean(hist[:, 6])),
         stroke_exceeded=bool(np.max(np.abs(y)) > plant.params.actuator.stroke / 2.0),
         pressure_exceeded_fraction=float(np.mean(np.abs(hist[:, 3]) > dp)),
@@ -321,7 +331,7 @@ def simulate_ode(
     ac, bc, cc, dc = _controller_arrays(controller)
     xc = np.zeros(ac.shape[0])
     x = s.x0
-    hist = np.empty((s.r.size, 7))
+    hist = np.empty((s.r.size, 8))
     cmd = 0.0
     start = time.perf_counter()
     for k in range(s.r.size):
@@ -332,7 +342,7 @@ def simulate_ode(
         wanted = cmd + s.extra[k]
         current = float(np.clip(wanted, -controller.current_limit_a, controller.current_limit_a))
         hist[k] = (x[0], x[1], plant.rhs(0.0, x, plant.inputs(current), v_reg)[1], x[2], x[3], current,
-                   float(current != wanted))
+                   float(current != wanted), cmd)
         sol = integrate_constant_input(plant, x, current, (s.t[k], s.t[k] + s.dt), method=method,
                                        rtol=rtol, v_reg=v_reg)
         x = sol.y[:, -1]

@@ -150,15 +150,16 @@ def _controller(params: ShakerParameters, name: str, lqg: LqgLtrSettings, gpc: G
     return design_gpc_rst(params, dataclasses.replace(gpc, lam=gpc.lam * lambda_factor, lam_si=lam_si))
 
 
-def control_effort(current_a: np.ndarray, dt_s: float) -> dict[str, float]:
-    """RMS (A), total variation (A) and mean slew rate (A/s) of the valve current.
+def control_effort(command_a: np.ndarray, dt_s: float) -> dict[str, float]:
+    """RMS (A), total variation (A) and mean slew rate (A/s) of a control signal.
 
-    The total variation ``Σ|i_{k+1} − i_k|`` measures how busy the signal is
-    (the paper's argument from Fig. 5 about the valve's life).
+    Applied to the controller's command (without dither and operating-point
+    current). The total variation ``Σ|i_{k+1} − i_k|`` measures how busy the
+    signal is (the paper's argument from Fig. 5 about the valve's life).
     """
-    tv = float(np.sum(np.abs(np.diff(current_a))))
-    return {"current_rms_a": float(np.sqrt(np.mean(current_a**2))), "current_tv_a": tv,
-            "current_slew_a_s": tv / (dt_s * max(current_a.size - 1, 1))}
+    tv = float(np.sum(np.abs(np.diff(command_a))))
+    return {"command_rms_a": float(np.sqrt(np.mean(command_a**2))), "command_tv_a": tv,
+            "command_slew_a_s": tv / (dt_s * max(command_a.size - 1, 1))}
 
 
 def run_case(case: StudyCase, params: ShakerParameters, motion, settings: StudySettings) -> tuple[dict, SimulationResult]:
@@ -175,7 +176,7 @@ def run_case(case: StudyCase, params: ShakerParameters, motion, settings: StudyS
         dither = settings.dither or friction_dither(p, dt)
     res = simulate(plant, controller, ref.disp_m, sample_time_s=dt, noise_std_m=settings.noise_std_m, dither=dither)
     metrics = run_metrics(res.t_s, res.reference_m, res.displacement_m, band_hz=ref.band_hz)
-    row = {**dataclasses.asdict(case), **metrics, **control_effort(res.current_a, dt),
+    row = {**dataclasses.asdict(case), **metrics, **control_effort(res.command_a, dt),
            "saturated_fraction": res.saturated_fraction, "stroke_exceeded": res.stroke_exceeded,
            "controller_ts_s": controller.Ts_s, "simulated_time_s": res.simulated_time_s,
            "wall_time_s": res.wall_time_s, "record_label": PAPER_EARTHQUAKES[case.record].label,
@@ -192,7 +193,7 @@ def _worker(args):
     hist = None
     if keep:
         hist = {"t_s": res.t_s, "reference_m": res.reference_m, "displacement_m": res.displacement_m,
-                "current_a": res.current_a}
+                "command_a": res.command_a}
     return row, hist
 
 

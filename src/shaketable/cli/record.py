@@ -129,12 +129,10 @@ def _stem(record: Record, file, paper, seed) -> str:
 
 def plot_record(processed: ProcessedMotion, out_dir: Path, stem: str) -> list[Path]:
     """Write ``<stem>-histories.png`` and ``<stem>-spectra.png``; return their paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
+    from ..figures.style import save_figure
     from ..motion.spectra import fourier_amplitude, response_spectrum, smoothed
     from ..units import STANDARD_GRAVITY
 
@@ -160,10 +158,7 @@ def plot_record(processed: ProcessedMotion, out_dir: Path, stem: str) -> list[Pa
     for ax in axes:
         ax.grid(True, lw=0.3)
     fig.suptitle(title, fontsize=10)
-    path = out_dir / f"{stem}-histories.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    paths.append(path)
+    paths.append(save_figure(fig, out_dir / f"{stem}-histories.png"))
 
     fig, (ax_f, ax_r) = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
     f, amp = fourier_amplitude(processed.acc_m_s2, processed.dt_s)
@@ -185,8 +180,5 @@ def plot_record(processed: ProcessedMotion, out_dir: Path, stem: str) -> list[Pa
     ax_r.set_ylabel("PSA, 5 % damping (g)")
     ax_r.grid(True, which="both", lw=0.3)
     fig.suptitle(title, fontsize=10)
-    path = out_dir / f"{stem}-spectra.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    paths.append(path)
+    paths.append(save_figure(fig, out_dir / f"{stem}-spectra.png"))
     return paths

@@ -78,7 +78,7 @@ def command(record, controller, g_level, time_scale, length_scale, peak_mm, fric
     res = simulate(build_plant(params, kind, friction=friction), ctrl, ref.disp_m, sample_time_s=dt,
                    noise_std_m=noise_um * 1e-6, dither=dither)
     metrics = {**run_metrics(res.t_s, res.reference_m, res.displacement_m, band_hz=ref.band_hz),
-               **control_effort(res.current_a, dt)}
+               **control_effort(res.command_a, dt)}
     out_dir.mkdir(parents=True, exist_ok=True)
     files = [save_csv(out_dir / "simulation.csv", res.columns()), *draw_run(res, out_dir / "simulation.png")]
     summary = {
@@ -101,8 +101,8 @@ def command(record, controller, g_level, time_scale, length_scale, peak_mm, fric
     click.echo(f"{controller.upper()} at {g:g} g, {kind} model, friction {'on' if friction else 'off'}: "
                f"{res.simulated_time_s:.2f} s simulated in {res.wall_time_s:.3f} s "
                f"({summary['real_time_factor']:.0f}x real time)")
-    for key in ("index_eq17", "nrmse", "peak_error_m", "delay_s", "rs_ratio", "fourier_ratio", "current_rms_a",
-                "current_tv_a"):
+    for key in ("index_eq17", "nrmse", "peak_error_m", "delay_s", "rs_ratio", "fourier_ratio", "command_rms_a",
+                "command_tv_a"):
         click.echo(f"  {key:16s} {metrics[key]:.4g}")
     click.echo(f"  saturated        {res.saturated_fraction:.1%}")
     for f in files:

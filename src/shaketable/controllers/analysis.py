@@ -34,7 +34,8 @@ from scipy.optimize import brentq
 
 from ..errors import DesignError
 from ..params import ShakerParameters
-from .base import DiscreteController, jsonable
+from ..serialization import plain
+from .base import DiscreteController
 from .model import design_plant
 
 #: Lowest frequency of every margin/bandwidth search, rad/s.
@@ -266,7 +267,7 @@ class Analysis:
 
     def as_dict(self) -> dict:
         """JSON-ready dict (infinite margins become ``None`` in JSON)."""
-        return jsonable(self)
+        return plain(self)
 
     @property
     def has_margins(self) -> bool:

@@ -21,44 +21,19 @@ reader. Infinite numbers are written as ``null``; complex numbers as
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
 from ..errors import DesignError
+from ..serialization import dumps, plain
 
 #: Names of the controller inputs, in order.
 CONTROLLER_INPUTS = ("reference_m", "measured_displacement_m")
 #: Name of the controller output.
 CONTROLLER_OUTPUT = "valve_current_a"
-
-
-def jsonable(value: Any) -> Any:
-    """Convert arrays, numpy scalars, complex values, dataclasses and infinities to JSON types."""
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    if isinstance(value, dict):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        if np.iscomplexobj(value):
-            return {"re": jsonable(value.real), "im": jsonable(value.imag)}
-        return jsonable(value.tolist())
-    if isinstance(value, (complex, np.complexfloating)):
-        return {"re": jsonable(value.real), "im": jsonable(value.imag)}
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        v = float(value)
-        return v if math.isfinite(v) else None
-    return value
 
 
 @dataclass(frozen=True)
@@ -135,19 +110,19 @@ class DiscreteController:
 
     def as_dict(self) -> dict:
         """The JSON-ready content: design quantities plus the controller matrices."""
-        out = dict(jsonable(self.design))
+        out = dict(plain(self.design))
         out["name"] = self.name
         out["Ts_s"] = float(self.Ts_s)
         out["current_limit_a"] = float(self.current_limit_a)
         out["controller"] = {
-            "A": jsonable(self.A), "B": jsonable(self.B), "C": jsonable(self.C), "D": jsonable(self.D),
+            "A": plain(self.A), "B": plain(self.B), "C": plain(self.C), "D": plain(self.D),
             "inputs": list(CONTROLLER_INPUTS), "output": CONTROLLER_OUTPUT,
         }
         return out
 
     def to_json(self, indent: int | None = 2) -> str:
         """JSON text of :meth:`as_dict` (strict JSON: no NaN or Infinity)."""
-        return json.dumps(self.as_dict(), indent=indent, allow_nan=False)
+        return dumps(self.as_dict(), indent)
 
     @classmethod
     def from_json(cls, text: str) -> DiscreteController:

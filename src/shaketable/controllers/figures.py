@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..figures.style import save_csv, save_figure
 from ..params import ShakerParameters
 from .analysis import frequency_response
 from .lqg_ltr import LqgLtrSettings, continuous_design
@@ -34,20 +35,6 @@ def _settings(opts: dict) -> LqgLtrSettings:
 def _grid(opts: dict) -> np.ndarray:
     w = opts.get("w")
     return np.logspace(0, 4.5, 600) if w is None else np.asarray(w, dtype=float)
-
-
-def _write_csv(path: Path, header: list[str], columns: list[np.ndarray]) -> None:
-    np.savetxt(path, np.column_stack(columns), delimiter=",", header=",".join(header), comments="", fmt="%.10g")
-
-
-def _axes():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7.0, 4.5), dpi=120)
-    return plt, fig, ax
 
 
 def figure3(out_dir, params: ShakerParameters, **opts) -> list[Path]:
@@ -75,11 +62,11 @@ def figure3(out_dir, params: ShakerParameters, **opts) -> list[Path]:
     s = np.abs(frequency_response(s_sys, w))
     t = np.abs(frequency_response(t_sys, w))
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    csv = out / "figure3.csv"
-    _write_csv(csv, ["omega_rad_s", "frequency_hz", "abs_S", "abs_T", "S_db", "T_db"],
-               [w, w / (2 * math.pi), s, t, 20 * np.log10(s), 20 * np.log10(t)])
-    plt, fig, ax = _axes()
+    csv = save_csv(out / "figure3.csv", {"omega_rad_s": w, "frequency_hz": w / (2 * math.pi), "abs_S": s,
+                                          "abs_T": t, "S_db": 20 * np.log10(s), "T_db": 20 * np.log10(t)})
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.0, 4.5))
     ax.semilogx(w, 20 * np.log10(s), label="S(s) = 1/(1 + G K_f)")
     ax.semilogx(w, 20 * np.log10(t), label="T(s) = G K_f/(1 + G K_f)")
     target = 2 * math.pi * settings.target_bandwidth_hz
@@ -91,11 +78,7 @@ def figure3(out_dir, params: ShakerParameters, **opts) -> list[Path]:
     ax.set_title(f"Kalman filter loop, {params.centrifuge.g_level:g} g (q = {design.q:.4g})")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(loc="lower left")
-    png = out / "figure3.png"
-    fig.tight_layout()
-    fig.savefig(png)
-    plt.close(fig)
-    return [png, csv]
+    return [save_figure(fig, out / "figure3.png"), csv]
 
 
 def figure4(out_dir, params: ShakerParameters, rhos=FIGURE4_RHOS, **opts) -> list[Path]:
@@ -129,11 +112,12 @@ def figure4(out_dir, params: ShakerParameters, rhos=FIGURE4_RHOS, **opts) -> lis
             kalman = np.abs(frequency_response(design.kalman_loop(), w))
         loops.append(np.abs(frequency_response(design.loop(), w)))
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    csv = out / "figure4.csv"
-    _write_csv(csv, ["omega_rad_s", "frequency_hz", "abs_G_Kf"] + [f"abs_G_K_rho_{r:g}" for r in rhos],
-               [w, w / (2 * math.pi), kalman] + loops)
-    plt, fig, ax = _axes()
+    columns = {"omega_rad_s": w, "frequency_hz": w / (2 * math.pi), "abs_G_Kf": kalman}
+    columns.update({f"abs_G_K_rho_{r:g}": mag for r, mag in zip(rhos, loops)})
+    csv = save_csv(out / "figure4.csv", columns)
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.0, 4.5))
     ax.loglog(w, kalman, "k", lw=2.0, label="G K_f (Kalman loop)")
     for rho, mag in zip(rhos, loops):
         ax.loglog(w, mag, ls="--", label=f"G K, rho = {rho:g} m²/A²")
@@ -144,8 +128,4 @@ def figure4(out_dir, params: ShakerParameters, rhos=FIGURE4_RHOS, **opts) -> lis
     ax.set_title(f"Loop transfer recovery, {params.centrifuge.g_level:g} g")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(loc="lower left", fontsize=8)
-    png = out / "figure4.png"
-    fig.tight_layout()
-    fig.savefig(png)
-    plt.close(fig)
-    return [png, csv]
+    return [save_figure(fig, out / "figure4.png"), csv]

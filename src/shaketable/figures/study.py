@@ -37,14 +37,14 @@ def draw_figure5(hists: dict, out_dir: Path, window_s: float = 5.0) -> list[Path
         h = hists[("table2", record, k)]
         # Controllers may run at different rates: interpolate onto the first one's samples.
         y = np.interp(t[sel], h["t_s"], h["displacement_m"])
-        i = np.interp(t[sel], h["t_s"], h["current_a"])
+        i = np.interp(t[sel], h["t_s"], h["command_a"])
         axes[0].plot(t[sel], y * 1e3, lw=0.8, label=f"output, {k.upper()}")
         axes[1].plot(t[sel], i * 1e3, lw=0.8, label=k.upper())
         data[f"displacement_{k}_m"] = y
-        data[f"current_{k}_a"] = i
+        data[f"command_{k}_a"] = i
     data["reference_m"] = w[sel]
     axes[0].set_ylabel("displacement (mm)")
-    axes[1].set_ylabel("valve current (mA)")
+    axes[1].set_ylabel("controller command (mA)")
     axes[1].set_xlabel("time (s)")
     axes[0].set_title(f"Figure 5: control signal, {record} record, 0 g")
     for ax in axes:
@@ -54,34 +54,37 @@ def draw_figure5(hists: dict, out_dir: Path, window_s: float = 5.0) -> list[Path
 
 
 def draw_figure6(hists: dict, out_dir: Path) -> list[Path]:
-    """|W(f)| and |Y(f)| of the Table 3 cases (LQG-LTR), on log axes."""
+    """|W(f)| and |Y(f)| of the Table 3 cases (LQG-LTR), one panel a case, 1/6-octave smoothed."""
     import matplotlib.pyplot as plt
 
-    from ..motion import fourier_amplitude
+    from ..motion.spectra import fourier_amplitude, smoothed
 
     keys = [k for k in hists if k[0] == "table3" and k[2] == "lqg-ltr"]
     if not keys:
         return []
-    fig, ax = plt.subplots(figsize=(8, 5))
+    fig, axes = plt.subplots(len(keys), 1, figsize=(8, 2.6 * len(keys)), sharex=True, squeeze=False)
     paths = []
-    for j, key in enumerate(keys):
+    for j, (ax, key) in enumerate(zip(axes[:, 0], keys)):
         h = hists[key]
         dt = h["t_s"][1] - h["t_s"][0]
         f, aw = fourier_amplitude(h["reference_m"], dt)
         _, ay = fourier_amplitude(h["displacement_m"], dt)
-        keep = f > 0
-        line, = ax.loglog(f[keep], aw[keep], lw=0.8, label=f"reference {key[1]}")
-        ax.loglog(f[keep], ay[keep], "--", color=line.get_color(), lw=0.8, label=f"output {key[1]}")
-        stride = max(1, keep.sum() // 4000)
+        keep = (f > 0) & (f <= 1000.0)
+        f, aw, ay = f[keep], smoothed(f[keep], aw[keep], 1 / 6), smoothed(f[keep], ay[keep], 1 / 6)
+        ax.loglog(f, aw, "k", lw=1.0, label="reference")
+        ax.loglog(f, ay, "C1--", lw=1.0, label="output")
+        ax.set_ylim(aw.max() * 1e-6, aw.max() * 3)
+        ax.set_title(key[1], fontsize=9)
+        ax.set_ylabel("|F{d}| (m s)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8, loc="lower left")
+        stride = max(1, f.size // 4000)
         name = key[1].replace(" ", "_").replace("/", "÷").replace("(", "").replace(")", "")
         paths.append(save_csv(out_dir / f"figure6_{j + 1}_{name}.csv",
-                              {"f_hz": f[keep][::stride], "reference_amplitude_m_s": aw[keep][::stride],
-                               "output_amplitude_m_s": ay[keep][::stride]}))
-    ax.set_xlabel("frequency (Hz)")
-    ax.set_ylabel("Fourier amplitude of displacement (m s)")
-    ax.set_title("Figure 6: spectrum of reference and output, Mexico City, LQG-LTR")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+                              {"f_hz": f[::stride], "reference_amplitude_m_s": aw[::stride],
+                               "output_amplitude_m_s": ay[::stride]}))
+    axes[-1, 0].set_xlabel("frequency (Hz)")
+    fig.suptitle("Figure 6: spectrum magnitude of reference and output, Mexico City, LQG-LTR", fontsize=10)
     return [save_figure(fig, out_dir / "figure6.png")] + paths
 
 

@@ -1,10 +1,17 @@
-"""Shared output helpers of the figures: one place for the PNG and CSV conventions."""
+"""Shared output helpers of the figures: one place for the PNG and CSV conventions.
+
+Figures are files, never windows: matplotlib's non-interactive Agg backend
+is selected here, before any pyplot import of the package.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import matplotlib
 import numpy as np
+
+matplotlib.use("Agg")
 
 
 def save_figure(fig, path: Path) -> Path:
@@ -12,7 +19,8 @@ def save_figure(fig, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:
+        fig.tight_layout()
     fig.savefig(path, dpi=150)
     plt.close(fig)
     return path

@@ -1,0 +1,129 @@
+"""The paper's study: its cases, its summary, its tables and verdicts."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from shaketable.motion import PAPER_EARTHQUAKES, process, synthetic_record
+from shaketable.params import default_parameters
+from shaketable.report import markdown_table, verdicts
+from shaketable.study import CONTROLLERS, PAPER_INDEX, StudySettings, control_effort, paper_cases, run_case, run_study
+
+REQUIRED = ("controller", "record", "g_level", "time_scale", "friction", "dither", "index_eq17", "nrmse",
+            "paper_index_eq17")
+
+
+def test_cases_cover_every_published_cell_once():
+    cases = paper_cases()
+    cells = {(c.table, c.column, c.controller) for c in cases}
+    published = {(t, col, k) for t, cols in PAPER_INDEX.items() for col, ks in cols.items() for k in ks}
+    assert cells == published and len(cases) == len(published) == 18
+    for c in cases:
+        assert c.paper_index_eq17 == PAPER_INDEX[c.table][c.column][c.controller]
+
+
+def test_cases_follow_the_paper():
+    by = {(c.table, c.column, c.controller): c for c in paper_cases()}
+    # Table 2: no centrifugal acceleration, no compression.
+    assert all(c.g_level == 0 and c.time_scale == 1 for c in by.values() if c.table == "table2")
+    # Table 3: Mexico, no friction; w(t/20) at 20 g.
+    t3 = by[("table3", "w(t/20) ap=20g", "lqg-ltr")]
+    assert (t3.record, t3.g_level, t3.time_scale, t3.friction) == ("mexico", 20.0, 20.0, False)
+    # Table 4: friction, dither in the last column, GPC's lambda divided by 10.
+    t4 = by[("table4", "w(t/10) ap=10g +Dither", "gpc-rst")]
+    assert (t4.friction, t4.dither, t4.lambda_factor, t4.time_scale) == (True, True, 0.1, 10.0)
+    assert by[("table4", "w(t/10) ap=10g", "lqg-ltr")].lambda_factor == 1.0
+
+
+def test_control_effort_of_a_sine():
+    dt, f, amp = 1e-4, 5.0, 2e-3
+    t = np.arange(0.0, 2.0 + dt / 2, dt)
+    u = amp * np.sin(2 * np.pi * f * t)
+    e = control_effort(u, dt)
+    assert e["command_rms_a"] == pytest.approx(amp / np.sqrt(2), rel=1e-3)
+    assert e["command_tv_a"] == pytest.approx(4 * amp * f * 2.0, rel=1e-3)  # 4 A per cycle
+    assert e["command_slew_a_s"] == pytest.approx(4 * amp * f, rel=1e-3)
+
+
+def test_dither_lowers_the_friction_error_at_10g():
+    """Table 4's claim on our plant: dither against the valve friction improves tracking."""
+    params = default_parameters()
+    settings = StudySettings(synthetic_duration_s=8.0)
+    motion = process(synthetic_record(seed=2, duration_s=8.0))
+    case = next(c for c in paper_cases() if c.table == "table4" and c.controller == "lqg-ltr"
+                and c.column == "w(t/10) ap=10g")
+    dithered = next(c for c in paper_cases() if c.table == "table4" and c.controller == "lqg-ltr" and c.dither)
+    plain, _ = run_case(case, params, motion, settings)
+    with_dither, res = run_case(dithered, params, motion, settings)
+    assert with_dither["nrmse"] < plain["nrmse"]
+    assert with_dither["dither_amplitude_a"] > 0
+    assert np.max(np.abs(res.reference_m)) == pytest.approx(settings.peak_displacement_m, rel=0.05)
+
+
+@pytest.fixture(scope="module")
+def synthetic_study(tmp_path_factory):
+    out = tmp_path_factory.mktemp("study")
+    summary = run_study(default_parameters(), None, out, settings=StudySettings(synthetic_duration_s=6.0),
+                        jobs=2, progress=False)
+    return out, summary
+
+
+def test_summary_has_every_cell(synthetic_study):
+    out, summary = synthetic_study
+    on_disk = json.loads((out / "summary.json").read_text())
+    for table, cols in PAPER_INDEX.items():
+        rows = on_disk[table]
+        assert {(r["column"], r["controller"]) for r in rows} == {(c, k) for c in cols for k in CONTROLLERS}
+        for r in rows:
+            assert all(key in r for key in REQUIRED)
+            assert r["index_eq17"] > 0 and np.isfinite(r["nrmse"])
+    assert set(on_disk["notes"]) == set(PAPER_EARTHQUAKES)  # every motion is labelled synthetic
+    assert all("synthetic" in n for n in on_disk["notes"].values())
+
+
+def test_study_writes_tables_and_figures(synthetic_study):
+    out, summary = synthetic_study
+    for name in ("tables.md", "table2.csv", "table3.csv", "table4.csv", "figure5.png", "figure6.png",
+                 "figure5.csv"):
+        assert (out / name).stat().st_size > 0
+    md = (out / "tables.md").read_text()
+    assert md.count("Orderings:") == 3 and "synthetic" in md
+    for value in (3.34e-13, 7.923e-10, 1.315e-10):  # the paper's numbers stand beside ours
+        assert f"{value:.4g}" in md
+
+
+def _rows(table, values, nrmse=None):
+    rows = []
+    for (col, k), v in values.items():
+        rows.append({"table": table, "column": col, "controller": k, "index_eq17": v,
+                     "nrmse": (nrmse or {}).get((col, k), 0.1), "delay_s": 1e-3,
+                     "closed_loop_bandwidth_hz": 30.0})
+    return rows
+
+
+def test_verdicts_detect_kept_and_broken_orderings():
+    cols = list(PAPER_INDEX["table3"])
+    # Same ordering as the paper: LQG better everywhere, both growing with compression.
+    good = {(c, "lqg-ltr"): 10.0**j for j, c in enumerate(cols)}
+    good.update({(c, "gpc-rst"): 2 * 10.0**j for j, c in enumerate(cols)})
+    text = verdicts("table3", _rows("table3", good))
+    assert all(line.endswith("kept.") and "NOT" not in line for line in text)
+    # GPC better in the first column, and a falling LQG index: both reported as not kept.
+    bad = dict(good)
+    bad[(cols[0], "gpc-rst")] = 0.5
+    bad[(cols[2], "lqg-ltr")] = 0.01
+    text = verdicts("table3", _rows("table3", bad, nrmse={(cols[0], "lqg-ltr"): 0.01}))
+    assert sum("NOT kept" in line for line in text) == 2  # column 1 ordering; LQG trend
+    assert any("spectral magnitudes only" in line for line in text)  # the eq. 17 vs NRMSE explanation
+
+
+def test_markdown_marks_missing_cells():
+    rows = _rows("table2", {("mammoth", k): 1e-12 for k in CONTROLLERS})
+    rows += [{"table": "table2", "column": "umbria", "controller": k, "index_eq17": None, "nrmse": None,
+              "note": "not available: no Umbria record"} for k in CONTROLLERS]
+    md = markdown_table("table2", rows)
+    assert "n/a" in md and "not available: no Umbria record" in md
+    assert PAPER_EARTHQUAKES["umbria"].label in md
