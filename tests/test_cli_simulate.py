@@ -28,6 +28,16 @@ def test_simulate_synthetic_json(runner, tmp_path):
     assert (tmp_path / "simulation.csv").stat().st_size > 0 and (tmp_path / "simulation.png").stat().st_size > 0
 
 
+def test_compensation_improves_tracking(runner, tmp_path):
+    nrmse = {}
+    for flag in ([], ["--compensate"]):
+        res = runner.invoke(main, ["simulate", "synthetic", "--g", "20", "--no-friction", "--out", str(tmp_path),
+                                   "--json"] + flag)
+        assert res.exit_code == 0, res.output
+        nrmse[bool(flag)] = json.loads(res.output)["metrics"]["nrmse"]
+    assert nrmse[True] < 0.5 * nrmse[False]
+
+
 def test_simulate_peak_normalisation(runner, tmp_path):
     res = runner.invoke(main, ["simulate", "synthetic", "--g", "10", "--peak-mm", "3", "--no-friction",
                                "--out", str(tmp_path), "--json"])

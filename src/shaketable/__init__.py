@@ -9,7 +9,7 @@ reference → controller ↔ plant → metrics → tables/figures):
 - the shaker: :func:`load_parameters`, :func:`default_parameters`,
   :func:`build_plant`, :func:`linearize`;
 - controllers: :func:`design_lqg_ltr`, :func:`design_gpc_rst`, :func:`analyze`,
-  :class:`Dither`;
+  :class:`Dither`, :func:`compensate_reference` (offline inverse, beyond the paper);
 - the closed loop: :func:`simulate` (compiled), :func:`simulate_ode` (solve_ivp);
 - metrics: :func:`index_eq17`, :func:`run_metrics`;
 - the paper's study: :func:`run_study`.
@@ -20,8 +20,10 @@ from .controllers import (
     DiscreteController,
     Dither,
     GpcSettings,
+    InverseSettings,
     LqgLtrSettings,
     analyze,
+    compensate_reference,
     design_gpc_rst,
     design_lqg_ltr,
     friction_dither,
@@ -59,6 +61,7 @@ __all__ = [
     "DiscreteController",
     "Dither",
     "GpcSettings",
+    "InverseSettings",
     "LinearModel",
     "LqgLtrSettings",
     "ParameterError",
@@ -78,6 +81,7 @@ __all__ = [
     "build_linear_plant",
     "build_plant",
     "centrifugal_acceleration",
+    "compensate_reference",
     "default_parameters",
     "derived_quantities",
     "design_gpc_rst",

@@ -107,6 +107,32 @@ def markdown_table(table: str, rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def markdown_beyond(summary: dict) -> str:
+    """Our controllers with the offline inverse compensation, beside the paper's set-up, every cell."""
+    extra = {(r["table"], r["column"], r["controller"]): r for r in summary.get("beyond_paper", [])}
+    if not extra:
+        return ""
+    lines = ["## Beyond the paper: the same cells with offline inverse compensation of the reference", "",
+             "The record is known before the test, so the drive can be corrected offline by the limited "
+             "inverse of the closed loop's reference response (`shaketable.controllers.inverse`). Scored "
+             "against the same desired motion.", "",
+             "| Table | Case | Controller | NRMSE | NRMSE, compensated | eq. 17 | eq. 17, compensated | "
+             "delay (ms) | delay, compensated (ms) |", "|" + "---|" * 9]
+    for table in ("table2", "table3", "table4"):
+        for r in summary[table]:
+            e = extra.get((table, r["column"], r["controller"]))
+            if e is None or r.get("index_eq17") is None:
+                continue
+            lines.append(f"| {table[-1]} | {r['column']} | {r['controller'].upper()} | {r['nrmse']:.3g} | "
+                         f"{e['nrmse']:.3g} | {r['index_eq17']:.3g} | {e['index_eq17']:.3g} | "
+                         f"{r['delay_s'] * 1e3:.3g} | {e['delay_s'] * 1e3:.3g} |")
+    pairs = [(r, extra[(t, r["column"], r["controller"])]) for t in ("table2", "table3", "table4")
+             for r in summary[t] if (t, r["column"], r["controller"]) in extra and r.get("nrmse") is not None]
+    better = sum(e["nrmse"] < r["nrmse"] for r, e in pairs)
+    lines += ["", f"The compensation lowers the NRMSE in {better} of the {len(pairs)} cells run."]
+    return "\n".join(lines) + "\n"
+
+
 def _label(rows, column):
     r = next((r for r in rows if r["column"] == column), None)
     return PAPER_EARTHQUAKES[column].label if r and r["table"] == "table2" else column
@@ -133,6 +159,7 @@ def write_tables(summary: dict, out_dir: Path) -> list[Path]:
             writer.writeheader()
             writer.writerows(rows)
         files.append(path)
+    parts.append(markdown_beyond(summary))
     md = out_dir / "tables.md"
     md.write_text("\n".join(parts))
     return [md] + files

@@ -33,7 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .controllers import Dither, GpcSettings, LqgLtrSettings, design_gpc_rst, design_lqg_ltr, friction_dither
+from .controllers import (Dither, GpcSettings, InverseSettings, LqgLtrSettings, compensate_reference, design_gpc_rst,
+                          design_lqg_ltr, friction_dither)
 from .errors import RecordError
 from .metrics import run_metrics
 from .motion import PAPER_EARTHQUAKES, ProcessingSettings, paper_record, prepare_reference, process, synthetic_record
@@ -47,7 +48,7 @@ CONTROLLERS = ("lqg-ltr", "gpc-rst")
 
 @dataclass(frozen=True)
 class StudyCase:
-    """One cell of the paper's tables."""
+    """One cell of the paper's tables (``compensated``: our offline inverse compensation added)."""
 
     table: str
     column: str
@@ -59,6 +60,7 @@ class StudyCase:
     dither: bool
     paper_index_eq17: float | None
     lambda_factor: float = 1.0
+    compensated: bool = False
 
 
 #: The paper's published eq. 17 indices: {table: {column: {controller: value}}}.
@@ -84,6 +86,11 @@ PAPER_INDEX: dict[str, dict[str, dict[str, float]]] = {
 _TABLE3 = (("w(t) ap=5g", 5.0, 1.0), ("w(t/5) ap=5g", 5.0, 5.0), ("w(t/20) ap=20g", 20.0, 20.0))
 _TABLE4 = (("w(t/10) ap=0g", 0.0, 10.0, False), ("w(t/10) ap=10g", 10.0, 10.0, False),
            ("w(t/10) ap=10g +Dither", 10.0, 10.0, True))
+
+
+def beyond_paper_cases() -> list[StudyCase]:
+    """The same cells, with the reference compensated offline (:mod:`shaketable.controllers.inverse`)."""
+    return [dataclasses.replace(c, compensated=True) for c in paper_cases()]
 
 
 def paper_cases() -> list[StudyCase]:
@@ -128,6 +135,10 @@ class StudySettings:
     trim : float or None
         Cut the quiet ends of the processed record's pads below this fraction
         of the peak (:func:`~shaketable.motion.prepare_reference`); None keeps them.
+    inverse : InverseSettings
+        Offline inverse compensation of the ``beyond_paper`` runs.
+    beyond_paper : bool
+        Also run every cell with the compensated reference (summary key ``beyond_paper``).
     """
 
     peak_displacement_m: float = 0.005
@@ -140,6 +151,8 @@ class StudySettings:
     gpc: GpcSettings = field(default_factory=GpcSettings)
     synthetic_duration_s: float = 30.0
     trim: float | None = 1e-3
+    inverse: InverseSettings = field(default_factory=InverseSettings)
+    beyond_paper: bool = True
 
 
 @functools.lru_cache(maxsize=32)
@@ -174,8 +187,10 @@ def run_case(case: StudyCase, params: ShakerParameters, motion, settings: StudyS
     dither = None
     if case.dither:
         dither = settings.dither or friction_dither(p, dt)
-    res = simulate(plant, controller, ref.disp_m, sample_time_s=dt, noise_std_m=settings.noise_std_m, dither=dither)
-    metrics = run_metrics(res.t_s, res.reference_m, res.displacement_m, band_hz=ref.band_hz)
+    drive = compensate_reference(ref.disp_m, dt, controller, p, settings.inverse) if case.compensated else ref.disp_m
+    res = simulate(plant, controller, drive, sample_time_s=dt, noise_std_m=settings.noise_std_m, dither=dither)
+    # Scored against the desired motion, whatever drive the controller was given.
+    metrics = run_metrics(res.t_s, ref.disp_m, res.displacement_m, band_hz=ref.band_hz)
     row = {**dataclasses.asdict(case), **metrics, **control_effort(res.command_a, dt),
            "saturated_fraction": res.saturated_fraction, "stroke_exceeded": res.stroke_exceeded,
            "controller_ts_s": controller.Ts_s, "simulated_time_s": res.simulated_time_s,
@@ -189,7 +204,7 @@ def run_case(case: StudyCase, params: ShakerParameters, motion, settings: StudyS
 def _worker(args):
     case, params, motion, settings = args
     row, res = run_case(case, params, motion, settings)
-    keep = _FIGURE_CASES.get((case.table, case.column, case.controller))
+    keep = not case.compensated and _FIGURE_CASES.get((case.table, case.column, case.controller))
     hist = None
     if keep:
         hist = {"t_s": res.t_s, "reference_m": res.reference_m, "displacement_m": res.displacement_m,
@@ -237,8 +252,9 @@ def run_study(params: ShakerParameters, records: Path | None, out_dir: Path, *, 
     from .report import write_tables
 
     motions, notes = load_motions(records, umbria, settings)
-    cases = [c for c in paper_cases() if c.record in motions]
-    missing = [c for c in paper_cases() if c.record not in motions]
+    extra = beyond_paper_cases() if settings.beyond_paper else []
+    cases = [c for c in paper_cases() + extra if c.record in motions]
+    missing = [c for c in paper_cases() + extra if c.record not in motions]
     jobs = jobs or min(len(cases), os.cpu_count() or 1)
     rows, hists = [], {}
     work = [(c, params, motions[c.record], settings) for c in cases]
@@ -251,7 +267,8 @@ def run_study(params: ShakerParameters, records: Path | None, out_dir: Path, *, 
                 hists[(case.table, case.column, case.controller)] = hist
     for c in missing:
         rows.append({**dataclasses.asdict(c), "index_eq17": None, "nrmse": None, "note": notes[c.record]})
-    summary = {t: [r for r in rows if r["table"] == t] for t in ("table2", "table3", "table4")}
+    summary = {t: [r for r in rows if r["table"] == t and not r["compensated"]] for t in ("table2", "table3", "table4")}
+    summary["beyond_paper"] = [r for r in rows if r["compensated"]]
     summary["notes"] = notes
     summary["settings"] = {"peak_displacement_m": settings.peak_displacement_m, "model": settings.model,
                            "dither": dataclasses.asdict(settings.dither) if settings.dither else "friction_dither",

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from ..controllers import Dither, design_gpc_rst, design_lqg_ltr
+from ..controllers import Dither, compensate_reference, design_gpc_rst, design_lqg_ltr
 from ..errors import SimulationError
 from ..figures.run import draw_run
 from ..figures.style import save_csv
@@ -41,6 +41,8 @@ def _record(source: str, component, units, dt_s):
               help="Dither amplitude on the valve current, mA (0: no dither).")
 @click.option("--dither-frequency", type=float, default=150.0, show_default=True, help="Dither frequency, Hz.")
 @click.option("--dither-waveform", type=click.Choice(["sine", "square", "triangle"]), default="sine", show_default=True)
+@click.option("--compensate", is_flag=True,
+              help="Correct the drive offline by the inverse of the closed loop (beyond the paper).")
 @click.option("--noise-um", type=float, default=0.0, show_default=True,
               help="RMS measurement noise on the displacement, micrometres.")
 @click.option("--output-rate", "output_rate_hz", type=float, default=5000.0, show_default=True,
@@ -53,7 +55,7 @@ def _record(source: str, component, units, dt_s):
 @out_option
 @json_option
 def command(record, controller, g_level, time_scale, length_scale, peak_mm, friction, dither_amplitude_ma,
-            dither_frequency, dither_waveform, noise_um, output_rate_hz, kind, component, units, dt_s, param_file, out_dir, as_json):
+            dither_frequency, dither_waveform, compensate, noise_um, output_rate_hz, kind, component, units, dt_s, param_file, out_dir, as_json):
     """Simulate the closed loop tracking RECORD (a file, a paper earthquake name, or 'synthetic').
 
     The record is processed, scaled to model scale (Table 1: time and
@@ -75,16 +77,18 @@ def command(record, controller, g_level, time_scale, length_scale, peak_mm, fric
     ref = prepare_reference(motion, g_level=g, time_scale=n_t, length_scale=length_scale,
                             amplitude_scale=amplitude, sample_time_s=dt)
     dither = Dither(dither_waveform, dither_amplitude_ma * 1e-3, dither_frequency) if dither_amplitude_ma > 0 else None
-    res = simulate(build_plant(params, kind, friction=friction), ctrl, ref.disp_m, sample_time_s=dt,
+    drive = compensate_reference(ref.disp_m, dt, ctrl, params) if compensate else ref.disp_m
+    res = simulate(build_plant(params, kind, friction=friction), ctrl, drive, sample_time_s=dt,
                    noise_std_m=noise_um * 1e-6, dither=dither)
-    metrics = {**run_metrics(res.t_s, res.reference_m, res.displacement_m, band_hz=ref.band_hz),
+    metrics = {**run_metrics(res.t_s, ref.disp_m, res.displacement_m, band_hz=ref.band_hz),
                **control_effort(res.command_a, dt)}
     out_dir.mkdir(parents=True, exist_ok=True)
-    files = [save_csv(out_dir / "simulation.csv", res.columns()), *draw_run(res, out_dir / "simulation.png")]
+    columns = {**res.columns(), "desired_m": ref.disp_m}
+    files = [save_csv(out_dir / "simulation.csv", columns), *draw_run(res, ref.disp_m, out_dir / "simulation.png")]
     summary = {
         "metrics": metrics, "simulated_time_s": res.simulated_time_s, "wall_time_s": res.wall_time_s,
         "real_time_factor": res.simulated_time_s / res.wall_time_s if res.wall_time_s > 0 else None,
-        "controller": controller, "controller_ts_s": ctrl.Ts_s, "g_level": g, "model": kind, "friction": friction,
+        "controller": controller, "controller_ts_s": ctrl.Ts_s, "compensated": compensate, "g_level": g, "model": kind, "friction": friction,
         "dither": None if dither is None else {"waveform": dither_waveform, "amplitude_a": dither.amplitude_a,
                                                "frequency_hz": dither_frequency},
         "reference": {"time_scale": ref.time_scale, "length_scale": ref.length_scale,

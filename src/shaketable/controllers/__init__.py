@@ -8,6 +8,8 @@ simulator runs and that exports to JSON for a real-time target:
 - :func:`design_gpc_rst` — GPC in RST form (eqs. 15-16), 250 Hz;
 - :func:`analyze` — closed-loop poles, margins, bandwidth, S and T on the linear model;
 - :class:`Dither` — additive dither against valve friction (Table 4);
+- :func:`compensate_reference` — offline inverse compensation of a known
+  record (beyond the paper);
 - :func:`figure3`, :func:`figure4` (in :mod:`.figures`) — the paper's Figs. 3-4.
 """
 
@@ -15,6 +17,7 @@ from .analysis import Analysis, analyze, closed_loop
 from .base import DiscreteController
 from .dither import Dither, breakaway_current_a, friction_dither
 from .gpc import GpcSettings, design_gpc_rst
+from .inverse import InverseSettings, compensate_reference, reference_response
 from .lqg_ltr import LqgLtrSettings, design_lqg_ltr
 
 __all__ = [
@@ -22,15 +25,18 @@ __all__ = [
     "DiscreteController",
     "Dither",
     "GpcSettings",
+    "InverseSettings",
     "LqgLtrSettings",
     "analyze",
     "breakaway_current_a",
     "closed_loop",
+    "compensate_reference",
     "design_gpc_rst",
     "design_lqg_ltr",
     "figure3",
     "figure4",
     "friction_dither",
+    "reference_response",
 ]
 
 

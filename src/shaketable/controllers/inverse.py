@@ -1,0 +1,120 @@
+"""Offline inverse compensation of the reference: beyond the paper's controllers.
+
+An earthquake test plays a record known in advance, so the drive signal can
+be corrected before the run, as shaking-table practice does (transfer
+function / off-line iteration compensation). Given the closed loop's
+reference-to-displacement response ``T(e^{jωT_s})`` on the linear model
+(:func:`~shaketable.controllers.analysis.closed_loop`), the compensated
+reference is::
+
+    R'(f) = R(f) [ W(f) H(f) + 1 - W(f) ],    H = min(1, g_max |T|) / T
+
+the inverse of ``T``, exact where ``|T| ≥ 1/g_max`` and limited to the gain
+``g_max`` where the loop has rolled off further, applied inside the band
+where ``W = 1`` and faded out by a cosine taper to the cut-off, above which
+the reference is left as it is. The filter is applied once to the whole
+record (zero-phase, non-causal: legitimate for a drive file prepared before
+the test), and it works for any :class:`DiscreteController` since it only
+changes the reference input. It corrects the loop's gain and phase (its
+delay) in the band; the nonlinear plant's departures from the linear model
+remain for the feedback to handle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import DesignError
+from ..params import ShakerParameters
+from .analysis import closed_loop
+from .base import DiscreteController
+
+
+@dataclass(frozen=True)
+class InverseSettings:
+    """Settings of the inverse compensation.
+
+    Attributes
+    ----------
+    cutoff_hz : float or None
+        Upper end of the compensated band, Hz: the taper runs from half of it
+        to it. Default: twice the hydraulic (oil-column) resonance of the
+        default shaker's class, 120 Hz, capped at 80 % of the controller's
+        Nyquist frequency.
+    max_gain : float
+        Largest amplification ``g_max`` of the inverse.
+    """
+
+    cutoff_hz: float | None = 120.0
+    max_gain: float = 4.0
+
+    def __post_init__(self) -> None:
+        if self.cutoff_hz is not None and not (math.isfinite(self.cutoff_hz) and self.cutoff_hz > 0.0):
+            raise DesignError(f"cutoff_hz: must be > 0 Hz, got {self.cutoff_hz!r}")
+        if not (math.isfinite(self.max_gain) and self.max_gain >= 1.0):
+            raise DesignError(f"max_gain: must be >= 1, got {self.max_gain!r}")
+
+
+def reference_response(controller: DiscreteController, params: ShakerParameters, f_hz: np.ndarray) -> np.ndarray:
+    """Closed-loop ``T(e^{j 2π f T_s})`` from reference to table displacement on the linear model.
+
+    Evaluated by modal decomposition of the closed loop's state matrix,
+    ``T(z) = c V diag(1/(z − λ)) V⁻¹ b + d``, which costs O(n) a frequency
+    (records give 10⁵-10⁶ FFT bins).
+    """
+    sys = closed_loop(controller, params)
+    a, b, c, d = sys.A, sys.B[:, 0], sys.C[0, :], sys.D[0, 0]
+    lam, vec = np.linalg.eig(a)
+    left = c @ vec
+    right = np.linalg.solve(vec, b)
+    z = np.exp(2j * np.pi * np.asarray(f_hz, dtype=float) * controller.Ts_s)
+    return (left * right) @ (1.0 / (z[None, :] - lam[:, None])) + d
+
+
+def compensate_reference(reference_m: np.ndarray, dt_s: float, controller: DiscreteController,
+                         params: ShakerParameters, settings: InverseSettings = InverseSettings()) -> np.ndarray:
+    """The compensated drive reference (m), same length and sample time as ``reference_m``.
+
+    Parameters
+    ----------
+    reference_m : ndarray
+        Desired table displacement, m, sampled at ``dt_s`` (at rest at both ends).
+    dt_s : float
+        Its sample time, s.
+    controller : DiscreteController
+        The feedback controller the drive is compensated for.
+    params : ShakerParameters
+        The shaker (its g-level sets the linear model).
+    settings : InverseSettings
+        Band and regularisation.
+    """
+    r = np.asarray(reference_m, dtype=float)
+    n_fft = 1 << (2 * r.size - 1).bit_length()
+    spectrum = np.fft.rfft(r, n_fft) * compensation_filter(np.fft.rfftfreq(n_fft, dt_s), controller, params,
+                                                            settings, dt_s)
+    return np.fft.irfft(spectrum, n_fft)[: r.size]
+
+
+def compensation_filter(f_hz: np.ndarray, controller: DiscreteController, params: ShakerParameters,
+                        settings: InverseSettings = InverseSettings(), dt_s: float | None = None) -> np.ndarray:
+    """The zero-phase filter ``W H + 1 − W`` applied to the reference spectrum at frequencies ``f_hz``.
+
+    The band ends at ``settings.cutoff_hz``, at most 80 % of the controller's
+    Nyquist frequency (and of the reference's, ``0.5/dt_s``, when given).
+    """
+    f = np.asarray(f_hz, dtype=float)
+    limits = [0.8 * 0.5 / controller.Ts_s] + ([0.5 / dt_s] if dt_s else [])
+    cutoff = min([settings.cutoff_hz] + limits) if settings.cutoff_hz else min(limits)
+    out = np.ones(f.shape, dtype=complex)
+    band = np.abs(f) <= cutoff
+    taper = np.ones(band.sum())
+    fade = np.abs(f[band]) > 0.5 * cutoff
+    taper[fade] = 0.5 * (1.0 + np.cos(np.pi * (np.abs(f[band][fade]) - 0.5 * cutoff) / (0.5 * cutoff)))
+    t = reference_response(controller, params, f[band])
+    mag = np.abs(t)
+    h = np.minimum(1.0, settings.max_gain * mag) / np.where(mag > 0.0, t, 1.0)
+    out[band] = taper * h + 1.0 - taper
+    return out
