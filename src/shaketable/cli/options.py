@@ -5,6 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
+from ..errors import RecordError
+from ..motion import Record, load_record, paper_record, synthetic_record
 from ..params import ShakerParameters, load_parameters
 from ..serialization import dumps
 
@@ -28,3 +30,17 @@ def parameters(param_file: Path | None, g_level: float | None = None) -> ShakerP
 def echo_json(data) -> None:
     """Print ``data`` as indented, strict JSON (:func:`shaketable.serialization.dumps`)."""
     click.echo(dumps(data))
+
+
+def load_source(file, component, units, dt_s, paper, synthetic, seed) -> Record:
+    """The record a command works on: a file, one of the paper's earthquakes (FILE then being the
+    user's own copy of it), or the seeded synthetic motion."""
+    if synthetic and (file is not None or paper is not None):
+        raise RecordError("give FILE, --paper or --synthetic, not several")
+    if synthetic:
+        return synthetic_record(seed)
+    if paper is not None:  # FILE, if given, is the user's own file for that earthquake
+        return paper_record(paper, path=file, component=component, units=units, dt_s=dt_s)
+    if file is None:
+        raise RecordError("no record: give FILE, --paper NAME or --synthetic")
+    return load_record(file, component=component, units=units, dt_s=dt_s)

@@ -14,13 +14,11 @@ from pathlib import Path
 
 import click
 
-from ..errors import RecordError
 from ..motion.measures import summary
-from ..motion.paper import PAPER_RECORD_NAMES, paper_record
+from ..motion.paper import PAPER_RECORD_NAMES
 from ..motion.processing import ProcessedMotion, ProcessingSettings, process
-from ..motion.records import Record, load_record
-from ..motion.synthetic import synthetic_record
-from .options import echo_json, json_option, out_option
+from ..motion.records import Record
+from .options import echo_json, json_option, load_source, out_option
 
 
 def _source_options(func):
@@ -44,18 +42,6 @@ def _source_options(func):
     return func
 
 
-def _load(file, component, units, dt_s, paper, synthetic, seed) -> Record:
-    if synthetic and (file is not None or paper is not None):
-        raise RecordError("give FILE, --paper or --synthetic, not several")
-    if synthetic:
-        return synthetic_record(seed)
-    if paper is not None:  # FILE, if given, is the user's own file for that earthquake
-        return paper_record(paper, path=file, component=component, units=units, dt_s=dt_s)
-    if file is None:
-        raise RecordError("no record: give FILE, --paper NAME or --synthetic")
-    return load_record(file, component=component, units=units, dt_s=dt_s)
-
-
 def _settings(highpass_hz: float, lowpass_hz: float) -> ProcessingSettings:
     return ProcessingSettings(highpass_hz=highpass_hz or None, lowpass_hz=lowpass_hz or None)
 
@@ -75,7 +61,7 @@ def info(file, component, units, dt_s, paper, synthetic, seed, highpass_hz, lowp
     processing (baseline, taper, pad, zero-phase band-pass), since the raw
     integrals drift.
     """
-    record = _load(file, component, units, dt_s, paper, synthetic, seed)
+    record = load_source(file, component, units, dt_s, paper, synthetic, seed)
     data = summary(record, _settings(highpass_hz, lowpass_hz))
     if as_json:
         echo_json(data)
@@ -109,7 +95,7 @@ def info(file, component, units, dt_s, paper, synthetic, seed, highpass_hz, lowp
 @out_option
 def plot(file, component, units, dt_s, paper, synthetic, seed, highpass_hz, lowpass_hz, out_dir):
     """Plot acceleration, velocity, displacement, Fourier amplitude and response spectrum to PNG."""
-    record = _load(file, component, units, dt_s, paper, synthetic, seed)
+    record = load_source(file, component, units, dt_s, paper, synthetic, seed)
     processed = process(record, _settings(highpass_hz, lowpass_hz))
     out_dir.mkdir(parents=True, exist_ok=True)
     stem = _stem(record, file, paper, seed)

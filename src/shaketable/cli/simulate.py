@@ -11,21 +11,22 @@ from ..errors import SimulationError
 from ..figures.run import draw_run
 from ..figures.style import save_csv
 from ..metrics import run_metrics
-from ..motion import PAPER_EARTHQUAKES, load_record, paper_record, prepare_reference, process, synthetic_record
+from ..motion import PAPER_EARTHQUAKES, prepare_reference, process
 from ..plant import build_plant
 from ..simulate import simulate
 from ..study import control_effort
-from .options import echo_json, g_option, json_option, out_option, param_file_option, parameters
+from .options import echo_json, g_option, json_option, load_source, out_option, param_file_option, parameters
 
 DESIGNS = {"lqg-ltr": design_lqg_ltr, "gpc-rst": design_gpc_rst}
 
 
-def _record(source: str, component, units, dt_s):
+def _record(source: str, component, units, dt_s, seed):
+    """RECORD: 'synthetic', a paper earthquake's name (when no such file exists), or a file."""
     if source == "synthetic":
-        return synthetic_record()
+        return load_source(None, None, None, None, None, True, seed)
     if source.lower() in PAPER_EARTHQUAKES and not Path(source).exists():
-        return paper_record(source.lower())
-    return load_record(source, component=component, units=units, dt_s=dt_s)
+        return load_source(None, component, units, dt_s, source.lower(), False, seed)
+    return load_source(Path(source), component, units, dt_s, None, False, seed)
 
 
 @click.command("simulate")
@@ -51,11 +52,12 @@ def _record(source: str, component, units, dt_s):
 @click.option("--component", default=None, help="Channel: 1-based column or a catalogued name (e.g. EW).")
 @click.option("--units", default=None, help="Acceleration units of a column file: g, m/s2, cm/s2.")
 @click.option("--dt", "dt_s", type=float, default=None, help="Time step of a single-column file, s.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the synthetic motion.")
 @param_file_option
 @out_option
 @json_option
 def command(record, controller, g_level, time_scale, length_scale, peak_mm, friction, dither_amplitude_ma,
-            dither_frequency, dither_waveform, compensate, noise_um, output_rate_hz, kind, component, units, dt_s, param_file, out_dir, as_json):
+            dither_frequency, dither_waveform, compensate, noise_um, output_rate_hz, kind, component, units, dt_s, seed, param_file, out_dir, as_json):
     """Simulate the closed loop tracking RECORD (a file, a paper earthquake name, or 'synthetic').
 
     The record is processed, scaled to model scale (Table 1: time and
@@ -66,7 +68,7 @@ def command(record, controller, g_level, time_scale, length_scale, peak_mm, fric
     params = parameters(param_file, g_level)
     g = params.centrifuge.g_level
     ctrl = DESIGNS[controller](params)
-    motion = process(_record(record, component, units, dt_s))
+    motion = process(_record(record, component, units, dt_s, seed))
     n_t = time_scale if time_scale is not None else (g if g >= 1 else 1.0)
     amplitude = 1.0
     if peak_mm is not None:

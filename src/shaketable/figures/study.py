@@ -8,6 +8,7 @@ of the output, Mexico City record, at the g-levels of Table 3 (LQG-LTR).
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -79,7 +80,7 @@ def draw_figure6(hists: dict, out_dir: Path) -> list[Path]:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8, loc="lower left")
         stride = max(1, f.size // 4000)
-        name = key[1].replace(" ", "_").replace("/", "÷").replace("(", "").replace(")", "")
+        name = re.sub(r"[^A-Za-z0-9]+", "_", key[1]).strip("_")  # "w(t/5) ap=5g" -> "w_t_5_ap_5g"
         paths.append(save_csv(out_dir / f"figure6_{j + 1}_{name}.csv",
                               {"f_hz": f[::stride], "reference_amplitude_m_s": aw[::stride],
                                "output_amplitude_m_s": ay[::stride]}))
