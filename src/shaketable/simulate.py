@@ -85,6 +85,18 @@ class SimulationResult:
         """Length of the simulated record, s."""
         return float(self.t_s[-1] - self.t_s[0]) if self.t_s.size > 1 else 0.0
 
+    def metrics(self, band_hz: tuple[float, float] | None = None, desired_m: np.ndarray | None = None) -> dict:
+        """Tracking metrics of the run (:func:`shaketable.metrics.run_metrics`).
+
+        Scored against ``desired_m`` (m, default the reference the loop was
+        given; pass the desired motion when the drive was compensated), over
+        ``band_hz`` (default the reference's band).
+        """
+        from .metrics import run_metrics
+
+        desired = self.reference_m if desired_m is None else desired_m
+        return run_metrics(self.t_s, desired, self.displacement_m, band_hz=band_hz)
+
     def columns(self) -> dict[str, np.ndarray]:
         """The histories as named columns (units in the names), for CSV output."""
         return {

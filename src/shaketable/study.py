@@ -36,7 +36,6 @@ import numpy as np
 from .controllers import (Dither, GpcSettings, InverseSettings, LqgLtrSettings, compensate_reference, design_gpc_rst,
                           design_lqg_ltr, friction_dither)
 from .errors import RecordError
-from .metrics import run_metrics
 from .motion import PAPER_EARTHQUAKES, ProcessingSettings, paper_record, prepare_reference, process, synthetic_record
 from .params import ShakerParameters
 from .plant import build_plant
@@ -190,7 +189,7 @@ def run_case(case: StudyCase, params: ShakerParameters, motion, settings: StudyS
     drive = compensate_reference(ref.disp_m, dt, controller, p, settings.inverse) if case.compensated else ref.disp_m
     res = simulate(plant, controller, drive, sample_time_s=dt, noise_std_m=settings.noise_std_m, dither=dither)
     # Scored against the desired motion, whatever drive the controller was given.
-    metrics = run_metrics(res.t_s, ref.disp_m, res.displacement_m, band_hz=ref.band_hz)
+    metrics = res.metrics(ref.band_hz, desired_m=ref.disp_m)
     row = {**dataclasses.asdict(case), **metrics, **control_effort(res.command_a, dt),
            "saturated_fraction": res.saturated_fraction, "stroke_exceeded": res.stroke_exceeded,
            "controller_ts_s": controller.Ts_s, "simulated_time_s": res.simulated_time_s,

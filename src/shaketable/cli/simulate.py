@@ -10,7 +10,6 @@ from ..controllers import Dither, compensate_reference, design_gpc_rst, design_l
 from ..errors import SimulationError
 from ..figures.run import draw_run
 from ..figures.style import save_csv
-from ..metrics import run_metrics
 from ..motion import PAPER_EARTHQUAKES, prepare_reference, process
 from ..plant import build_plant
 from ..simulate import simulate
@@ -82,7 +81,7 @@ def command(record, controller, g_level, time_scale, length_scale, peak_mm, fric
     drive = compensate_reference(ref.disp_m, dt, ctrl, params) if compensate else ref.disp_m
     res = simulate(build_plant(params, kind, friction=friction), ctrl, drive, sample_time_s=dt,
                    noise_std_m=noise_um * 1e-6, dither=dither)
-    metrics = {**run_metrics(res.t_s, ref.disp_m, res.displacement_m, band_hz=ref.band_hz),
+    metrics = {**res.metrics(ref.band_hz, desired_m=ref.disp_m),
                **control_effort(res.command_a, dt)}
     out_dir.mkdir(parents=True, exist_ok=True)
     columns = {**res.columns(), "desired_m": ref.disp_m}
