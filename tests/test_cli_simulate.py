@@ -50,6 +50,11 @@ def test_simulate_peak_normalisation(runner, tmp_path):
     (["simulate", "synthetic", "--g", "1", "--time-scale", "1"], "half stroke"),  # 77 mm PGD at full scale
     (["simulate", "synthetic", "--peak-mm", "3", "--length-scale", "2"], "not both"),
     (["simulate", "synthetic", "--output-rate", "3000"], "whole multiple"),
+    (["simulate", "synthetic", "--output-rate", "0"], "--output-rate"),
+    (["simulate", "synthetic", "--dither", "-4"], "amplitude"),  # not silently "no dither"
+    (["simulate", "synthetic", "--dither", "nan"], "amplitude"),
+    (["simulate", "synthetic", "--dither", "4", "--dither-frequency", "4000"], "Nyquist"),  # would alias
+    (["simulate", "synthetic", "--noise-um", "-3"], "noise"),  # not silently noiseless
     (["paper", "--records", "no-such-folder"], "no-such-folder"),
 ])
 def test_bad_input_is_one_line(runner, tmp_path, args, words):

@@ -243,6 +243,10 @@ def _loop_inputs(plant, controller, reference_m, sample_time_s, noise_std_m, noi
         raise SimulationError(
             f"the controller's sample time {controller.Ts_s:g} s must be a whole multiple of the reference's {dt:g} s"
         )
+    if not (math.isfinite(noise_std_m) and noise_std_m >= 0.0):
+        raise SimulationError(f"measurement noise must be a standard deviation >= 0 m, got {noise_std_m}")
+    if dither is not None:
+        dither.check_sampling(dt)  # evaluated at every sample of the grid: must not alias
     x0, i0 = plant.equilibrium(float(r[0]))
     t = np.arange(r.size) * dt
     noise = np.random.default_rng(noise_seed).normal(0.0, noise_std_m, r.size) if noise_std_m > 0 else np.zeros(r.size)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import click
@@ -74,10 +75,13 @@ def command(record, controller, g_level, time_scale, length_scale, peak_mm, fric
         if length_scale is not None:
             raise SimulationError("give either --peak-mm or --length-scale, not both")
         length_scale, amplitude = 1.0, peak_mm * 1e-3 / motion.pgd_m
+    if not (math.isfinite(output_rate_hz) and output_rate_hz > 0.0):
+        raise SimulationError(f"--output-rate must be a positive number of Hz, got {output_rate_hz:g}")
     dt = 1.0 / output_rate_hz
     ref = prepare_reference(motion, g_level=g, time_scale=n_t, length_scale=length_scale,
                             amplitude_scale=amplitude, sample_time_s=dt)
-    dither = Dither(dither_waveform, dither_amplitude_ma * 1e-3, dither_frequency) if dither_amplitude_ma > 0 else None
+    # Any value but 0 makes a Dither, which refuses a negative or non-finite amplitude.
+    dither = Dither(dither_waveform, dither_amplitude_ma * 1e-3, dither_frequency) if dither_amplitude_ma != 0 else None
     drive = compensate_reference(ref.disp_m, dt, ctrl, params) if compensate else ref.disp_m
     res = simulate(build_plant(params, kind, friction=friction), ctrl, drive, sample_time_s=dt,
                    noise_std_m=noise_um * 1e-6, dither=dither)

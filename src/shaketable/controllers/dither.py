@@ -22,8 +22,9 @@ Frequency
     the Nyquist frequency of the samples it is evaluated at
     (:meth:`Dither.check_sampling`).
 
-The simulator evaluates :meth:`Dither.current` at the control samples and
-adds it to the controller output before the current limit. Waveforms have
+The simulator evaluates :meth:`Dither.current` at every sample of its grid
+(the valve amplifier's, not only the controller's) and adds it to the
+controller output before the current limit. Waveforms have
 cosine phase (maximum at t = 0), so that a dither at exactly half the sample
 rate alternates ±amplitude instead of sampling its zeros.
 """
@@ -120,7 +121,7 @@ def friction_dither(
     params : ShakerParameters
         The shaker (its g-level sets the friction).
     sample_time_s : float
-        Sample time the dither is evaluated at (the controller's), s.
+        Sample time the dither is evaluated at (the simulation grid's), s.
     margin : float
         Amplitude over the break-away current (:func:`breakaway_current_a`). Default 1.5.
     waveform : str
