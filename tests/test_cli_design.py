@@ -49,6 +49,7 @@ def test_human_summary():
     (("gpc-rst", "--sample-rate-hz", "2000", "--lam-si", "1e-6"), "sample_rate_hz"),
     (("gpc-rst", "--n2", "0"), "n2"),
     (("lqg-ltr", "--rho", "-1"), "rho"),
+    (("lqg-ltr", "--g", "50"), "stall force"),  # the default actuator cannot hold its load at 50 g
 ])
 def test_bad_design_is_one_line_and_exit_1(args, word):
     res = _run(*args)

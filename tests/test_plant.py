@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+from shaketable.errors import SimulationError
 from shaketable.plant import build_plant, default_atol, integrate_constant_input
 
 G = 9.80665
@@ -160,6 +161,16 @@ def test_equilibrium(default, modified, kind, g_level, axis, y0):
             assert x[2] == pytest.approx(-p.moving_mass * u2 * (1 + y0 / radius) / area, rel=1e-4)
     if axis == "circumferential" and y0 == 0.0:
         assert x[2] == 0.0 and i == 0.0
+
+
+@pytest.mark.parametrize("kind", ["rigid", "laminar"])
+def test_no_rest_state_beyond_the_stall_force(default, kind):
+    # 46 g: 20.3 kN of centrifugal load against the 20.38 kN stall force; 47 g is beyond it.
+    # The closed spool's flow does not depend on p_L, so Newton alone would "converge" there.
+    x, _ = build_plant(default.at_g(46), kind).equilibrium()
+    assert abs(x[2]) < default.supply.supply_pressure - default.supply.tank_pressure
+    with pytest.raises(SimulationError, match="stall force"):
+        build_plant(default.at_g(47), kind).equilibrium()
 
 
 # --- the laminar box -----------------------------------------------------------------------------

@@ -88,7 +88,8 @@ def linearize(
         Output of C: table displacement (eq. 10) or velocity.
     """
     model = build_plant(params, kind)
-    x0, i0 = model.equilibrium()
+    if state is None or current_a is None:
+        x0, i0 = model.equilibrium()
     if state is not None:
         x0 = np.asarray(state, dtype=float)
         if x0.shape != (model.n_states,):

@@ -305,6 +305,13 @@ class PlantModel:
         replace the leaking flow. Solved by Newton's method on the analytic
         Jacobian (friction left out: a spool at rest can stick anywhere in its
         friction band).
+
+        Raises
+        ------
+        SimulationError
+            If the load needs a load pressure at or beyond the available drop
+            ``p_s - p_t`` (it exceeds the actuator's stall force), or Newton's
+            method does not converge.
         """
         names = self.state_names
         rows = sorted([i for i, s in enumerate(names) if s.startswith("y_dot")] + [2, 4])
@@ -322,9 +329,23 @@ class PlantModel:
             x[unknown] += step[:-1]
             u[0] += step[-1]
             if np.all(np.abs(step[:-1]) <= 1e-13 * (1.0 + np.abs(x[unknown]))):
-                return x, float(u[0])
-        raise SimulationError(f"no rest state found at y0 = {y0} m: Newton's method did not converge "
-                              "(is the load beyond the actuator's force, piston_area x supply pressure?)")
+                break
+        else:
+            raise SimulationError(f"no rest state found at y0 = {y0} m: Newton's method did not converge "
+                                  "(is the load beyond the actuator's force, piston_area x supply pressure?)")
+        # With the spool closed the flow does not depend on p_L, so Newton converges to any
+        # pressure the load asks for; one beyond the available drop cannot hold the table.
+        s = self.params.supply
+        dp = s.supply_pressure - s.tank_pressure
+        if abs(x[2]) >= dp:
+            raise SimulationError(
+                f"no rest state at {self.params.centrifuge.g_level:g} g: holding the centrifugal load takes "
+                f"|p_L| = {abs(x[2]) / 1e6:.4g} MPa, beyond the available drop p_s - p_t = {dp / 1e6:.4g} MPa "
+                f"(the load {abs(x[2]) * self.params.actuator.piston_area / 1e3:.4g} kN exceeds the stall force "
+                f"piston_area x (p_s - p_t) = {dp * self.params.actuator.piston_area / 1e3:.4g} kN): "
+                "lower the g-level or the moving mass, or use a larger piston"
+            )
+        return x, float(u[0])
 
 
 def build_plant(params: ShakerParameters, kind: str = "rigid", friction: bool = True) -> PlantModel:
