@@ -56,9 +56,18 @@ def test_simulate_peak_normalisation(runner, tmp_path):
     (["simulate", "synthetic", "--dither", "4", "--dither-frequency", "4000"], "Nyquist"),  # would alias
     (["simulate", "synthetic", "--noise-um", "-3"], "noise"),  # not silently noiseless
     (["paper", "--records", "no-such-folder"], "no-such-folder"),
+    (["paper", "--jobs", "0"], "--jobs"),
 ])
 def test_bad_input_is_one_line(runner, tmp_path, args, words):
     res = runner.invoke(main, args + ["--out", str(tmp_path)])
     assert res.exit_code != 0
     assert words in res.output
     assert "Traceback" not in res.output
+
+
+def test_paper_with_a_folder_of_no_paper_records_is_one_line(runner, tmp_path):
+    folder = tmp_path / "records"
+    folder.mkdir()
+    res = runner.invoke(main, ["paper", "--records", str(folder), "--out", str(tmp_path / "out"), "--no-progress"])
+    assert res.exit_code == 1
+    assert "none of the paper's records" in res.output and "Traceback" not in res.output

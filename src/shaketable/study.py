@@ -254,6 +254,9 @@ def run_study(params: ShakerParameters, records: Path | None, out_dir: Path, *, 
     extra = beyond_paper_cases() if settings.beyond_paper else []
     cases = [c for c in paper_cases() + extra if c.record in motions]
     missing = [c for c in paper_cases() + extra if c.record not in motions]
+    if not cases:
+        raise RecordError(f"{records}: none of the paper's records could be read ("
+                          + "; ".join(f"{name}: {note}" for name, note in notes.items()) + ")")
     jobs = jobs or min(len(cases), os.cpu_count() or 1)
     rows, hists = [], {}
     work = [(c, params, motions[c.record], settings) for c in cases]

@@ -18,7 +18,7 @@ from .options import echo_json, json_option, out_option, param_file_option, para
               help="Your own record of Umbria 1984 (none is shipped or found).")
 @click.option("--model", "kind", type=click.Choice(["rigid", "laminar"]), default="rigid", show_default=True)
 @click.option("--peak-mm", type=float, default=5.0, show_default=True, help="Peak displacement of every reference, mm.")
-@click.option("--jobs", type=int, default=None, help="Parallel processes (default: one per core).")
+@click.option("--jobs", type=click.IntRange(min=1), default=None, help="Parallel processes (default: one per core).")
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 @param_file_option
 @out_option
