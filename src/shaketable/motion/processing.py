@@ -34,7 +34,7 @@ displacement are the integrals of the returned acceleration.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -228,8 +228,13 @@ def effective_band(settings: ProcessingSettings, dt_s: float) -> tuple[float | N
     """High- and low-pass corners actually applied to a record sampled at ``dt_s``.
 
     Returns ``(highpass_hz, lowpass_hz, note)``: the low-pass corner is lowered
-    to 0.8 × Nyquist when the requested one is above it (``note`` says so),
-    and dropped when the high-pass corner is not below that.
+    to 0.8 × Nyquist when the requested one is above it (``note`` says so).
+
+    Raises
+    ------
+    ParameterError
+        When the high-pass corner is not below 0.8 × Nyquist or below the
+        (lowered) low-pass corner.
     """
     nyquist = 0.5 / dt_s
     hp, lp, note = settings.highpass_hz, settings.lowpass_hz, ""
@@ -418,8 +423,3 @@ def trim_quiet(motion: ProcessedMotion, fraction: float) -> ProcessedMotion:
                                    "residual_displacement_m": removed["final_displacement_m"]})
     return replace(motion, acc_m_s2=acc, vel_m_s=vel, disp_m=disp, t0_s=motion.t0_s + first * dt,
                    report=motion.report + (step,))
-
-
-def settings_dict(settings: ProcessingSettings) -> dict[str, Any]:
-    """The settings as a plain dict (for JSON output)."""
-    return asdict(settings)
