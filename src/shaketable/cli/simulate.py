@@ -69,7 +69,6 @@ def command(record, controller, g_level, time_scale, length_scale, peak_mm, fric
     g = params.centrifuge.g_level
     ctrl = DESIGNS[controller](params)
     motion = process(_record(record, component, units, dt_s, seed))
-    n_t = time_scale if time_scale is not None else (g if g >= 1 else 1.0)
     amplitude = 1.0
     if peak_mm is not None:
         if length_scale is not None:
@@ -78,7 +77,7 @@ def command(record, controller, g_level, time_scale, length_scale, peak_mm, fric
     if not (math.isfinite(output_rate_hz) and output_rate_hz > 0.0):
         raise SimulationError(f"--output-rate must be a positive number of Hz, got {output_rate_hz:g}")
     dt = 1.0 / output_rate_hz
-    ref = prepare_reference(motion, g_level=g, time_scale=n_t, length_scale=length_scale,
+    ref = prepare_reference(motion, g_level=g, time_scale=time_scale, length_scale=length_scale,
                             amplitude_scale=amplitude, sample_time_s=dt)
     # Any value but 0 makes a Dither, which refuses a negative or non-finite amplitude.
     dither = Dither(dither_waveform, dither_amplitude_ma * 1e-3, dither_frequency) if dither_amplitude_ma != 0 else None
