@@ -359,8 +359,7 @@ def _continuous_summary(design: LqgLtrDesign) -> dict:
             tf = design.kalman_sensitivities()[1]
             bw = bandwidth_rad_s(lambda x: frequency_response(tf, x), w)
         else:
-            lp = design.loop()
-            bw = bandwidth_rad_s(lambda x: (lambda h: h / (1 + h))(frequency_response(lp, x)), w)
+            bw = bandwidth_rad_s(lambda x: (lambda h: h / (1 + h))(frequency_response(sys, x)), w)
         out[key] = {
             "crossover_hz": m.crossover_rad_s / (2 * math.pi),
             "phase_margin_deg": m.phase_margin_deg,
