@@ -90,3 +90,9 @@ def test_plot_of_a_column_file(tmp_path):
     assert result.exit_code == 0, result.output
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["two-channel2-histories.png",
                                                                     "two-channel2-spectra.png"]
+
+
+def test_negative_seed_is_a_usage_error():
+    result = run("info", "--synthetic", "--seed", "-1")
+    assert result.exit_code == 2 and "--seed" in result.output
+    assert "Traceback" not in result.output and isinstance(result.exception, SystemExit)

@@ -55,6 +55,7 @@ def test_simulate_peak_normalisation(runner, tmp_path):
     (["simulate", "synthetic", "--dither", "nan"], "amplitude"),
     (["simulate", "synthetic", "--dither", "4", "--dither-frequency", "4000"], "Nyquist"),  # would alias
     (["simulate", "synthetic", "--noise-um", "-3"], "noise"),  # not silently noiseless
+    (["simulate", "synthetic", "--seed", "-1"], "--seed"),
     (["paper", "--records", "no-such-folder"], "no-such-folder"),
     (["paper", "--jobs", "0"], "--jobs"),
 ])

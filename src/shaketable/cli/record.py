@@ -31,7 +31,7 @@ def _source_options(func):
         click.option("--paper", type=click.Choice(PAPER_RECORD_NAMES, case_sensitive=False), default=None,
                      help="One of the paper's earthquakes, from the records folder (SHAKETABLE_RECORDS)."),
         click.option("--synthetic", is_flag=True, help="A seeded stochastic motion instead of a file."),
-        click.option("--seed", type=int, default=0, show_default=True, help="Seed of --synthetic."),
+        click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of --synthetic."),
         click.option("--highpass", "highpass_hz", type=float, default=0.1, show_default=True,
                      help="High-pass corner, Hz (0: none)."),
         click.option("--lowpass", "lowpass_hz", type=float, default=25.0, show_default=True,

@@ -52,7 +52,7 @@ def _record(source: str, component, units, dt_s, seed):
 @click.option("--component", default=None, help="Channel: 1-based column or a catalogued name (e.g. EW).")
 @click.option("--units", default=None, help="Acceleration units of a column file: g, m/s2, cm/s2.")
 @click.option("--dt", "dt_s", type=float, default=None, help="Time step of a single-column file, s.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the synthetic motion.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the synthetic motion.")
 @param_file_option
 @out_option
 @json_option
