@@ -63,3 +63,11 @@ def test_linearize_bad_file(tmp_path):
     result = run("linearize", "--json", "--file", str(path))
     assert result.exit_code != 0 and "Traceback" not in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and str(path) in result.stderr
+
+
+@pytest.mark.parametrize("option", ["--spool", "--load-pressure", "--velocity"])
+def test_linearize_non_finite_operating_point_is_one_line(option):
+    result = run("linearize", option, "nan")
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("shaketable: error: ") and "finite" in lines[0]

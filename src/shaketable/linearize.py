@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
+from .errors import ParameterError
 from .hydraulics import load_flow_gains, signed_sqrt
 from .params import ShakerParameters
 from .plant import C_DP, C_DT, C_KV, C_XLIM, INPUTS, build_plant
@@ -96,6 +97,8 @@ def linearize(
             raise ValueError(f"state must have {model.n_states} entries, got shape {x0.shape}")
     if current_a is not None:
         i0 = float(current_a)
+    if not (np.all(np.isfinite(x0)) and math.isfinite(i0)):
+        raise ParameterError(f"the operating point must be finite, got state {x0.tolist()} and current {i0} A")
     u0 = model.inputs(i0)
     a, b = model.jacobian(x0, u0, v_reg=None)
     c = np.zeros((1, model.n_states))
