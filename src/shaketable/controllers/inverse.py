@@ -103,7 +103,8 @@ def compensation_filter(f_hz: np.ndarray, controller: DiscreteController, params
     """The zero-phase filter ``W H + 1 − W`` applied to the reference spectrum at frequencies ``f_hz``.
 
     The band ends at ``settings.cutoff_hz``, at most 80 % of the controller's
-    Nyquist frequency (and of the reference's, ``0.5/dt_s``, when given).
+    Nyquist frequency and, when ``dt_s`` is given, at most the reference's
+    Nyquist frequency ``0.5/dt_s``.
     """
     f = np.asarray(f_hz, dtype=float)
     limits = [0.8 * 0.5 / controller.Ts_s] + ([0.5 / dt_s] if dt_s else [])
