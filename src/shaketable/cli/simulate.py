@@ -40,7 +40,8 @@ def _record(source: str, component, units, dt_s, seed):
 @click.option("--friction/--no-friction", default=True, show_default=True, help="Valve friction of eq. 2.")
 @click.option("--dither", "dither_amplitude_ma", type=float, default=0.0, show_default=True,
               help="Dither amplitude on the valve current, mA (0: no dither).")
-@click.option("--dither-frequency", type=float, default=150.0, show_default=True, help="Dither frequency, Hz.")
+@click.option("--dither-frequency", type=float, default=Dither.frequency_hz, show_default=True,
+              help="Dither frequency, Hz.")
 @click.option("--dither-waveform", type=click.Choice(["sine", "square", "triangle"]), default="sine", show_default=True)
 @click.option("--compensate", is_flag=True,
               help="Correct the drive offline by the inverse of the closed loop (beyond the paper).")
@@ -67,8 +68,8 @@ def command(record, controller, g_level, time_scale, length_scale, peak_mm, fric
     """
     params = parameters(param_file, g_level)
     g = params.centrifuge.g_level
+    motion = process(_record(record, component, units, dt_s, seed))  # a bad file fails before the design
     ctrl = DESIGNS[controller](params)
-    motion = process(_record(record, component, units, dt_s, seed))
     amplitude = 1.0
     if peak_mm is not None:
         if length_scale is not None:

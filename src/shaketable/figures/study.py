@@ -82,8 +82,8 @@ def draw_figure6(hists: dict, out_dir: Path) -> list[Path]:
         stride = max(1, f.size // 4000)
         name = re.sub(r"[^A-Za-z0-9]+", "_", key[1]).strip("_")  # "w(t/5) ap=5g" -> "w_t_5_ap_5g"
         paths.append(save_csv(out_dir / f"figure6_{j + 1}_{name}.csv",
-                              {"f_hz": f[::stride], "reference_amplitude_m_s": aw[::stride],
-                               "output_amplitude_m_s": ay[::stride]}))
+                              {"f_hz": f[::stride], "reference_amplitude_m_times_s": aw[::stride],
+                               "output_amplitude_m_times_s": ay[::stride]}))
     axes[-1, 0].set_xlabel("frequency (Hz)")
     fig.suptitle("Figure 6: spectrum magnitude of reference and output, Mexico City, LQG-LTR", fontsize=10)
     return [save_figure(fig, out_dir / "figure6.png")] + paths
