@@ -100,6 +100,7 @@ def _rows(table, values, nrmse=None):
     for (col, k), v in values.items():
         rows.append({"table": table, "column": col, "controller": k, "index_eq17": v,
                      "nrmse": (nrmse or {}).get((col, k), 0.1), "delay_s": 1e-3,
+                     "command_tv_a": 2.0 if k == "lqg-ltr" else 1.0,
                      "closed_loop_bandwidth_hz": 30.0})
     return rows
 
@@ -118,6 +119,14 @@ def test_verdicts_detect_kept_and_broken_orderings():
     text = verdicts("table3", _rows("table3", bad, nrmse={(cols[0], "lqg-ltr"): 0.01}))
     assert sum("NOT kept" in line for line in text) == 2  # column 1 ordering; LQG trend
     assert any("spectral magnitudes only" in line for line in text)  # the eq. 17 vs NRMSE explanation
+
+
+def test_table2_verdict_on_the_busier_control_signal():
+    rows = _rows("table2", {("mammoth", k): 1e-12 for k in CONTROLLERS})
+    assert any("busier" in v and v.endswith("kept.") and "NOT" not in v for v in verdicts("table2", rows))
+    for r in rows:
+        r["command_tv_a"] = 3.0 - r["command_tv_a"]  # now GPC's is the busier
+    assert any("busier" in v and "NOT kept" in v for v in verdicts("table2", rows))
 
 
 def test_markdown_marks_missing_cells():

@@ -41,6 +41,13 @@ def verdicts(table: str, rows: list[dict]) -> list[str]:
         o_win = min(CONTROLLERS, key=lambda k: ours[(c, k)])
         line = f"{c}: paper's better controller {p_win.upper()}, ours {o_win.upper()} — "
         out.append(line + ("ordering kept." if p_win == o_win else "ordering NOT kept: " + _why(rows, c, o_win)))
+    if table == "table2":
+        for c in avail:
+            tv = {k: _cell(rows, c, k)["command_tv_a"] for k in CONTROLLERS}
+            busier = tv["lqg-ltr"] > tv["gpc-rst"]
+            out.append(f"{c}: the paper finds LQG-LTR's control signal busier (Fig. 5); total variation of ours "
+                       f"{tv['lqg-ltr']:.3g} A (LQG-LTR) against {tv['gpc-rst']:.3g} A (GPC-RST) — "
+                       + ("kept." if busier else "NOT kept."))
     if table in ("table3", "table4"):
         trend = cols if table == "table3" else cols[:2]
         for k in CONTROLLERS:
