@@ -153,20 +153,26 @@ def open_loop_bandwidth_hz(params: ShakerParameters, kind: str = "rigid") -> flo
     return float(10 ** (math.log10(f[j - 1]) + t * (math.log10(f[j]) - math.log10(f[j - 1]))))
 
 
+def no_load_flow(params: ShakerParameters) -> float:
+    """Flow at full port opening and zero load, m³/s: rated flow scaled by √(drop available / rated drop)."""
+    v, s = params.valve, params.supply
+    return v.rated_flow * math.sqrt((s.supply_pressure - s.tank_pressure) / v.rated_pressure_drop) * v.spool_limit
+
+
 def derived_quantities(params: ShakerParameters) -> dict[str, float]:
     """Quantities a lab engineer sizes a shaker with, all SI (names carry the unit)."""
     a, s, box, cf = params.actuator, params.supply, params.laminar_box, params.centrifuge
     dp = s.supply_pressure - s.tank_pressure
-    no_load_flow = params.valve.rated_flow * math.sqrt(dp / params.valve.rated_pressure_drop)
+    q_max = no_load_flow(params)
     omega = angular_velocity(cf.g_level, cf.radius)
     static = params.moving_mass * centrifugal_acceleration(cf.g_level) * (1.0 if cf.axis == "radial" else 0.0)
     return {
         "open_loop_bandwidth_hz": open_loop_bandwidth_hz(params),
         "hydraulic_natural_frequency_hz": hydraulic_natural_frequency_hz(params),
         "valve_natural_frequency_hz": params.valve.natural_frequency,
-        "max_velocity_m_s": no_load_flow * params.valve.spool_limit / a.piston_area,
+        "max_velocity_m_s": q_max / a.piston_area,
         "max_force_n": a.piston_area * dp,
-        "no_load_flow_m3_s": no_load_flow * params.valve.spool_limit,
+        "no_load_flow_m3_s": q_max,
         "velocity_gain_m_s_per_a": velocity_gain(params),
         "moving_mass_kg": params.moving_mass,
         "centrifugal_acceleration_m_s2": centrifugal_acceleration(cf.g_level),

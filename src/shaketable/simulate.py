@@ -107,9 +107,13 @@ class SimulationResult:
         }
 
 
-def substeps_for(plant: PlantModel, sample_time_s: float) -> int:
-    """RK4 substeps per control sample so that ``h |λ|max ≤`` :data:`STEP_STIFFNESS`."""
-    x0, i0 = plant.equilibrium()
+def substeps_for(plant: PlantModel, sample_time_s: float, rest: tuple[np.ndarray, float] | None = None) -> int:
+    """RK4 substeps per control sample so that ``h |λ|max ≤`` :data:`STEP_STIFFNESS`.
+
+    ``rest`` is the (state, current) the eigenvalues are taken at; default
+    :meth:`PlantModel.equilibrium` at mid-stroke.
+    """
+    x0, i0 = plant.equilibrium() if rest is None else rest
     jac, _ = plant.jacobian(x0, plant.inputs(i0), v_reg=None)
     lam = float(np.max(np.abs(np.linalg.eigvals(jac))))
     return max(1, math.ceil(sample_time_s * lam / STEP_STIFFNESS))
@@ -217,6 +221,7 @@ def _closed_loop(kind, c, x0, u2, ac, bc, cc, dc, r, noise, extra_current, i_lim
 class _LoopSetup:
     r: np.ndarray
     x0: np.ndarray
+    i0: float
     t: np.ndarray
     dt: float
     ratio: int
@@ -253,7 +258,7 @@ def _loop_inputs(plant, controller, reference_m, sample_time_s, noise_std_m, noi
     extra = np.full(r.size, i0)
     if dither is not None:
         extra = extra + dither.current(t)
-    return _LoopSetup(r, x0, t, dt, ratio, noise, extra)
+    return _LoopSetup(r, x0, i0, t, dt, ratio, noise, extra)
 
 
 def simulate(
@@ -294,7 +299,7 @@ def simulate(
         RK4 substeps per output sample; default :func:`substeps_for`.
     """
     setup = _loop_inputs(plant, controller, reference_m, sample_time_s, noise_std_m, noise_seed, dither)
-    nsub = substeps or substeps_for(plant, setup.dt)
+    nsub = substeps or substeps_for(plant, setup.dt, (setup.x0, setup.i0))
     hist = np.empty((setup.r.size, 8))
     f0 = float(friction_magnitude_scale(plant.inputs(0.0), plant.coeffs)) if plant.friction else 0.0
     start = time.perf_counter()

@@ -21,7 +21,7 @@ import control
 import numpy as np
 
 from ..errors import DesignError
-from ..linearize import linearize
+from ..linearize import linearize, no_load_flow
 from ..params import ShakerParameters
 
 
@@ -34,7 +34,7 @@ def state_scales(params: ShakerParameters) -> np.ndarray:
     """
     v, s, a = params.valve, params.supply, params.actuator
     dp = s.supply_pressure - s.tank_pressure
-    velocity = v.rated_flow * math.sqrt(dp / v.rated_pressure_drop) * v.spool_limit / a.piston_area
+    velocity = no_load_flow(params) / a.piston_area
     return np.array([
         a.stroke / 2.0,
         velocity,
