@@ -12,6 +12,7 @@ from click.testing import CliRunner
 from shaketable.capacity import check_capacity
 from shaketable.cli import main
 from shaketable.controllers import breakaway_current_a, design_controller
+from shaketable.controllers.dither import BREAKAWAY_MARGIN
 from shaketable.motion import prepare_reference, synthetic_record
 from shaketable.params import default_parameters
 
@@ -52,5 +53,5 @@ def test_a_friction_limited_case_gets_the_sized_dither(tmp_path):
                                         "--out", str(tmp_path), "--json"])
         assert res.exit_code == 0, res.output
         out[flag] = json.loads(res.stdout)["dither"]
-    assert out["--friction"]["amplitude_a"] == pytest.approx(1.5 * breakaway_current_a(params))
+    assert out["--friction"]["amplitude_a"] == pytest.approx(BREAKAWAY_MARGIN * breakaway_current_a(params))
     assert out["--no-friction"] is None

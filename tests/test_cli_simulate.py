@@ -10,7 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from shaketable.cli import main
-from shaketable.controllers.dither import breakaway_current_a
+from shaketable.controllers.dither import BREAKAWAY_MARGIN, breakaway_current_a
 from shaketable.params import default_parameters, default_parameters_toml
 
 
@@ -68,7 +68,7 @@ def test_realistic_bench_and_acceleration_outputs(runner, tmp_path):
     assert out["bench"]["name"] == "realistic" and out["model"] == "laminar"
     assert out["sensors"]["delay_samples"] == 1 and out["sensors"]["displacement_m"] == 2e-6
     assert out["dither"]["auto"] and out["dither"]["amplitude_a"] == pytest.approx(
-        1.5 * breakaway_current_a(default_parameters().at_g(10.0)))
+        BREAKAWAY_MARGIN * breakaway_current_a(default_parameters().at_g(10.0)))
     h = _csv(tmp_path / "simulation.csv")
     names = list(h.dtype.names)
     assert names.index("desired_acceleration_m_s2") == names.index("acceleration_m_s2") + 1

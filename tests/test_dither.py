@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from shaketable.controllers import Dither, breakaway_current_a, friction_dither
+from shaketable.controllers.dither import BREAKAWAY_MARGIN
 from shaketable.errors import DesignError
 from shaketable.plants import build_plant
 from shaketable.plants.base import C_STRIB, C_WN2, friction_magnitude_scale
@@ -53,7 +54,7 @@ def test_breakaway_current_is_the_static_friction_of_eq2(default):
 def test_friction_dither_fits_the_sample_rate(default):
     fast = friction_dither(default, 1 / 5000.0)
     assert fast.waveform == "sine" and fast.frequency_hz == pytest.approx(2.5 * default.valve.natural_frequency)
-    assert fast.amplitude_a == pytest.approx(1.5 * breakaway_current_a(default))
+    assert fast.amplitude_a == pytest.approx(BREAKAWAY_MARGIN * breakaway_current_a(default))
     slow = friction_dither(default, 1 / 250.0)
     assert slow.waveform == "square" and slow.frequency_hz == pytest.approx(125.0)
     with pytest.raises(DesignError):

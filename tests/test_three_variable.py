@@ -11,7 +11,7 @@ from shaketable.controllers import analyze, design_controller
 from shaketable.controllers.analysis import loop_systems
 from shaketable.controllers.three_variable import TvcSettings, design_three_variable
 from shaketable.errors import DesignError
-from shaketable.linearize import velocity_gain
+from shaketable.linearize import hydraulic_natural_frequency_hz, velocity_gain
 from shaketable.plants import build_plant
 from shaketable.simulate import simulate
 
@@ -24,10 +24,12 @@ def tvc():
     return p, design_controller("three-variable", p)
 
 
-def test_channels_and_gains_follow_the_design_model(tvc):
-    p, ctrl = tvc
+def test_first_order_feedforward_follows_the_design_model(default):
+    p = default
+    ctrl = design_three_variable(p, TvcSettings(feedforward="first-order"))
     assert ctrl.references == ("displacement_m", "velocity_m_s", "acceleration_m_s2")
     assert ctrl.measurements == ("displacement_m", "acceleration_m_s2", "load_pressure_pa")
+    assert ctrl.feedforward_adaptation is None and ctrl.flow_linearisation is not None
     d = ctrl.design
     # velocity feedforward: the inverse of the valve's velocity gain (the ΔP high-pass barely changes it)
     assert d["kvf_a_s_per_m"] == pytest.approx(1.0 / velocity_gain(p), rel=0.02)
@@ -38,30 +40,48 @@ def test_channels_and_gains_follow_the_design_model(tvc):
     assert a.gain_margin_db >= TvcSettings().gain_margin_db and a.phase_margin_deg >= TvcSettings().phase_margin_deg
 
 
-def test_compiled_loop_tracks_a_sine_as_the_analysis_predicts(tvc):
-    """On the nonlinear plant at small amplitude (friction off), the steady sine response is T_ry(jω)."""
+def test_inverse_feedforward_flattens_the_tracking_response(tvc):
+    """The preview FIR makes T_ry ≈ 1 over its band on the design model; the first-order one rises 20 % by 20 Hz."""
     p, ctrl = tvc
+    n = round(TvcSettings().preview_s * TvcSettings().sample_rate_hz)
+    assert ctrl.references == ("displacement_m", "velocity_m_s") + tuple(f"velocity_m_s+{j}" for j in range(1, n + 1))
+    band = ctrl.design["feedforward"]["band_hz"]
+    assert band == pytest.approx(TvcSettings().feedforward_band * hydraulic_natural_frequency_hz(p))
+    w = 2 * math.pi * np.linspace(0.5, band, 200)
+    inverse = loop_systems(ctrl, p, 1).T_ry(w)
+    first = loop_systems(design_three_variable(p, TvcSettings(feedforward="first-order")), p, 1).T_ry(w)
+    assert np.max(np.abs(inverse - 1.0)) < 0.05
+    assert np.max(np.abs(first - 1.0)) > 0.5
+    # the fit reports its own in-band error; the margins are the feedback's (the feedforward is outside the loop)
+    assert ctrl.design["feedforward"]["max_tracking_error_in_band"] == pytest.approx(np.max(np.abs(inverse - 1.0)), rel=0.2)
+    a = analyze(ctrl, p, 1)
+    assert a.gain_margin_db >= TvcSettings().gain_margin_db and a.phase_margin_deg >= TvcSettings().phase_margin_deg
+
+
+@pytest.mark.parametrize("f", [5.0, 20.0])
+def test_compiled_loop_tracks_a_sine_as_the_analysis_predicts(tvc, f):
+    """On the nonlinear plant at small amplitude (friction off), the steady sine response is T_ry(jω)."""
+    p, _ = tvc
+    ctrl = design_three_variable(p, TvcSettings(adaptation_s=0.0))
     plant = build_plant(p, friction=False)
-    f = 20.0
     w = 2 * math.pi * f
-    t = np.arange(int(1.0 / ctrl.Ts_s)) * ctrl.Ts_s
+    t = np.arange(int(3.0 / ctrl.Ts_s)) * ctrl.Ts_s
     amp = 20e-6
-    ref = {"displacement_m": amp * np.sin(w * t), "velocity_m_s": amp * w * np.cos(w * t),
-           "acceleration_m_s2": -amp * w * w * np.sin(w * t)}
+    ref = {"displacement_m": amp * np.sin(w * t), "velocity_m_s": amp * w * np.cos(w * t)}
     res = simulate(plant, ctrl, ref)
-    tail = t > 0.5
+    tail = t > 2.0  # the loop's slow transient (the displacement loop, the ΔP high-pass) has died out
     basis = np.column_stack([np.sin(w * t[tail]), np.cos(w * t[tail])])
     (s, c), *_ = np.linalg.lstsq(basis, res.displacement_m[tail] - res.displacement_m[tail].mean(), rcond=None)
     measured = (s + 1j * c) / amp
     predicted = loop_systems(ctrl, p).T_ry(np.array([w]))[0]
     assert abs(measured - predicted) < 0.02 * abs(predicted)
-    # the feedforward tracks far beyond the feedback's few hertz (+21 % at 20 Hz: the oil column's rise)
-    assert abs(predicted - 1.0) < 0.3
+    assert abs(predicted - 1.0) < 0.05
 
 
 def test_settings_are_validated():
     for bad in (dict(sample_rate_hz=0.0), dict(gain_margin_db=-1.0), dict(acceleration_feedback_s=-1e-3),
-                dict(notch_hz=1e5)):
+                dict(notch_hz=1e5), dict(feedforward="zpetc"), dict(preview_s=0.0), dict(adaptation_s=-1.0),
+                dict(feedforward_band=-0.5)):
         with pytest.raises(DesignError):
             TvcSettings(**bad)
 

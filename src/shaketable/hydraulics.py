@@ -23,6 +23,10 @@ pushed back into the supply line) instead of the square root becoming complex;
 near ``d = 0`` the flow is laminar (linear in ``d``), which keeps ``dQ/dp``
 finite.
 
+The inverse of the pressure dependence, which a controller can apply to its
+command from the measured load pressure (flow linearisation), is
+:func:`flow_linearising_gain`.
+
 Spool friction (eq. 2)
 ----------------------
 ``f_f(v) = β w_n² (1 + c_s e^{-|v|/v_s}) sign(v)``, β = (friction per
@@ -90,6 +94,27 @@ def load_flow_gains(x_v: float, p_l: float, k_v: float, x_lim: float, dp: float,
     k_q = k_v * signed_sqrt(d, d_t) if abs(x_v) < x_lim else 0.0
     k_c = k_v * x_e * signed_sqrt_slope(d, d_t) * s
     return k_q, k_c
+
+
+@jit_inline
+def flow_linearising_gain(i: float, p_l: float, dp: float, d_t: float, s_ref: float, max_gain: float) -> float:
+    """Factor on a current command ``i`` that cancels the load pressure's effect on the flow (eq. 3 inverted).
+
+    With the spool opening ``x_v ∝ i``, eq. 3 gives ``Q_L = k_v x_v S(dp ∓ p_L)``
+    (``−`` opening one way, ``+`` the other). Multiplying the command by
+    ``s_ref / S(dp ∓ p_L)`` makes ``Q_L = k_v x_v' s_ref`` whatever ``p_L``: the
+    valve becomes the linear flow source of gain ``k_v s_ref`` per unit opening
+    that the design model assumes (``s_ref`` its mean one-sided root at rest,
+    :func:`load_flow_gains` at ``x_v = 0``). Where the drop left is so small
+    that the factor would exceed ``max_gain`` (the load pressure near the
+    supply: the valve cannot deliver the flow), the factor is ``max_gain``.
+    """
+    if i == 0.0:
+        return 1.0
+    s = signed_sqrt(dp - p_l if i > 0.0 else dp + p_l, d_t)
+    if s * max_gain <= s_ref:
+        return max_gain
+    return s_ref / s
 
 
 @jit_inline

@@ -49,6 +49,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .controllers.adaptation import POWER_FLOOR_M2
 from .controllers.base import DiscreteController, preview_channel
 from .controllers.interop import as_controller
 from .errors import SimulationError
@@ -81,7 +82,9 @@ class SimulationResult:
     All SI: displacement m, velocity m/s, acceleration m/s², pressure Pa,
     spool opening normalised (1 = rated), current A. ``current_a`` is the
     valve current (command + operating-point current + dither, limited);
-    ``command_a`` the controller's output alone.
+    ``command_a`` the controller's output alone; ``feedforward_gain`` the
+    adapted gain θ on its feedforward (1 throughout without adaptation,
+    :mod:`~shaketable.controllers.adaptation`).
     """
 
     t_s: np.ndarray
@@ -98,6 +101,7 @@ class SimulationResult:
     pressure_exceeded_fraction: float
     wall_time_s: float
     info: dict = field(default_factory=dict)
+    feedforward_gain: np.ndarray | None = None
 
     @property
     def simulated_time_s(self) -> float:
@@ -142,6 +146,7 @@ class SimulationResult:
             "velocity_m_s": self.velocity_m_s, "acceleration_m_s2": self.acceleration_m_s2,
             "load_pressure_pa": self.load_pressure_pa, "spool": self.spool, "current_a": self.current_a,
             "command_a": self.command_a,
+            **({} if self.feedforward_gain is None else {"feedforward_gain": self.feedforward_gain}),
         }
 
 
@@ -311,7 +316,9 @@ def simulate(
     hist = np.empty((r.size, len(OUTPUTS) + len(HISTORY_EXTRA)))
     f0 = float(friction_magnitude_scale(plant.inputs(0.0), plant.coeffs)) if plant.friction else 0.0
     meas_idx = np.array([OUTPUTS.index(m) for m in controller.measurements], dtype=np.int64)
-    args = (plant.coeffs, setup.x0, plant.u2, *_controller_arrays(controller), setup.refs, meas_idx, setup.sensor_error,
+    args = (plant.coeffs, setup.x0, plant.u2, *_controller_arrays(controller), *_nonlinear_arrays(controller, r),
+            setup.refs,
+            meas_idx, setup.sensor_error,
             sensors.delay_samples, setup.extra, float(controller.current_limit_a), setup.ratio, nsub, nf, f0, setup.dt,
             hist)
     start = time.perf_counter()
@@ -319,14 +326,23 @@ def simulate(
     wall = time.perf_counter() - start
     return _result(plant, setup, r, hist, wall, sensors,
                    {"substeps": nsub, "spool_substeps": nf if f0 > 0.0 else 1,
-                    "integrator": "RK4 + exact friction (Strang), spool sub-cycled"})
+                    "integrator": "RK4 + exact friction (Strang), spool sub-cycled"},
+                   controller.feedforward_adaptation is not None)
 
 
 def _controller_arrays(controller: DiscreteController):
     return tuple(np.ascontiguousarray(np.atleast_2d(m), dtype=float) for m in (controller.A, controller.B, controller.C, controller.D))
 
 
-def _result(plant, setup: _LoopSetup, r, hist, wall, sensors: Sensors, info) -> SimulationResult:
+def _nonlinear_arrays(controller: DiscreteController, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The flow linearisation's and the feedforward adaptation's arrays for the compiled loop (empty: none)."""
+    fl, ad = controller.flow_linearisation, controller.feedforward_adaptation
+    return (np.zeros(0) if fl is None else fl.as_array(),
+            np.zeros(0) if ad is None else ad.as_array(controller.Ts_s, float(np.mean(r**2))))
+
+
+def _result(plant, setup: _LoopSetup, r, hist, wall, sensors: Sensors, info,
+            controller_adapts: bool) -> SimulationResult:
     if not np.all(np.isfinite(hist)):
         raise SimulationError("the closed loop diverged (non-finite state): the design is unstable on this plant")
     col = {name: hist[:, j] for j, name in enumerate(OUTPUTS + HISTORY_EXTRA)}
@@ -340,6 +356,7 @@ def _result(plant, setup: _LoopSetup, r, hist, wall, sensors: Sensors, info) -> 
         stroke_exceeded=bool(np.max(np.abs(y)) > limits.half_stroke_m),
         pressure_exceeded_fraction=float(np.mean(np.abs(col["load_pressure_pa"]) > limits.pressure_drop_pa)),
         wall_time_s=wall, info={**info, "controller_ratio": setup.ratio, "sensors": sensors.as_dict()},
+        feedforward_gain=col["feedforward_gain"] if controller_adapts else None,
     )
 
 
@@ -369,6 +386,8 @@ def simulate_ode(
     hist = np.empty((r.size, len(OUTPUTS) + len(HISTORY_EXTRA)))
     waiting = [0.0] * (sensors.delay_samples + 1)
     cmd = 0.0
+    ad, fl = controller.feedforward_adaptation, controller.flow_linearisation
+    theta, power = 1.0, float(np.mean(r**2))
     start = time.perf_counter()
     for k in range(r.size):
         y = plant.outputs(x, plant.inputs(0.0))
@@ -376,12 +395,23 @@ def simulate_ode(
             v = np.concatenate([s.refs[k], [y[m] for m in controller.measurements] + s.sensor_error[k]])
             cmd = float((cc @ xc + dc @ v)[0])
             xc = ac @ xc + bc @ v
+            if ad is not None:
+                lo, hi = ad.feedforward_inputs
+                cmd += (theta - 1.0) * float(dc[0, lo:hi] @ v[lo:hi])
+                ref = v[ad.reference_input]
+                rate = controller.Ts_s / ad.time_constant_s
+                power += rate * (ref * ref - power)
+                theta += rate * (ref - v[ad.measured_input]) * ref / (power + POWER_FLOOR_M2)
+                theta = min(max(theta, ad.theta_min), ad.theta_max)
+            if fl is not None:
+                cmd *= float(fl.gain(cmd, v[len(controller.references) + fl.channel]))
             waiting = waiting[1:] + [cmd]
         wanted = waiting[0] + s.extra[k]
         current = float(np.clip(wanted, -controller.current_limit_a, controller.current_limit_a))
-        hist[k] = [y[name] for name in OUTPUTS] + [current, float(current != wanted), cmd]
+        hist[k] = [y[name] for name in OUTPUTS] + [current, float(current != wanted), cmd, theta]
         sol = integrate_constant_input(plant, x, current, (s.t[k], s.t[k] + s.dt), method=method,
                                        rtol=rtol, v_reg=v_reg)
         x = sol.y[:, -1]
     wall = time.perf_counter() - start
-    return _result(plant, s, r, hist, wall, sensors, {"integrator": f"solve_ivp {method}, rtol {rtol:g}"})
+    return _result(plant, s, r, hist, wall, sensors, {"integrator": f"solve_ivp {method}, rtol {rtol:g}"},
+                   ad is not None)

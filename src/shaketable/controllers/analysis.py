@@ -246,7 +246,11 @@ class LoopSystems:
 
     def T_ry(self, w: np.ndarray) -> np.ndarray:
         """Tracking response, displacement reference to table displacement."""
-        return frequency_response(self.plant, w) * self._delay(w) * self.K_r(w) * self.S(w)
+        return self.T_uy(w) * self.K_r(w)
+
+    def T_uy(self, w: np.ndarray) -> np.ndarray:
+        """Table displacement per current added to the controller's command (m/A): ``G z⁻ᵈ S``."""
+        return frequency_response(self.plant, w) * self._delay(w) * self.S(w)
 
     def KS(self, w: np.ndarray) -> np.ndarray:
         """Current per metre of displacement-sensor noise, ``K_y,disp S`` (A/m): the controller's noise gain.

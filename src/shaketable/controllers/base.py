@@ -35,6 +35,8 @@ import numpy as np
 from ..errors import DesignError
 from ..plants.base import OUTPUTS
 from ..serialization import dumps, plain
+from .adaptation import FeedforwardAdaptation
+from .flow_linearisation import FlowLinearisation
 
 #: Reference channels a controller may read: the desired table motion and its derivatives.
 REFERENCE_CHANNELS = ("displacement_m", "velocity_m_s", "acceleration_m_s2")
@@ -84,6 +86,14 @@ class DiscreteController:
         Reference channels read, in order (:data:`REFERENCE_CHANNELS`).
     measurements : tuple of str
         Measured plant outputs read, in order (:data:`~shaketable.plants.base.OUTPUTS`).
+    flow_linearisation : FlowLinearisation or None
+        If set, the current sent to the valve is ``u`` times the factor of
+        :mod:`~shaketable.controllers.flow_linearisation` at the measured load
+        pressure; default none.
+    feedforward_adaptation : FeedforwardAdaptation or None
+        If set, the gain on the feedforward terms is adapted during the run
+        (:mod:`~shaketable.controllers.adaptation`); default none. These two
+        are the only nonlinear steps of a controller.
     """
 
     name: str
@@ -96,6 +106,8 @@ class DiscreteController:
     design: dict = field(default_factory=dict)
     references: tuple[str, ...] = ("displacement_m",)
     measurements: tuple[str, ...] = ("displacement_m",)
+    flow_linearisation: FlowLinearisation | None = None
+    feedforward_adaptation: FeedforwardAdaptation | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "references", tuple(self.references))
@@ -119,6 +131,13 @@ class DiscreteController:
             object.__setattr__(self, key, m)
         if not (self.Ts_s > 0.0 and math.isfinite(self.Ts_s)):
             raise DesignError(f"{self.name}: sample time must be positive, got {self.Ts_s}")
+        fl = self.flow_linearisation
+        if fl is not None and not (0 <= fl.channel < len(self.measurements)
+                                   and self.measurements[fl.channel] == "load_pressure_pa"):
+            raise DesignError(f"{self.name}: the flow linearisation reads measurement {fl.channel}, which is not "
+                              f"load_pressure_pa (measurements {list(self.measurements)})")
+        if self.feedforward_adaptation is not None:
+            self.feedforward_adaptation.check(self)
 
     @property
     def n_states(self) -> int:
@@ -156,6 +175,9 @@ class DiscreteController:
         out["controller"] = {
             "A": plain(self.A), "B": plain(self.B), "C": plain(self.C), "D": plain(self.D),
             "inputs": self.input_names, "output": CONTROLLER_OUTPUT,
+            "flow_linearisation": None if self.flow_linearisation is None else self.flow_linearisation.as_dict(),
+            "feedforward_adaptation": (None if self.feedforward_adaptation is None
+                                       else self.feedforward_adaptation.as_dict()),
         }
         return out
 
@@ -177,6 +199,10 @@ class DiscreteController:
                 D=np.array(ctrl["D"], dtype=float), current_limit_a=float(data.pop("current_limit_a")),
                 design=data, references=tuple(n.removeprefix("reference_") for n in names if n.startswith("reference_")),
                 measurements=tuple(n.removeprefix("measured_") for n in names if n.startswith("measured_")),
+                flow_linearisation=(None if ctrl.get("flow_linearisation") is None
+                                    else FlowLinearisation(**ctrl["flow_linearisation"])),
+                feedforward_adaptation=(None if ctrl.get("feedforward_adaptation") is None
+                                        else FeedforwardAdaptation(**ctrl["feedforward_adaptation"])),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise DesignError(f"not a controller JSON export ({exc})") from exc

@@ -12,13 +12,20 @@ Amplitude
     ``i_max β (1 + c_s)`` (:func:`breakaway_current_a`): 2.1 mA = 5.1 % of
     rated at 10 g, 8.2 mA (21 %) at 40 g with the default valve. A dither of
     at least that amplitude keeps the spool moving, which turns the dead band
-    into a smooth (averaged) friction.
+    into a smooth (averaged) friction. The default is 3 × break-away: at the
+    dither's frequency the spool's inertia absorbs part of the drive, and the
+    friction's effect keeps falling well beyond 1 ×. Measured on Mexico City
+    at 10 g, Table 1 similitude, three-variable control (its defaults),
+    displacement NRMSE on the ideal / realistic bench (:mod:`shaketable.bench`):
+    no dither 0.37 / 0.38; 1 × 0.17 / 0.17; 1.5 × 0.10 / 0.11; 2 × 0.067 /
+    0.085; 3 × 0.034 / 0.059; 4 × 0.027 / 0.055. 3 × is 6.2 mA (15 % of the
+    40 mA current limit) at 10 g, 12.4 mA at 20 g.
 Frequency
     Well above the loop's crossover (≈ 20 Hz), so that the loop does not
     fight it (|S| ≈ 1 there), and above the oil-column resonance (62 Hz) so
     that the table hardly moves with it: the default 200 Hz = 2.5 f_n of the
     valve moves the spool at 16 % of the quasi-static amplitude and the table
-    by 1.1 µm at 10 g (1.5 × break-away, linear model). It must be below
+    by 1.1 µm at 10 g (1.5 × break-away, linear model; 2.2 µm at the default 3 ×). It must be below
     the Nyquist frequency of the samples it is evaluated at
     (:meth:`Dither.check_sampling`).
 
@@ -42,6 +49,8 @@ from ..similitude import centrifugal_acceleration
 
 WAVEFORMS = ("sine", "square", "triangle")
 
+#: Default dither amplitude over the break-away current (module docstring).
+BREAKAWAY_MARGIN = 3.0
 #: Default dither frequency as a multiple of the valve's natural frequency.
 FREQUENCY_PER_VALVE_FREQUENCY = 2.5
 
@@ -110,7 +119,7 @@ def breakaway_current_a(params: ShakerParameters) -> float:
 def friction_dither(
     params: ShakerParameters,
     sample_time_s: float,
-    margin: float = 1.5,
+    margin: float = BREAKAWAY_MARGIN,
     waveform: str = "sine",
     frequency_hz: float | None = None,
 ) -> Dither:
@@ -123,7 +132,7 @@ def friction_dither(
     sample_time_s : float
         Sample time the dither is evaluated at (the simulation grid's), s.
     margin : float
-        Amplitude over the break-away current (:func:`breakaway_current_a`). Default 1.5.
+        Amplitude over the break-away current (:func:`breakaway_current_a`). Default :data:`BREAKAWAY_MARGIN`.
     waveform : str
         Shape, default ``"sine"``. When the default frequency does not fit below
         Nyquist a square wave at Nyquist (alternating ± each sample) is used.

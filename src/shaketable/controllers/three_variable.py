@@ -27,11 +27,17 @@ design's g-level, in this order:
    velocity gain of :func:`~shaketable.linearize.velocity_gain`): with the
    valve a flow source it adds ``τ_a`` to the oil column's ``2ζ/ω_h`` term,
    i.e. damping, and a lag ``τ_a`` that the feedforward removes again.
-3. **Feedforward** ``K_vf = 1/K_v'``, ``K_af = τ/K_v'``: the inverse to first
-   order of the inner-loop plant ``s G_i(s) ≈ K_v' (1 − τ s)`` (velocity per
-   current with steps 1-2 closed), read from its frequency response at
-   ``10⁻² ω_hp``: the reference's velocity drives the valve directly, its
-   acceleration advances it by the plant's lag.
+3. **Feedforward**, by default the inverse of the loop on the design model
+   (:func:`inverse_feedforward`): a FIR on the reference velocity over the
+   next :attr:`TvcSettings.preview_s` (the record is known before the test),
+   fitted so that the tracking response ``T_ry`` is 1 up to
+   :attr:`TvcSettings.feedforward_band` × the oil-column frequency (40 Hz on
+   the default shaker) and rolls off above, where the machine's oil column
+   is not where the model has it. The industry's first-order form
+   ``K_vf = 1/K_v'``, ``K_af = τ/K_v'`` (``feedforward="first-order"``: the
+   inverse to first order of ``s G_i(s) ≈ K_v' (1 − τ s)``, read from its
+   frequency response at ``10⁻² ω_hp``) leaves ``T_ry`` +21 % at 20 Hz and
+   ×2.2 at 40 Hz: the oil column's rise.
 4. **Displacement feedback** ``K_p`` (A/m): the largest gain (bisection in
    log K_p) for which the sampled loop with one sample of computation delay
    keeps :attr:`TvcSettings.gain_margin_db` and
@@ -39,6 +45,15 @@ design's g-level, in this order:
    corners of the box bulk modulus × [0.5, 2], mass × [0.7, 1.5] (those
    where the table has a rest state); step 1's K_ΔP is first lowered, if
    need be, until a 0.01 Hz displacement loop keeps them too.
+
+5. **Flow linearisation** (:mod:`~shaketable.controllers.flow_linearisation`,
+   :attr:`TvcSettings.flow_linearisation`): the command is corrected for the
+   measured load pressure, so that the valve is the linear flow source of
+   the model whatever the centrifugal load (±11 % asymmetry at 10 g, ±22 % at
+   20 g without it).
+6. **Adaptive feedforward gain** (:mod:`~shaketable.controllers.adaptation`,
+   :attr:`TvcSettings.adaptation_s`): the inverse's gain learns the valve's
+   real flow gain during the test (a valve 10 % below rating: θ → 1.11).
 
 The continuous controller is discretised by Tustin's method at
 :attr:`TvcSettings.sample_rate_hz` (prewarped at the notch when there is one).
@@ -66,33 +81,51 @@ allow raises the damping only to 0.079 — but it lets K_p grow by 24 %. The
 valve (80 Hz) is too slow against the oil column (36-110 Hz over the box) for
 acceleration feedback, which needs a valve much faster than the resonance it
 damps. The feedback is therefore a slow (≈ 3 Hz) displacement loop, as for the
-paper's controllers, and the tracking comes from the feedforward: ``T_ry``
-is +21 % at 20 Hz (the oil column's rise, which the first-order inverse
-leaves) and its
-−3 dB bandwidth is 102 Hz; the peak noise gain is 0.73 A/m. On the paper's
-Table 2 Mexico City case (0 g, ideal bench) the displacement NRMSE is 0.0001.
+paper's controllers, and the tracking comes from the feedforward, made exact
+on the model by the inverse and kept exact on a machine that is not the model
+by the flow linearisation and the adaptation. Measured on Mexico City at
+10 g, Table 1 similitude, friction on with the default dither (3 ×
+break-away), scored over the model-scale band up to 50 Hz, on the ideal /
+realistic bench (:mod:`shaketable.bench`), displacement NRMSE and share of
+the periods whose 5 %-damped PSA is within ±10 %:
+
+=================================================  ===============  ===============
+three-variable control                             ideal            realistic
+=================================================  ===============  ===============
+first-order feedforward (the previous default)     0.20 / 0.60      0.26 / 0.53
++ inverse feedforward                              0.19 / 0.77      0.26 / 0.67
++ flow linearisation                               0.09 / 0.93      0.14 / 0.87
++ adaptation (the default)                         0.034 / 1.00     0.059 / 0.93
+=================================================  ===============  ===============
+
+(the first three rows with a dither of 1.5 × break-away.) The peak noise gain
+is 0.74 A/m, as before: the feedforward is outside the loop.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import control
 import numpy as np
 from scipy.optimize import minimize_scalar
 
 from ..errors import DesignError, SimulationError
-from ..linearize import velocity_gain
+from ..linearize import hydraulic_natural_frequency_hz, velocity_gain
 from ..params import ShakerParameters
 from .analysis import (analyze, closed_loop, frequency_grid, frequency_response, loop_margins, loop_systems,
                        require_margins)
+from .adaptation import FeedforwardAdaptation
 from .base import ControllerType, DiscreteController
+from .flow_linearisation import flow_linearisation
 from .model import check_sample_rate, design_plant
 from .robustness import BULK_MODULUS_RANGE, MASS_RANGE, perturbed_parameters
 
 REFERENCES = ("displacement_m", "velocity_m_s", "acceleration_m_s2")
 MEASUREMENTS = ("displacement_m", "acceleration_m_s2", "load_pressure_pa")
+#: The feedforwards of :attr:`TvcSettings.feedforward`.
+FEEDFORWARDS = ("inverse", "first-order")
 #: Search range of the ΔP gain, A/Pa.
 DP_GAIN_RANGE = (1e-11, 1e-6)
 
@@ -122,6 +155,21 @@ class TvcSettings:
         resonance). Default none.
     notch_width : float
         Damping ratio of the notch's poles (its zeros are undamped). Default 0.3.
+    feedforward : str
+        ``"inverse"`` (default): the preview FIR inverse of the inner loop
+        (step 3 of the module docstring); ``"first-order"``: ``K_vf ṙ + K_af r̈``.
+    preview_s : float
+        Span of the inverse's preview, s. Default 0.008 (40 samples at 5 kHz).
+    feedforward_band : float
+        Pass band of the inverse as a fraction of the design model's
+        oil-column frequency (:func:`~shaketable.linearize.hydraulic_natural_frequency_hz`).
+        Default 0.65 (40 Hz on the default shaker).
+    flow_linearisation : bool
+        Correct the command for the measured load pressure
+        (:mod:`~shaketable.controllers.flow_linearisation`). Default on.
+    adaptation_s : float
+        Time constant of the adaptive gain on the inverse feedforward, s
+        (:mod:`~shaketable.controllers.adaptation`); 0 turns it off. Default 1.
     """
 
     sample_rate_hz: float = 5000.0
@@ -132,14 +180,24 @@ class TvcSettings:
     pressure_feedback: bool = True
     notch_hz: float | None = None
     notch_width: float = 0.3
+    feedforward: str = "inverse"
+    preview_s: float = 0.008
+    feedforward_band: float = 0.65
+    flow_linearisation: bool = True
+    adaptation_s: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("sample_rate_hz", "gain_margin_db", "phase_margin_deg", "pressure_highpass_hz", "notch_width"):
+        for name in ("sample_rate_hz", "gain_margin_db", "phase_margin_deg", "pressure_highpass_hz", "notch_width",
+                     "preview_s", "feedforward_band"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
                 raise DesignError(f"{name}: must be a positive number, got {v!r}")
         if not (math.isfinite(self.acceleration_feedback_s) and self.acceleration_feedback_s >= 0.0):
             raise DesignError(f"acceleration_feedback_s: must be >= 0 s, got {self.acceleration_feedback_s!r}")
+        if not (math.isfinite(self.adaptation_s) and self.adaptation_s >= 0.0):
+            raise DesignError(f"adaptation_s: must be >= 0 s, got {self.adaptation_s!r}")
+        if self.feedforward not in FEEDFORWARDS:
+            raise DesignError(f"feedforward: must be one of {', '.join(FEEDFORWARDS)}, got {self.feedforward!r}")
         if self.notch_hz is not None and not (math.isfinite(self.notch_hz) and 0.0 < self.notch_hz < self.sample_rate_hz / 2):
             raise DesignError(f"notch_hz: must be between 0 and the Nyquist frequency, got {self.notch_hz!r}")
 
@@ -199,9 +257,11 @@ def design_three_variable(params: ShakerParameters, settings: TvcSettings = TvcS
     -------
     DiscreteController
         ``name="three-variable"``; references displacement, velocity and
-        acceleration; measurements displacement, acceleration and load
-        pressure; ``design`` holds the gains (SI), the settings and the
-        analysis with one sample of delay.
+        acceleration (first-order feedforward) or displacement and the
+        velocity previewed over :attr:`TvcSettings.preview_s` (inverse);
+        measurements displacement, acceleration and load pressure; ``design``
+        holds the gains (SI), the settings and the analysis with one sample
+        of delay.
     """
     ts = check_sample_rate(settings.sample_rate_hz)
     plant = design_plant(params)
@@ -209,10 +269,11 @@ def design_three_variable(params: ShakerParameters, settings: TvcSettings = TvcS
     ka = settings.acceleration_feedback_s / kv
     w_hp = 2.0 * math.pi * settings.pressure_highpass_hz
     zeta0 = _least_damping(_inner_plant(plant, ka, 0.0, w_hp))
+    first_order = settings.feedforward == "first-order"
 
-    def build(kp: float, kdp: float, analysis=None) -> DiscreteController:
+    def build(kp: float, kdp: float) -> DiscreteController:
         inner = _inner_plant(plant, ka, kdp, w_hp)
-        kvf, kaf = _feedforward(inner)
+        kvf, kaf = _feedforward(inner) if first_order else (0.0, 0.0)
         kd = control.c2d(_continuous_controller(kp, kvf, kaf, ka, kdp, w_hp, settings), ts, "tustin",
                          prewarp_frequency=None if settings.notch_hz is None else 2.0 * math.pi * settings.notch_hz)
         info = {"Ts_s": ts, "g_level": params.centrifuge.g_level, "kp_a_per_m": kp, "kvf_a_s_per_m": kvf,
@@ -220,8 +281,6 @@ def design_three_variable(params: ShakerParameters, settings: TvcSettings = TvcS
                 "pressure_highpass_rad_s": w_hp, "oil_column_damping": {"open_loop": zeta0,
                                                                         "with_feedback": _least_damping(inner)},
                 "settings": asdict(settings)}
-        if analysis is not None:
-            info["analysis"] = analysis.as_dict()
         return DiscreteController("three-variable", ts, kd.A, kd.B, kd.C, kd.D, params.valve.current_limit, info,
                                   references=REFERENCES, measurements=MEASUREMENTS)
 
@@ -242,12 +301,84 @@ def design_three_variable(params: ShakerParameters, settings: TvcSettings = TvcS
             kdp = 10.0 ** _largest(lambda x: _meets(build(kp_low, 10.0**x), plants, settings), lo, best.x)
     kp = 10.0 ** _largest(lambda x: _meets(build(10.0**x, kdp), plants, settings), math.log10(kp_low),
                           math.log10(1e6 * kp_low))
-    result = analyze(build(kp, kdp), params, 1)
-    ctrl = build(kp, kdp, result)
+    ctrl = build(kp, kdp)
+    if not first_order:
+        ctrl = inverse_feedforward(ctrl, params, settings.preview_s,
+                                   settings.feedforward_band * hydraulic_natural_frequency_hz(params))
+    if settings.flow_linearisation:
+        ctrl = replace(ctrl, flow_linearisation=flow_linearisation(params, ctrl.measurements))
+    if settings.adaptation_s > 0.0 and not first_order:
+        p = len(ctrl.references)
+        ctrl = replace(ctrl, feedforward_adaptation=FeedforwardAdaptation((1, p), 0, p, settings.adaptation_s))
+    result = analyze(ctrl, params, 1)
+    ctrl = replace(ctrl, design={**ctrl.design, "analysis": result.as_dict()})
     if check and not result.has_margins:
         require_margins(result, f"three-variable at {params.centrifuge.g_level:g} g",
                         f"raise gain_margin_db (now {settings.gain_margin_db:g})")
     return ctrl
+
+
+#: Fit of the inverse feedforward: log-spaced frequency points from 0.1 Hz to Nyquist.
+INVERSE_FIT_POINTS = 2000
+#: Weight of the fit above the pass band (1 within it).
+INVERSE_STOP_WEIGHT = 0.01
+#: Tikhonov regularisation of the taps, relative to the fit matrix's RMS column norm.
+INVERSE_REGULARISATION = 1e-4
+
+
+def inverse_feedforward(ctrl: DiscreteController, params: ShakerParameters, preview_s: float,
+                        band_hz: float) -> DiscreteController:
+    """Replace the feedforward of ``ctrl`` by a preview FIR that inverts its loop on the design model.
+
+    The command gets ``Σ_{j=0}^{K} h_j ṙ[k + j]`` (the reference velocity over
+    the next ``K = preview_s / T_s`` samples, known since the record is
+    prepared before the test). The taps solve, in the least-squares sense
+    over log-spaced frequencies,
+
+        T_fb(ω) + T_uy(ω) · jω Σ_j h_j e^{jωjT_s} = D(ω),
+
+    with ``T_fb`` the loop's own response to the displacement reference and
+    ``T_uy`` the displacement per added current (one sample of computation
+    delay, :class:`~shaketable.controllers.analysis.LoopSystems`): the
+    desired response ``D`` is 1 up to ``band_hz`` and falls to 0 at twice it
+    along a raised cosine, with zero phase (the preview pays for the plant's
+    lag). Weight 1 in the band and :data:`INVERSE_STOP_WEIGHT` above;
+    Tikhonov regularisation :data:`INVERSE_REGULARISATION`. Above the band
+    the inverse gives up: the oil column of the real machine is not where the
+    model has it (36-110 Hz over the robustness box), and inverting it there
+    would amplify the mismatch.
+
+    ``ctrl`` reads the references ``(displacement_m, velocity_m_s,
+    acceleration_m_s2)`` with zero velocity and acceleration gains.
+    """
+    ts = ctrl.Ts_s
+    n_taps = int(round(preview_s / ts)) + 1
+    if n_taps < 2:
+        raise DesignError(f"preview_s: {preview_s:g} s is less than one sample ({ts:g} s)")
+    if not 0.0 < band_hz < 0.25 / ts:
+        raise DesignError(f"feedforward band: {band_hz:g} Hz must be between 0 and a quarter of the sample rate")
+    fb = replace(ctrl, B=ctrl.B[:, [0, 3, 4, 5]], D=ctrl.D[:, [0, 3, 4, 5]], references=("displacement_m",))
+    loops = loop_systems(fb, params, 1)
+    f = np.logspace(-1.0, math.log10(0.48 / ts), INVERSE_FIT_POINTS)
+    w = 2.0 * math.pi * f
+    rolloff = np.clip((f - band_hz) / band_hz, 0.0, 1.0)
+    desired = 0.5 * (1.0 + np.cos(np.pi * rolloff))
+    weight = np.sqrt(np.where(f <= band_hz, 1.0, INVERSE_STOP_WEIGHT))
+    basis = (loops.T_uy(w) * 1j * w)[:, None] * np.exp(1j * np.outer(w * ts, np.arange(n_taps)))
+    a = weight[:, None] * basis
+    b = weight * (desired - loops.T_ry(w))
+    a, b = np.vstack([a.real, a.imag]), np.concatenate([b.real, b.imag])
+    lam = INVERSE_REGULARISATION * np.linalg.norm(a) / math.sqrt(n_taps)
+    taps = np.linalg.lstsq(np.vstack([a, lam * np.eye(n_taps)]), np.concatenate([b, np.zeros(n_taps)]), rcond=None)[0]
+    achieved = loops.T_ry(w) + basis @ taps
+    inband = f <= band_hz
+    refs = ("displacement_m", "velocity_m_s") + tuple(f"velocity_m_s+{j}" for j in range(1, n_taps))
+    n_c = ctrl.n_states
+    info = {**ctrl.design, "feedforward": {
+        "kind": "inverse", "preview_samples": n_taps - 1, "band_hz": band_hz, "taps_a_s_per_m": taps,
+        "max_tracking_error_in_band": float(np.max(np.abs(achieved[inband] - 1.0)))}}
+    return replace(ctrl, B=np.hstack([ctrl.B[:, :1], np.zeros((n_c, n_taps)), ctrl.B[:, 3:]]),
+                   D=np.hstack([ctrl.D[:, :1], taps[None, :], ctrl.D[:, 3:]]), references=refs, design=info)
 
 
 #: Frequency points of the margin checks while tuning (the final analysis uses the full grid).

@@ -12,8 +12,10 @@ Per output sample ``k`` of the grid ``dt``:
    (:data:`~shaketable.plants.base.OUTPUTS`), recorded in ``hist``;
 2. every ``ratio`` samples the controller reads its reference channels
    ``r[k]`` and its measured channels (the outputs ``meas_idx`` plus their
-   sensor error ``noise[k]``: noise, less the transducer's tare), ``u = C x + D [r, m]``, ``x ← A x + B [r, m]``;
-   its command reaches the valve ``delay`` controller samples later and is
+   sensor error ``noise[k]``: noise, less the transducer's tare), ``u = C x + D [r, m]``, ``x ← A x + B [r, m]``,
+   times the flow-linearising factor at the measured load pressure if ``flow`` is not empty
+   (:mod:`~shaketable.controllers.flow_linearisation`), with the feedforward's terms scaled by the
+   adapted gain θ if ``adapt`` is not empty (:mod:`~shaketable.controllers.adaptation`); its command reaches the valve ``delay`` controller samples later and is
    held in between (ZOH);
 3. the valve amplifier adds the extra current (operating point, dither) and
    limits the current to ±``i_limit``;
@@ -29,11 +31,11 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import jit_inline
-from ..hydraulics import friction_level, friction_velocity_step
+from ..hydraulics import flow_linearising_gain, friction_level, friction_velocity_step
 from .base import C_2ZWN, C_INV_IMAX, C_STRIB, C_VS, C_WN2
 
 #: Columns of the history array written by the kernel: the named outputs, then these.
-HISTORY_EXTRA = ("current_a", "saturated", "command_a")
+HISTORY_EXTRA = ("current_a", "saturated", "command_a", "feedforward_gain")
 
 
 @jit_inline
@@ -143,15 +145,18 @@ def rk4_subcycled_spool_step(rhs, x, u, c, h, f0, nf, k1, k2, k3, k4, xt, reuse)
 def closed_loop_template(rhs, outputs, args):
     """The loop of the module docstring; ``args`` is the tuple packed by :func:`shaketable.simulate.simulate`.
 
-    ``args = (c, x0, u2, ac, bc, cc, dc, r, meas_idx, noise, delay, extra, i_limit, ratio, nsub, nf, f0, dt, hist)``;
+    ``args = (c, x0, u2, ac, bc, cc, dc, flow, adapt, r, meas_idx, noise, delay, extra, i_limit, ratio, nsub, nf,
+    f0, dt, hist)``; ``flow`` is empty or :meth:`FlowLinearisation.as_array
+    <shaketable.controllers.flow_linearisation.FlowLinearisation.as_array>`, ``adapt`` empty or
+    :meth:`FeedforwardAdaptation.as_array <shaketable.controllers.adaptation.FeedforwardAdaptation.as_array>`;
     ``nf`` > 1 sub-cycles the spool (:func:`rk4_subcycled_spool_step`) when there is friction.
-    ``hist`` (N × (n_outputs + 3)) receives the outputs, the valve current,
-    a saturation flag and the controller's command (before the delay) per sample.
+    ``hist`` (N × (n_outputs + 4)) receives the outputs, the valve current,
+    a saturation flag, the controller's command (before the delay) and θ per sample.
     """
-    c, x0, u2, ac, bc, cc, dc, r, meas_idx, noise, delay, extra, i_limit, ratio, nsub, nf, f0, dt, hist = args
+    c, x0, u2, ac, bc, cc, dc, flow, adapt, r, meas_idx, noise, delay, extra, i_limit, ratio, nsub, nf, f0, dt, hist = args
     subcycle = f0 > 0.0 and nf > 1
     n = x0.size
-    n_out = hist.shape[1] - 3
+    n_out = hist.shape[1] - 4
     n_ref = r.shape[1]
     n_meas = meas_idx.size
     x = x0.copy()
@@ -166,6 +171,8 @@ def closed_loop_template(rhs, outputs, args):
     h = dt / nsub
     cmd = 0.0
     applied = 0.0
+    theta = 1.0
+    power = adapt[8] if adapt.size else 0.0
     for k in range(r.shape[0]):
         rhs(x, u, c, k1)
         outputs(x, k1, c, y)
@@ -187,6 +194,17 @@ def closed_loop_template(rhs, outputs, args):
                     acc += ac[i, j] * xc[j]
                 xc_new[i] = acc
             xc[:] = xc_new
+            if adapt.size:
+                ff = 0.0
+                for j in range(int(adapt[0]), int(adapt[1])):
+                    ff += dc[0, j] * v[j]
+                cmd += (theta - 1.0) * ff
+                ref = v[int(adapt[2])]
+                power += adapt[4] * (ref * ref - power)
+                theta += adapt[4] * (ref - v[int(adapt[3])]) * ref / (power + adapt[5])
+                theta = min(max(theta, adapt[6]), adapt[7])
+            if flow.size:
+                cmd *= flow_linearising_gain(cmd, v[n_ref + int(flow[0])] + flow[1], flow[2], flow[3], flow[4], flow[5])
             for j in range(delay):
                 line[j] = line[j + 1]
             line[delay] = cmd
@@ -203,6 +221,7 @@ def closed_loop_template(rhs, outputs, args):
         hist[k, n_out] = current
         hist[k, n_out + 1] = sat
         hist[k, n_out + 2] = cmd
+        hist[k, n_out + 3] = theta
         for j in range(nsub):
             if subcycle:
                 # The first substep starts from the derivative the outputs were read from: it
