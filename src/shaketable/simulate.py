@@ -378,6 +378,8 @@ def simulate_ode(
     friction regularised by ``tanh(ẋ_v / v_reg)``; use a stiff method (Radau, LSODA) with friction on. ``method="RK45"`` is the analogue
     of the paper's Simulink ODE45. Other arguments as :func:`simulate`.
     """
+    from scipy.signal import lfilter
+
     controller = as_controller(controller, plant.limits.current_limit_a)
     s, r = _loop_inputs(plant, controller, reference, sample_time_s, sensors, dither)
     ac, bc, cc, dc = _controller_arrays(controller)
@@ -387,7 +389,7 @@ def simulate_ode(
     waiting = [0.0] * (sensors.delay_samples + 1)
     cmd = 0.0
     ad, fl = controller.feedforward_adaptation, controller.flow_linearisation
-    theta, power = 1.0, float(np.mean(r**2))
+    theta, power, zi = 1.0, float(np.mean(r**2)), np.zeros(2)
     start = time.perf_counter()
     for k in range(r.size):
         y = plant.outputs(x, plant.inputs(0.0))
@@ -399,9 +401,10 @@ def simulate_ode(
                 lo, hi = ad.feedforward_inputs
                 cmd += (theta - 1.0) * float(dc[0, lo:hi] @ v[lo:hi])
                 ref = v[ad.reference_input]
+                phi, zi = lfilter(ad.regressor[:3], (1.0, *ad.regressor[3:]), [ref], zi=zi)
                 rate = controller.Ts_s / ad.time_constant_s
-                power += rate * (ref * ref - power)
-                theta += rate * (ref - v[ad.measured_input]) * ref / (power + POWER_FLOOR_M2)
+                power += rate * (phi[0] ** 2 - power)
+                theta += rate * (ref - v[ad.measured_input]) * phi[0] / (power + POWER_FLOOR_M2)
                 theta = min(max(theta, ad.theta_min), ad.theta_max)
             if fl is not None:
                 cmd *= float(fl.gain(cmd, v[len(controller.references) + fl.channel]))

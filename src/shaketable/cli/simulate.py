@@ -11,6 +11,7 @@ import click
 from ..bench import BENCHES, Bench, bench_preset
 from ..capacity import check_capacity
 from ..controllers import CONTROLLERS, DiscreteController, Dither, InverseDrive, design_controller, friction_dither
+from ..controllers.dither import BREAKAWAY_MARGIN
 from ..drive import NoShaping
 from ..errors import SimulationError
 from ..figures.run import draw_acceleration, draw_run
@@ -40,7 +41,8 @@ from .options import (echo_json, g_option, json_option, out_option, param_file_o
 @click.option("--friction/--no-friction", default=True, show_default=True, help="Valve friction of eq. 2.")
 @click.option("--dither", "dither_amplitude", default="0", show_default=True,
               help="Dither amplitude on the valve current, mA (0: no dither), or 'auto': sized from the valve's "
-                   "break-away current at the g-level (1.5 times; the paper study's Table 4 dither).")
+                   f"break-away current at the g-level ({BREAKAWAY_MARGIN:g} times; the paper study's Table 4 "
+                   "dither).")
 @click.option("--dither-frequency", type=float, default=None,
               help=f"Dither frequency, Hz (default {Dither.frequency_hz:g} Hz; with --dither auto, 2.5 times the "
                    "valve's natural frequency, or a square wave at Nyquist when that does not fit).")

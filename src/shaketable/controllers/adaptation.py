@@ -12,20 +12,25 @@ does it on line, as the adaptive schemes of shaking-table control do
 control), with the simplest law that works: a normalised LMS on one scalar,
 the gain ``θ`` on the feedforward's share of the command::
 
-    u = u_fb + θ u_ff,    θ ← θ + (T_s / τ) e r / (P_r + ε),    P_r ← P_r + (T_s / τ) (r² − P_r)
+    u = u_fb + θ u_ff,    θ ← θ + (T_s / τ) e φ / (P_φ + ε),    P_φ ← P_φ + (T_s / τ) (φ² − P_φ)
 
-with ``e = r − y`` the displacement error, ``r`` the displacement reference
-(the motion the feedforward is made to produce) and ``P_r`` its running
-power, started at the record's mean square (the record is known before the
-test; started at 0, the first steps would divide by almost nothing). The error a gain ``g`` of the real valve leaves is ``e ≈ S (1 − g θ) r``,
-with ``S`` the feedback's sensitivity, whose real part is positive at the
-record's frequencies for a loop of positive phase margin: the average of
-``e r`` drives ``θ`` to ``1/g`` with the time constant ``τ / (g Re S)``.
-Noise, friction and the rest of the error are uncorrelated with ``r`` and
-average out. ``θ`` starts at 1 (the design model) and stays within
-``[theta_min, theta_max]`` (a valve off by more than that is a fault to
-report, not to adapt to); the history column ``feedforward_gain`` of every
-run shows it.
+with ``e = r − y`` the displacement error, ``φ = Ŝ r`` the displacement
+reference ``r`` (the motion the feedforward is made to produce) filtered by
+an estimate ``Ŝ`` of the feedback's sensitivity, and ``P_φ`` its running
+power, started at the record's mean square of ``r`` (the record is known
+before the test; started at 0, the first steps would divide by almost
+nothing). The error a gain ``g`` of the real valve leaves is
+``e ≈ S (1 − g θ) r``, so the average of ``e φ`` is
+``Σ Re(S Ŝ*) (1 − g θ) |r|²``: it drives ``θ`` to ``1/g`` at every frequency
+where ``Ŝ`` is within 90° of ``S`` ("filtered-x" LMS). The filter matters:
+with integral action ``S ≈ s²/(s² + ω_c s + ω_c ω_i)`` has a phase near 180°
+below ``√(ω_c ω_i)``, where ``φ = r`` would drive ``θ`` the wrong way. The
+designs give ``Ŝ`` as a biquad (``regressor``: ``b0, b1, b2, a1, a2`` of
+``(b0 + b1 z⁻¹ + b2 z⁻²)/(1 + a1 z⁻¹ + a2 z⁻²)``; default 1). Noise, friction
+and the rest of the error are uncorrelated with ``r`` and average out. ``θ``
+starts at 1 (the design model) and stays within ``[theta_min, theta_max]`` (a
+valve off by more than that is a fault to report, not to adapt to); the
+history column ``feedforward_gain`` of every run shows it.
 
 The linear analysis (margins, frequency responses) is that of ``θ = 1``: the
 adaptation is slow (τ ≫ the loop's time constants) and acts outside the
@@ -60,6 +65,8 @@ class FeedforwardAdaptation:
         τ of the law, s.
     theta_min, theta_max : float
         Bounds of θ.
+    regressor : tuple of 5 floats
+        ``(b0, b1, b2, a1, a2)``: the biquad ``Ŝ`` filtering the reference into the regressor (default 1).
     """
 
     feedforward_inputs: tuple[int, int]
@@ -68,9 +75,15 @@ class FeedforwardAdaptation:
     time_constant_s: float
     theta_min: float = 0.5
     theta_max: float = 2.0
+    regressor: tuple[float, float, float, float, float] = (1.0, 0.0, 0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "feedforward_inputs", tuple(int(i) for i in self.feedforward_inputs))
+        object.__setattr__(self, "regressor", tuple(float(c) for c in self.regressor))
+        if len(self.regressor) != 5 or not all(math.isfinite(c) for c in self.regressor) or \
+                np.any(np.abs(np.roots([1.0, self.regressor[3], self.regressor[4]])) >= 1.0):
+            raise DesignError(f"feedforward adaptation: regressor must be a stable biquad (b0, b1, b2, a1, a2), "
+                              f"got {self.regressor}")
         lo, hi = self.feedforward_inputs
         if not 0 <= lo < hi:
             raise DesignError(f"feedforward adaptation: feedforward_inputs must be [start, stop) with "
@@ -97,11 +110,23 @@ class FeedforwardAdaptation:
             raise DesignError(f"{controller.name}: the adapted feedforward inputs must not feed the controller's states")
 
     def as_array(self, sample_time_s: float, initial_power_m2: float) -> np.ndarray:
-        """``[start, stop, ref, meas, T_s/τ, ε, θ_min, θ_max, P_r(0)]`` for the compiled loop."""
+        """``[start, stop, ref, meas, T_s/τ, ε, θ_min, θ_max, P(0), b0, b1, b2, a1, a2]`` for the compiled loop."""
         lo, hi = self.feedforward_inputs
         return np.array([lo, hi, self.reference_input, self.measured_input, sample_time_s / self.time_constant_s,
-                         POWER_FLOOR_M2, self.theta_min, self.theta_max, initial_power_m2], dtype=float)
+                         POWER_FLOOR_M2, self.theta_min, self.theta_max, initial_power_m2, *self.regressor],
+                        dtype=float)
 
     def as_dict(self) -> dict:
         """Plain dict for the JSON export."""
-        return {**asdict(self), "feedforward_inputs": list(self.feedforward_inputs)}
+        return {**asdict(self), "feedforward_inputs": list(self.feedforward_inputs), "regressor": list(self.regressor)}
+
+
+def sensitivity_biquad(crossover_rad_s: float, integral_rad_s: float, sample_time_s: float) -> tuple[float, ...]:
+    """Tustin biquad of ``Ŝ(s) = s²/(s² + ω_c s + ω_c ω_i)`` (``s/(s + ω_c)`` when ``ω_i = 0``): a loop ``K_p (1 + ω_i/s)`` on ``K_v/s``."""
+    from scipy.signal import bilinear
+
+    wc, wi = crossover_rad_s, integral_rad_s
+    num, den = ([1.0, 0.0, 0.0], [1.0, wc, wc * wi]) if wi > 0.0 else ([1.0, 0.0], [1.0, wc])
+    b, a = bilinear(num, den, fs=1.0 / sample_time_s)
+    b, a = np.pad(b, (0, 3 - b.size)), np.pad(a, (0, 3 - a.size))
+    return (float(b[0] / a[0]), float(b[1] / a[0]), float(b[2] / a[0]), float(a[1] / a[0]), float(a[2] / a[0]))

@@ -19,7 +19,11 @@ Amplitude
     displacement NRMSE on the ideal / realistic bench (:mod:`shaketable.bench`):
     no dither 0.37 / 0.38; 1 × 0.17 / 0.17; 1.5 × 0.10 / 0.11; 2 × 0.067 /
     0.085; 3 × 0.034 / 0.059; 4 × 0.027 / 0.055. 3 × is 6.2 mA (15 % of the
-    40 mA current limit) at 10 g, 12.4 mA at 20 g.
+    40 mA current limit) at 10 g, 12.4 mA at 20 g. The price is the table's
+    own vibration at the dither frequency (below), which the soil feels:
+    2.2 µm at 200 Hz is 3.5 m/s² at 10 g, a PGA ratio of 1.16 on Mexico City
+    there, and more at low g-levels, where the target's accelerations are
+    small and the friction hardly needs a dither.
 Frequency
     Well above the loop's crossover (≈ 20 Hz), so that the loop does not
     fight it (|S| ≈ 1 there), and above the oil-column resonance (62 Hz) so

@@ -116,7 +116,7 @@ from ..linearize import hydraulic_natural_frequency_hz, velocity_gain
 from ..params import ShakerParameters
 from .analysis import (analyze, closed_loop, frequency_grid, frequency_response, loop_margins, loop_systems,
                        require_margins)
-from .adaptation import FeedforwardAdaptation
+from .adaptation import FeedforwardAdaptation, sensitivity_biquad
 from .base import ControllerType, DiscreteController
 from .flow_linearisation import flow_linearisation
 from .model import check_sample_rate, design_plant
@@ -167,6 +167,13 @@ class TvcSettings:
     flow_linearisation : bool
         Correct the command for the measured load pressure
         (:mod:`~shaketable.controllers.flow_linearisation`). Default on.
+    integral_fraction : float
+        Corner of the displacement loop's integral action ``K_p (1 + ω_i/s)``
+        as a fraction of its crossover ``K_p K_v``: ``ω_i = integral_fraction
+        K_p K_v``. Default 0.1 (it costs about 6° of phase margin); 0 turns it
+        off. It removes the constant flow errors a proportional loop leaves as
+        a displacement offset: valve null bias, and the net flow of a dither
+        through a valve whose one-sided gains differ under load.
     adaptation_s : float
         Time constant of the adaptive gain on the inverse feedforward, s
         (:mod:`~shaketable.controllers.adaptation`); 0 turns it off. Default 1.
@@ -184,6 +191,7 @@ class TvcSettings:
     preview_s: float = 0.008
     feedforward_band: float = 0.65
     flow_linearisation: bool = True
+    integral_fraction: float = 0.1
     adaptation_s: float = 1.0
 
     def __post_init__(self) -> None:
@@ -194,6 +202,8 @@ class TvcSettings:
                 raise DesignError(f"{name}: must be a positive number, got {v!r}")
         if not (math.isfinite(self.acceleration_feedback_s) and self.acceleration_feedback_s >= 0.0):
             raise DesignError(f"acceleration_feedback_s: must be >= 0 s, got {self.acceleration_feedback_s!r}")
+        if not (math.isfinite(self.integral_fraction) and 0.0 <= self.integral_fraction < 1.0):
+            raise DesignError(f"integral_fraction: must be in [0, 1), got {self.integral_fraction!r}")
         if not (math.isfinite(self.adaptation_s) and self.adaptation_s >= 0.0):
             raise DesignError(f"adaptation_s: must be >= 0 s, got {self.adaptation_s!r}")
         if self.feedforward not in FEEDFORWARDS:
@@ -202,12 +212,13 @@ class TvcSettings:
             raise DesignError(f"notch_hz: must be between 0 and the Nyquist frequency, got {self.notch_hz!r}")
 
 
-def _continuous_controller(kp, kvf, kaf, ka, kdp, w_hp, settings: TvcSettings) -> control.StateSpace:
-    """``u(s)`` from ``[r, ṙ, r̈, y, ÿ, p_L]``: one high-pass state, then the optional notch."""
-    # x' = -w_hp x + w_hp p ;  HP(p) = p - x
-    a = np.array([[-w_hp]])
-    b = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, w_hp]])
-    c = np.array([[kdp]])
+def _continuous_controller(kp, kvf, kaf, ka, kdp, w_hp, w_i, settings: TvcSettings) -> control.StateSpace:
+    """``u(s)`` from ``[r, ṙ, r̈, y, ÿ, p_L]``: the high-pass state, the error's integral, then the optional notch."""
+    # x1' = -w_hp x1 + w_hp p ;  HP(p) = p - x1.   x2' = r - y ;  K_p (1 + w_i / s) (r - y)
+    n = 2 if w_i > 0.0 else 1  # no integral state without integral action (it would be a pole at z = 1)
+    a = np.array([[-w_hp, 0.0], [0.0, 0.0]])[:n, :n]
+    b = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, w_hp], [1.0, 0.0, 0.0, -1.0, 0.0, 0.0]])[:n]
+    c = np.array([[kdp, kp * w_i]])[:, :n]
     d = np.array([[kp, kvf, kaf, -kp, -ka, -kdp]])
     k = control.ss(a, b, c, d)
     if settings.notch_hz is None:
@@ -274,10 +285,11 @@ def design_three_variable(params: ShakerParameters, settings: TvcSettings = TvcS
     def build(kp: float, kdp: float) -> DiscreteController:
         inner = _inner_plant(plant, ka, kdp, w_hp)
         kvf, kaf = _feedforward(inner) if first_order else (0.0, 0.0)
-        kd = control.c2d(_continuous_controller(kp, kvf, kaf, ka, kdp, w_hp, settings), ts, "tustin",
+        w_i = settings.integral_fraction * kp * kv
+        kd = control.c2d(_continuous_controller(kp, kvf, kaf, ka, kdp, w_hp, w_i, settings), ts, "tustin",
                          prewarp_frequency=None if settings.notch_hz is None else 2.0 * math.pi * settings.notch_hz)
         info = {"Ts_s": ts, "g_level": params.centrifuge.g_level, "kp_a_per_m": kp, "kvf_a_s_per_m": kvf,
-                "kaf_a_s2_per_m": kaf, "ka_a_s2_per_m": ka, "kdp_a_per_pa": kdp, "velocity_gain_m_s_per_a": kv,
+                "kaf_a_s2_per_m": kaf, "ka_a_s2_per_m": ka, "integral_corner_rad_s": w_i, "kdp_a_per_pa": kdp, "velocity_gain_m_s_per_a": kv,
                 "pressure_highpass_rad_s": w_hp, "oil_column_damping": {"open_loop": zeta0,
                                                                         "with_feedback": _least_damping(inner)},
                 "settings": asdict(settings)}
@@ -309,7 +321,10 @@ def design_three_variable(params: ShakerParameters, settings: TvcSettings = TvcS
         ctrl = replace(ctrl, flow_linearisation=flow_linearisation(params, ctrl.measurements))
     if settings.adaptation_s > 0.0 and not first_order:
         p = len(ctrl.references)
-        ctrl = replace(ctrl, feedforward_adaptation=FeedforwardAdaptation((1, p), 0, p, settings.adaptation_s))
+        d = ctrl.design
+        biquad = sensitivity_biquad(kp * kv, d["integral_corner_rad_s"], ts)
+        ctrl = replace(ctrl, feedforward_adaptation=FeedforwardAdaptation((1, p), 0, p, settings.adaptation_s,
+                                                                          regressor=biquad))
     result = analyze(ctrl, params, 1)
     ctrl = replace(ctrl, design={**ctrl.design, "analysis": result.as_dict()})
     if check and not result.has_margins:
@@ -357,7 +372,8 @@ def inverse_feedforward(ctrl: DiscreteController, params: ShakerParameters, prev
         raise DesignError(f"preview_s: {preview_s:g} s is less than one sample ({ts:g} s)")
     if not 0.0 < band_hz < 0.25 / ts:
         raise DesignError(f"feedforward band: {band_hz:g} Hz must be between 0 and a quarter of the sample rate")
-    fb = replace(ctrl, B=ctrl.B[:, [0, 3, 4, 5]], D=ctrl.D[:, [0, 3, 4, 5]], references=("displacement_m",))
+    fb = replace(ctrl, B=ctrl.B[:, [0, 3, 4, 5]], D=ctrl.D[:, [0, 3, 4, 5]], references=("displacement_m",),
+                 feedforward_adaptation=None)
     loops = loop_systems(fb, params, 1)
     f = np.logspace(-1.0, math.log10(0.48 / ts), INVERSE_FIT_POINTS)
     w = 2.0 * math.pi * f

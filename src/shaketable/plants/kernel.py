@@ -173,6 +173,8 @@ def closed_loop_template(rhs, outputs, args):
     applied = 0.0
     theta = 1.0
     power = adapt[8] if adapt.size else 0.0
+    s1 = 0.0  # the regressor biquad's states (transposed direct form II)
+    s2 = 0.0
     for k in range(r.shape[0]):
         rhs(x, u, c, k1)
         outputs(x, k1, c, y)
@@ -200,8 +202,11 @@ def closed_loop_template(rhs, outputs, args):
                     ff += dc[0, j] * v[j]
                 cmd += (theta - 1.0) * ff
                 ref = v[int(adapt[2])]
-                power += adapt[4] * (ref * ref - power)
-                theta += adapt[4] * (ref - v[int(adapt[3])]) * ref / (power + adapt[5])
+                phi = adapt[9] * ref + s1
+                s1 = adapt[10] * ref - adapt[12] * phi + s2
+                s2 = adapt[11] * ref - adapt[13] * phi
+                power += adapt[4] * (phi * phi - power)
+                theta += adapt[4] * (ref - v[int(adapt[3])]) * phi / (power + adapt[5])
                 theta = min(max(theta, adapt[6]), adapt[7])
             if flow.size:
                 cmd *= flow_linearising_gain(cmd, v[n_ref + int(flow[0])] + flow[1], flow[2], flow[3], flow[4], flow[5])
