@@ -9,6 +9,7 @@ from pathlib import Path
 import click
 
 from ..bench import BENCHES
+from ..htmlreport import write_paper_report
 from ..motion import records_dir
 from ..motion.fetch import require_paper_records
 from ..output import claim_folder
@@ -41,7 +42,7 @@ from .options import echo_json, json_option, out_option, param_file_option, para
 @json_option
 def command(records, umbria, model, benches, no_benches, peak_mm, require_records, jobs, no_progress, param_file,
             out_dir, as_json):
-    """Run every case of the paper's Tables 2-4 and write tables, figures and summary.json to --out.
+    """Run every case of the paper's Tables 2-4 and write tables, figures, summary.json and report.html to --out.
 
     Every registered controller runs every cell (the paper's two beside the
     others), on the paper's bench (the design model, perfect sensors) and
@@ -68,6 +69,7 @@ def command(records, umbria, model, benches, no_benches, peak_mm, require_record
             result = run_paper_study(params, motions, notes, settings=settings, records=folder, jobs=jobs,
                                      progress=progress)
         files = write_study(result, out_dir)
+        files.append(write_paper_report(out_dir / "report.html", result))
     if as_json:
         echo_json({**result.summary, "files": [str(f) for f in files]})
         return
