@@ -15,7 +15,8 @@ reference → controller ↔ plant → metrics → tables/figures):
 - the closed loop: :func:`simulate` (compiled), :func:`simulate_ode` (solve_ivp), :class:`Sensors`;
 - the simulated machine: :class:`Bench`, :data:`BENCHES` (ideal, realistic), :func:`bench_preset`;
 - metrics: :func:`index_eq17`, :func:`run_metrics`, :func:`acceleration_scores`;
-- the paper's study: :func:`run_paper_study`, :func:`write_study`.
+- the paper's study: :func:`run_paper_study`, :func:`write_study`;
+- HTML reports: :func:`write_paper_report`, :func:`write_campaign_report`.
 
 Importing the package is cheap: each name is loaded from its module when
 first used (numba, python-control and matplotlib only then).
@@ -51,6 +52,7 @@ _API = {
     **dict.fromkeys(("ShakerParameters", "default_parameters", "load_parameters"), "params"),
     **dict.fromkeys(("PLANT_MODELS", "PlantModel", "build_linear_plant", "build_plant", "register_plant"), "plants"),
     "write_study": "report",
+    **dict.fromkeys(("write_campaign_report", "write_paper_report"), "htmlreport"),
     "from_control": "controllers.interop",
     **dict.fromkeys(("to_dataframe", "to_xarray", "write_columns"), "export"),
     "TvcSettings": "controllers",
