@@ -199,6 +199,22 @@ def test_the_paper_report_holds_every_cell_and_its_figures(study, reports):
     assert len(page.images) == 2 and len(study.histories) > 0
 
 
+def test_the_paper_report_has_a_section_for_the_compensated_cells_and_each_further_bench(study, tmp_path):
+    # Layout only: the fixture's own rows stand in for another bench's and for compensated cells.
+    rows = {t: study.summary[t] for t in TABLES}
+    summary = {**study.summary, "benches": {"other": rows}, "beyond_paper": [r for t in TABLES for r in rows[t]]}
+    text = write_paper_report(tmp_path / "r.html", dataclasses.replace(study, summary=summary)).read_text()
+    page = check_self_contained(text)
+    assert [len(t["rows"]) for t in page.tables] == [len(rows[t]) for t in TABLES] * 3
+    assert "on the other bench" in text and "offline inverse compensation" in text
+
+
+def test_a_study_summary_without_its_tables_is_a_clear_error(study, tmp_path):
+    summary = {k: v for k, v in study.summary.items() if k != "table3"}
+    with pytest.raises(ReportError, match="study summary: missing table.* table3"):
+        write_paper_report(tmp_path / "r.html", dataclasses.replace(study, summary=summary))
+
+
 def test_shaketable_paper_writes_report_html_beside_its_other_outputs(study, tmp_path, monkeypatch):
     from click.testing import CliRunner
 
