@@ -179,7 +179,7 @@ def campaign():
 def reports(study, campaign, tmp_path_factory):
     out = tmp_path_factory.mktemp("reports")
     runs, tables, spectra = campaign
-    return {"paper": write_paper_report(out / "paper.html", study),
+    return {"paper": write_paper_report(out / "paper.html", study, params=default_parameters()),
             "campaign": write_campaign_report(out / "campaign.html", runs, tables, title="A small campaign",
                                               criteria=CRITERIA, spectra=spectra)}
 
@@ -195,8 +195,8 @@ def test_the_paper_report_holds_every_cell_and_its_figures(study, reports):
     nrmse = page.tables[0]["head"].index("NRMSE")
     for row, cell in zip(page.tables[0]["rows"], study.summary["table2"]):
         assert float(row[nrmse][1]) == cell["nrmse"]  # the raw value behind the formatted one
-    # Figures: the kept cells' PSA, the capacity verdicts.
-    assert len(page.images) == 2 and len(study.histories) > 0
+    # Figures: the kept cells' PSA, the capacity verdicts, the machine's envelope.
+    assert len(page.images) == 3 and len(study.histories) > 0
 
 
 def test_the_paper_report_has_a_section_for_the_compensated_cells_and_each_further_bench(study, tmp_path):
@@ -215,7 +215,7 @@ def test_a_study_summary_without_its_tables_is_a_clear_error(study, tmp_path):
         write_paper_report(tmp_path / "r.html", dataclasses.replace(study, summary=summary))
 
 
-def test_shaketable_paper_writes_report_html_beside_its_other_outputs(study, tmp_path, monkeypatch):
+def test_shaketable_paper_writes_report_html_beside_its_other_outputs(study, reports, tmp_path, monkeypatch):
     from click.testing import CliRunner
 
     import shaketable.cli.paper as paper_command
@@ -229,8 +229,7 @@ def test_shaketable_paper_writes_report_html_beside_its_other_outputs(study, tmp
     assert res.exit_code == 0, res.output
     report = tmp_path / "out" / "report.html"
     assert str(report) in json.loads(res.stdout)["files"] and (tmp_path / "out" / "tables.md").is_file()
-    direct = write_paper_report(tmp_path / "direct.html", study)
-    assert report.read_text(encoding="utf-8") == direct.read_text(encoding="utf-8")
+    assert report.read_text(encoding="utf-8") == reports["paper"].read_text(encoding="utf-8")
 
 
 def test_the_campaign_report_holds_every_run_table_and_figure(campaign, reports):

@@ -23,10 +23,14 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+from scipy.fft import next_fast_len
 
+from .capacity import equivalent_sine_m_s2, sine_capacity_m_s2
 from .errors import ShaketableError
+from .figures.capacity import CURVE_FREQUENCIES_HZ
 from .metrics import PSA_TOLERANCE, acceleration_from_displacement, psa_pair
 from .output import write_text
+from .params import ShakerParameters
 from .report import EXTRA, _SCALE, _fmt, _name, capacity_text, verdicts
 from .study.paper import StudyResult
 from .study.paper_data import PAPER_INDEX, TABLES, TITLES
@@ -304,8 +308,40 @@ def _capacity_figure(rows: list[dict]):
     return fig
 
 
-def write_paper_report(path: Path, result: StudyResult, *, title: str = "The paper's study, reproduced by shaketable"
-                       ) -> Path:
+def _envelope_figure(params: ShakerParameters, result: StudyResult):
+    """The machine's sine envelope at each g-level of the study's cells, with the demand of the cells kept."""
+    g_of = {(t, r["column"]): float(r["g_level"]) for t in TABLES for r in result.summary[t]}
+    references = {}  # one reference a cell: every controller of the cell was given the same
+    for (table, column, _), h in result.histories.items():
+        references.setdefault((table, column), h)
+    g_levels = sorted(set(g_of.values()))
+    fig, axes = _new_figure(len(g_levels), panel_height_in=3.6)
+    f = CURVE_FREQUENCIES_HZ
+    for ax, g in zip(axes, g_levels):
+        envelope = sine_capacity_m_s2(params.at_g(g), f)
+        ax.loglog(f, envelope, "k", lw=2, label="machine envelope (steady sines)")
+        cells = [(cell, h) for cell, h in references.items() if g_of.get(cell) == g]
+        for j, ((table, column), h) in enumerate(cells):
+            dt = float(h["t_s"][1] - h["t_s"][0])
+            acc = acceleration_from_displacement(h["reference_m"], dt)
+            # Zeros after the end to a fast FFT length: the same demand, 20-30 times sooner on a long record.
+            acc = np.pad(acc, (0, next_fast_len(acc.size, real=True) - acc.size))
+            fc, demand = equivalent_sine_m_s2(acc, dt)
+            keep = (demand > 0) & (fc >= f[0]) & (fc <= f[-1])
+            ax.loglog(fc[keep], demand[keep], color=f"C{j}", marker="o", ms=3, lw=0.8,
+                      label=f"{table}, {column}: demand")
+        ax.set_xlim(f[0], f[-1])
+        ax.set_ylim(bottom=envelope.min() * 1e-2)  # a demand far below the machine's reach is not worth the decades
+        ax.set_title(f"{g:g} g", fontsize=9)
+        ax.set_xlabel("frequency (Hz)")
+        ax.set_ylabel("peak acceleration (m/s²)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, loc="lower right")
+    return fig
+
+
+def write_paper_report(path: Path, result: StudyResult, *, params: ShakerParameters | None = None,
+                       title: str = "The paper's study, reproduced by shaketable") -> Path:
     """Write the paper study's HTML report: its tables (sortable), PSA and capacity figures, notes.
 
     Parameters
@@ -314,6 +350,12 @@ def write_paper_report(path: Path, result: StudyResult, *, title: str = "The pap
         The HTML file to write (atomically).
     result : StudyResult
         What :func:`shaketable.study.run_paper_study` returned.
+    params : ShakerParameters, optional
+        The shaker the study ran (each cell at its g-level); with it, the
+        machine's sine envelope (:func:`shaketable.capacity.sine_capacity_m_s2`)
+        is drawn at each g-level of the cells, with the demand of the kept
+        cells' references as equivalent sines
+        (:func:`shaketable.capacity.equivalent_sine_m_s2`).
     title : str
         The page's title.
 
@@ -330,7 +372,8 @@ def write_paper_report(path: Path, result: StudyResult, *, title: str = "The pap
     compensated cells and each further bench. The PSA figure is drawn for
     the cells whose histories the study keeps (those of Figures 5 and 6),
     from their displacement histories (second differences), over each cell's
-    scored band. The capacity figure shows each cell's binding utilisation.
+    scored band. The capacity figures show each cell's binding utilisation and, given ``params``, the
+    machine's envelope.
     """
     summary = result.summary
     missing = [t for t in TABLES if t not in summary]
@@ -366,6 +409,12 @@ def write_paper_report(path: Path, result: StudyResult, *, title: str = "The pap
         doc.figure(_capacity_figure(verdict_rows),
                    "Utilisation of each cell's binding limit (shaketable.capacity.check_capacity): above 1 "
                    "(dashed) the reference is outside the machine's envelope at that g-level; red: does not fit.")
+    if params is not None:
+        doc.figure(_envelope_figure(params, result),
+                   "The machine's sine performance curve at each g-level of the cells (largest peak acceleration of "
+                   "a steady sine: stroke, velocity, flow, force and current limits) and, for the cells whose "
+                   "histories the study keeps, the reference's demand as equivalent sines (peak per 1/3 octave); "
+                   "a demand above the curve does not fit.")
     return doc.write(path)
 
 

@@ -69,7 +69,7 @@ def command(records, umbria, model, benches, no_benches, peak_mm, require_record
             result = run_paper_study(params, motions, notes, settings=settings, records=folder, jobs=jobs,
                                      progress=progress)
         files = write_study(result, out_dir)
-        files.append(write_paper_report(out_dir / "report.html", result))
+        files.append(write_paper_report(out_dir / "report.html", result, params=params))
     if as_json:
         echo_json({**result.summary, "files": [str(f) for f in files]})
         return
