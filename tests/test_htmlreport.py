@@ -261,7 +261,8 @@ def test_the_builder_embeds_figures_carries_numbers_for_sorting_and_escapes_text
 
     doc = HtmlDocument("a <title> & more")
     doc.table(["name", "value", "share"], [["<b>x</b>", 2.5, ("50 %", 0.5)], ["y", float("nan"), None],
-                                            ["z", np.int64(3), (True, 1.0)], ["w", np.bool_(True), "text"]])
+                                            ["z", np.int64(3), (True, 1.0)], ["w", np.bool_(True), "text"],
+                                            ["v", -np.inf, ("big", np.float32(np.inf))]])
     fig = Figure(figsize=(3, 2))
     fig.subplots().plot([0, 1], [1, 0])
     doc.figure(fig, "a <line>")
@@ -272,6 +273,7 @@ def test_the_builder_embeds_figures_carries_numbers_for_sorting_and_escapes_text
     assert rows[0] == [("<b>x</b>", None), ("2.5", "2.5"), ("50 %", "0.5")]
     assert rows[1] == [("y", None), ("n/a", ""), ("n/a", "")]
     assert rows[2][1] == ("3", "3.0") and rows[3][1] == ("yes", "1")
+    assert rows[4][1:] == [("-inf", "-Infinity"), ("big", "Infinity")]  # as JavaScript's Number() reads them
     assert "&lt;title&gt; &amp; more" in text and "a &lt;line&gt;" in text
 
 

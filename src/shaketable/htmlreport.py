@@ -115,22 +115,25 @@ class ReportError(ShaketableError):
     """Input an HTML report cannot be made from (a missing column, an unknown status, a malformed criterion)."""
 
 
+def _sort_value(x) -> str:
+    """A number as the script reads it back (``Number(...)``); empty for None and NaN, which sort last."""
+    if x is None or math.isnan(float(x)):
+        return ""
+    x = float(x)
+    return repr(x) if math.isfinite(x) else ("Infinity" if x > 0 else "-Infinity")
+
+
 def _cell(value) -> str:
     """One ``<td>``: a number shown to 4 significant digits with its raw value in ``data-sort``; ``(text, number)``
     pairs show the text and sort by the number; None and NaN show "n/a" and sort last."""
     if isinstance(value, tuple):
         text, raw = value
-        sort = "" if raw is None or (isinstance(raw, float) and math.isnan(raw)) else repr(float(raw))
-        return f'<td data-sort="{sort}">{html.escape(str(text))}</td>'
+        return f'<td data-sort="{_sort_value(raw)}">{html.escape(str(text))}</td>'
     if isinstance(value, (bool, np.bool_)):
         return f'<td data-sort="{int(value)}">{"yes" if value else "no"}</td>'
-    if isinstance(value, numbers.Real):
-        x = float(value)
-        if math.isnan(x):
-            return '<td data-sort="">n/a</td>'
-        return f'<td data-sort="{x!r}">{x:.4g}</td>'
-    if value is None:
-        return '<td data-sort="">n/a</td>'
+    if value is None or isinstance(value, numbers.Real):
+        text = "n/a" if value is None or math.isnan(value) else f"{float(value):.4g}"
+        return f'<td data-sort="{_sort_value(value)}">{text}</td>'
     return f"<td>{html.escape(str(value))}</td>"
 
 
