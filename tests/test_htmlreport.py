@@ -289,6 +289,10 @@ def test_the_builder_embeds_figures_carries_numbers_for_sorting_and_escapes_text
     (lambda r, t, c: (r, t, [{**c[0], "op": ">"}]), r"criteria\[0\].*op '>' is not one of >=, <="),
     (lambda r, t, c: (r, t, [{**c[0], "threshold": "high"}]), r"criteria\[0\].*threshold 'high' is not a finite"),
     (lambda r, t, c: (r, t, [{"metric": "nrmse"}]), r"criteria\[0\]: missing key\(s\) op, threshold, label"),
+    (lambda r, t, c: (r.assign(nrmse="low"), t, c), r"criteria\[1\].*column 'nrmse' must hold numbers"),
+    (lambda r, t, c: (r.assign(g_level="ten"), t, c), r"runs: column 'g_level' must hold numbers"),
+    (lambda r, t, c: (r, {"sensitivity": t["sensitivity"].assign(spearman="strong")}, c),
+     r"tables\['sensitivity'\]: column 'spearman' must hold numbers"),
 ])
 def test_malformed_campaign_input_is_a_clear_error(campaign, tmp_path, change, match):
     runs, tables, _ = campaign

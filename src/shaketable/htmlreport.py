@@ -432,6 +432,13 @@ def _require_columns(frame, columns: Sequence[str], what: str) -> None:
         raise ReportError(f"{what}: missing column(s) {', '.join(missing)}")
 
 
+def _require_numbers(frame, column: str, what: str) -> None:
+    try:
+        frame[column].to_numpy(dtype=float)
+    except (TypeError, ValueError):
+        raise ReportError(f"{what}: column {column!r} must hold numbers (dtype {frame[column].dtype})") from None
+
+
 def _check_criteria(criteria: Sequence[Mapping], runs) -> list[dict]:
     out = []
     for j, c in enumerate(criteria):
@@ -440,6 +447,7 @@ def _check_criteria(criteria: Sequence[Mapping], runs) -> list[dict]:
             raise ReportError(f"criteria[{j}]: missing key(s) {', '.join(missing)}")
         if c["metric"] not in runs.columns:
             raise ReportError(f"criteria[{j}] ({c['label']}): no metric column {c['metric']!r} in the runs")
+        _require_numbers(runs, c["metric"], f"criteria[{j}] ({c['label']})")
         if c["op"] not in CRITERION_OPS:
             raise ReportError(f"criteria[{j}] ({c['label']}): op {c['op']!r} is not one of {', '.join(CRITERION_OPS)}")
         try:
@@ -553,8 +561,12 @@ def write_campaign_report(path: Path, runs, tables: Mapping[str, object], *, tit
         raise ReportError(f"runs: status {', '.join(map(repr, unknown))} is not one of {', '.join(RUN_STATUSES)}")
     if not isinstance(tables, Mapping):
         raise ReportError(f"tables: expected a dict of DataFrames, got {type(tables).__name__}")
+    _require_numbers(runs, "g_level", "runs")
     for name, frame in tables.items():
         _require_columns(frame, SENSITIVITY_COLUMNS if name == "sensitivity" else (), f"tables[{name!r}]")
+    if "sensitivity" in tables:
+        for column in ("g_level", "spearman"):
+            _require_numbers(tables["sensitivity"], column, "tables['sensitivity']")
     checked = _check_criteria(criteria, runs)
     spectra = _check_spectra(spectra or [])
 
