@@ -149,7 +149,10 @@ def substeps_for(plant: PlantModel, sample_time_s: float, rest: tuple[np.ndarray
     """RK4 substeps per output sample so that ``h |λ|max ≤`` :data:`STEP_STIFFNESS`.
 
     ``rest`` is the (state, current) the eigenvalues are taken at; default
-    :meth:`PlantModel.equilibrium` at mid-stroke.
+    :meth:`PlantModel.equilibrium` at mid-stroke. A part of the model its
+    kernel integrates exactly (:attr:`~shaketable.plants.base.PlantDefinition.exact_part`,
+    the laminar box's modes) is left out: the eigenvalues are those of the
+    explicitly integrated rest.
 
     Raises
     ------
@@ -159,7 +162,8 @@ def substeps_for(plant: PlantModel, sample_time_s: float, rest: tuple[np.ndarray
     """
     x0, i0 = plant.equilibrium() if rest is None else rest
     jac, _ = plant.jacobian(x0, plant.inputs(i0), v_reg=None)
-    lam, vec = np.linalg.eig(jac)
+    exact = plant.definition.exact_part
+    lam, vec = np.linalg.eig(jac if exact is None else jac - exact(plant))
     k = int(np.argmax(np.abs(lam)))
     n = max(1, math.ceil(sample_time_s * abs(lam[k]) / STEP_STIFFNESS))
     if n > MAX_SUBSTEPS:
@@ -311,7 +315,11 @@ def simulate(
     hist = np.empty((r.size, len(OUTPUTS) + len(HISTORY_EXTRA)))
     f0 = float(friction_magnitude_scale(plant.inputs(0.0), plant.coeffs)) if plant.friction else 0.0
     meas_idx = np.array([OUTPUTS.index(m) for m in controller.measurements], dtype=np.int64)
-    args = (plant.coeffs, setup.x0, plant.u2, *_controller_arrays(controller), setup.refs, meas_idx, setup.sensor_error,
+    coeffs, state = plant.coeffs, setup.x0
+    setup_kernel = plant.definition.kernel_setup
+    if setup_kernel is not None:
+        coeffs, state = setup_kernel(plant, setup.x0, setup.dt / nsub)
+    args = (coeffs, state, plant.u2, *_controller_arrays(controller), setup.refs, meas_idx, setup.sensor_error,
             sensors.delay_samples, setup.extra, float(controller.current_limit_a), setup.ratio, nsub, nf, f0, setup.dt,
             hist)
     start = time.perf_counter()
@@ -319,7 +327,8 @@ def simulate(
     wall = time.perf_counter() - start
     return _result(plant, setup, r, hist, wall, sensors,
                    {"substeps": nsub, "spool_substeps": nf if f0 > 0.0 else 1,
-                    "integrator": "RK4 + exact friction (Strang), spool sub-cycled"})
+                    "integrator": ("RK4" if setup_kernel is None else "ETDRK4 (payload modes exact)")
+                    + " + exact friction (Strang), spool sub-cycled"})
 
 
 def _controller_arrays(controller: DiscreteController):

@@ -151,6 +151,15 @@ class PlantDefinition:
         ``jacobian(x, u, c, jac, jac_u)``; output map ``outputs(x, dx, c, y)``
         writing :data:`OUTPUTS`; the closed-loop kernel of
         :mod:`shaketable.plants.kernel` compiled for this model.
+    exact_part : callable, optional
+        For a kernel that integrates a linear part of the model exactly
+        (:mod:`shaketable.plants.exponential`): ``exact_part(plant)``, that
+        part's n × n matrix in the model's states, left out when the substeps
+        are chosen (:func:`shaketable.simulate.substeps_for`).
+    kernel_setup : callable, optional
+        ``kernel_setup(plant, x0, h) -> (coeffs, state)``: the coefficient
+        vector and the initial state the kernel takes for a run from ``x0``
+        in substeps of ``h`` s, when they are not ``plant.coeffs`` and ``x0``.
     """
 
     name: str
@@ -160,6 +169,8 @@ class PlantDefinition:
     jacobian: Callable
     outputs: Callable
     closed_loop: Callable
+    exact_part: Callable[["PlantModel"], np.ndarray] | None = None
+    kernel_setup: Callable[["PlantModel", np.ndarray, float], tuple[np.ndarray, np.ndarray]] | None = None
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,8 @@ HISTORY_EXTRA = ("current_a", "saturated", "command_a")
 
 
 @jit_inline
-def _freeze_spool(stuck, k):
+def freeze_spool(stuck, k):
+    """Zero the spool's rows of a derivative while the spool sticks."""
     if stuck:
         k[3] = 0.0
         k[4] = 0.0
@@ -56,19 +57,19 @@ def rk4_friction_step(rhs, x, u, c, h, f0, k1, k2, k3, k4, xt):
     x[4] = friction_velocity_step(x[4], f0, c[C_STRIB], c[C_VS], 0.5 * h)
     rhs(x, u, c, k1)
     stuck = x[4] == 0.0 and abs(k1[4]) <= friction_level(0.0, f0, c[C_STRIB], c[C_VS])
-    _freeze_spool(stuck, k1)
+    freeze_spool(stuck, k1)
     for i in range(n):
         xt[i] = x[i] + 0.5 * h * k1[i]
     rhs(xt, u, c, k2)
-    _freeze_spool(stuck, k2)
+    freeze_spool(stuck, k2)
     for i in range(n):
         xt[i] = x[i] + 0.5 * h * k2[i]
     rhs(xt, u, c, k3)
-    _freeze_spool(stuck, k3)
+    freeze_spool(stuck, k3)
     for i in range(n):
         xt[i] = x[i] + h * k3[i]
     rhs(xt, u, c, k4)
-    _freeze_spool(stuck, k4)
+    freeze_spool(stuck, k4)
     for i in range(n):
         x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     x[4] = friction_velocity_step(x[4], f0, c[C_STRIB], c[C_VS], 0.5 * h)
@@ -102,6 +103,18 @@ def spool_step(xv, vv, u, c, h, f0):
 
 
 @jit_inline
+def spool_subcycle(xv, vv, u, c, h, f0, nf):
+    """The spool over h in ``nf`` (even) :func:`spool_step` of h/nf: its state at h/2 and at h."""
+    hf = h / nf
+    for _ in range(nf // 2):
+        xv, vv = spool_step(xv, vv, u, c, hf, f0)
+    xm, vm = xv, vv
+    for _ in range(nf // 2):
+        xv, vv = spool_step(xv, vv, u, c, hf, f0)
+    return xm, vm, xv, vv
+
+
+@jit_inline
 def rk4_subcycled_spool_step(rhs, x, u, c, h, f0, nf, k1, k2, k3, k4, xt, reuse):
     """One substep with the spool sub-cycled: ``nf`` (even) :func:`spool_step` of h/nf, then RK4 of the rest.
 
@@ -113,13 +126,7 @@ def rk4_subcycled_spool_step(rhs, x, u, c, h, f0, nf, k1, k2, k3, k4, xt, reuse)
     already holds the rhs at ``x`` (its spool rows are not used here).
     """
     n = x.size
-    hf = h / nf
-    xv, vv = x[3], x[4]
-    for _ in range(nf // 2):
-        xv, vv = spool_step(xv, vv, u, c, hf, f0)
-    xm, vm = xv, vv
-    for _ in range(nf // 2):
-        xv, vv = spool_step(xv, vv, u, c, hf, f0)
+    xm, vm, xv, vv = spool_subcycle(x[3], x[4], u, c, h, f0, nf)
     if not reuse:
         rhs(x, u, c, k1)
     for i in range(n):
@@ -140,8 +147,13 @@ def rk4_subcycled_spool_step(rhs, x, u, c, h, f0, nf, k1, k2, k3, k4, xt, reuse)
 
 
 @jit_inline
-def closed_loop_template(rhs, outputs, args):
+def closed_loop_template(rhs, outputs, args, subcycled_step=rk4_subcycled_spool_step, split_step=rk4_friction_step):
     """The loop of the module docstring; ``args`` is the tuple packed by :func:`shaketable.simulate.simulate`.
+
+    ``subcycled_step`` and ``split_step`` integrate a substep with and without
+    the spool sub-cycled (default the RK4 steps of this module; a model that
+    integrates part of itself exactly passes its own, e.g.
+    :mod:`shaketable.plants.exponential`).
 
     ``args = (c, x0, u2, ac, bc, cc, dc, r, meas_idx, noise, delay, extra, i_limit, ratio, nsub, nf, f0, dt, hist)``;
     ``nf`` > 1 sub-cycles the spool (:func:`rk4_subcycled_spool_step`) when there is friction.
@@ -207,6 +219,6 @@ def closed_loop_template(rhs, outputs, args):
             if subcycle:
                 # The first substep starts from the derivative the outputs were read from: it
                 # differs only in the spool's rows, which the sub-cycled step does not use.
-                rk4_subcycled_spool_step(rhs, x, u, c, h, f0, nf, k1, k2, k3, k4, xt, j == 0)
+                subcycled_step(rhs, x, u, c, h, f0, nf, k1, k2, k3, k4, xt, j == 0)
             else:
-                rk4_friction_step(rhs, x, u, c, h, f0, k1, k2, k3, k4, xt)
+                split_step(rhs, x, u, c, h, f0, k1, k2, k3, k4, xt)

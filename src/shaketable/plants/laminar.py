@@ -8,16 +8,31 @@ first five have the meaning they have in the rigid model. Per unit mass of
 each body::
 
     ÿ_j = (forces)/m_j + a_ax u_2 + (u_2 / R) y_j       (eq. 6, eq. 7's field on every body)
+
+The box's mechanics are linear, so the closed-loop kernel runs on its modes:
+with ``M`` the body masses and ``L`` the chain's Laplacian, the eigenvectors
+``Φ`` of ``M^{-½} L M^{-½}`` (eigenvalues ``s_j``) diagonalise both the
+springs ``k L`` and the stiffness-proportional dashpots ``c_s L``, and the
+centrifugal ``−ω²`` stiffness is ``−(u_2/R) M``; mode ``j`` has stiffness
+``a_j = k s_j − u_2/R`` and damping ``b_j = c_s s_j`` per modal mass, and
+feels the force on body 1 (``A p_L − C_v ẏ_1``) through ``Φ_1j / √m_1``.
+Its linear part is integrated exactly (:mod:`.exponential`), so the
+dashpots' fastest mode (|λ| ≈ ``c_s s_max``, growing as n²) no longer sets
+the step.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .._jit import jit, jit_inline
-from .kernel import closed_loop_template
 from .base import (C_AREA, C_AXIS, C_CV, C_INV_R, C_M1, N_SHARED, TABLE_STATES, PlantDefinition, pack_shared,
                    table_outputs, valve_and_oil, valve_and_oil_jacobian)
+from .exponential import (MODES, etd_friction_step, etd_subcycled_spool_step, modal_outputs, modal_rhs,
+                          mode_coefficients)
+from .kernel import closed_loop_template
 
 C_NB = N_SHARED  # number of bodies n
 C_MP = N_SHARED + 1  # mass of bodies 2..n, kg
@@ -88,8 +103,8 @@ def jacobian(x, u, c, jac, jac_u):
 
 @jit
 def closed_loop(args):
-    """The closed loop of :mod:`shaketable.plants.kernel` on this model."""
-    closed_loop_template(rhs, table_outputs, args)
+    """The closed loop of :mod:`shaketable.plants.kernel` on this model's modes, by ETDRK4 (:mod:`.exponential`)."""
+    closed_loop_template(modal_rhs, modal_outputs, args, etd_subcycled_spool_step, etd_friction_step)
 
 
 def pack(params, friction):
@@ -108,5 +123,49 @@ def pack(params, friction):
     return c, names
 
 
+def _body_states(n):
+    """Indices of the bodies' positions and velocities in the state (body 1 first)."""
+    return np.r_[0, 5: 2 * n + 3: 2], np.r_[1, 6: 2 * n + 3: 2]
+
+
+def modes(c):
+    """The box's modes from its packed coefficients: ``s`` (ascending), ``Φ`` (columns) and ``√m`` of the bodies.
+
+    ``Φ`` holds the orthonormal eigenvectors of ``M^{-½} L M^{-½}`` (module
+    docstring); a body displacement ``y = M^{-½} Φ q``.
+    """
+    n = int(c[C_NB])
+    sq = np.sqrt(np.r_[c[C_M1], np.full(n - 1, c[C_MP])])
+    lap = np.diag(np.r_[1.0, np.full(n - 2, 2.0), 1.0]) - np.eye(n, k=1) - np.eye(n, k=-1)
+    s, phi = np.linalg.eigh(lap / np.outer(sq, sq))
+    return s, phi, sq
+
+
+def exact_part(plant):
+    """The part of the Jacobian the kernel integrates exactly: the bodies' rows and columns, but the viscous friction."""
+    c = plant.coeffs
+    jac, _ = plant.jacobian(np.zeros(plant.n_states), plant.inputs(0.0), v_reg=None)
+    bodies = np.concatenate(_body_states(int(c[C_NB])))
+    part = np.zeros_like(jac)
+    part[np.ix_(bodies, bodies)] = jac[np.ix_(bodies, bodies)]
+    part[1, 1] += c[C_CV] / c[C_M1]
+    return part
+
+
+def kernel_setup(plant, x0, h):
+    """The kernel's coefficients (``plant.coeffs``, then :func:`~.exponential.mode_coefficients`) and modal state of ``x0``."""
+    c = plant.coeffs
+    n = int(c[C_NB])
+    s, phi, sq = modes(c)
+    a = c[C_K] * s - c[C_INV_R] * plant.u2
+    g = c[C_AXIS] * plant.u2 * (sq @ phi)
+    iy, iv = _body_states(n)
+    z = np.empty(MODES + 2 * n)
+    z[:MODES] = x0[:MODES]
+    z[MODES::2] = phi.T @ (sq * x0[iy])
+    z[MODES + 1::2] = phi.T @ (sq * x0[iv])
+    return np.concatenate([c, mode_coefficients(phi[0] / sq[0], g, a, c[C_CS] * s, h).ravel()]), z
+
+
 DEFINITION = PlantDefinition("laminar", "laminar box of n sand plates on the table (eq. 6)", pack, rhs, jacobian,
-                             table_outputs, closed_loop)
+                             table_outputs, closed_loop, exact_part, kernel_setup)
