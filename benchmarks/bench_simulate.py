@@ -10,8 +10,12 @@ Prints, side by side:
 2. **× real time** of the rigid and the 20-plate laminar models, against ``simulate_ode``
    (``solve_ivp`` RK45, the analogue of the paper's Simulink ODE45) on a short segment, and the
    accuracy against Radau (rtol 1e-8) on that segment;
-3. **scaling**: × real time against the record's duration, the laminar box's number of plates and
-   the sample rate;
+3. **scaling**: × real time against the record's duration, the laminar box's number of plates
+   (to 100, with the substeps each takes) and the sample rate;
+
+Kernel times are CPU seconds of the thread that runs the compiled loop (``time.thread_time``,
+``SimulationResult.info["kernel_cpu_time_s"]``), the minimum over repetitions, so that other
+processes on a shared machine do not count; the study's times are wall and CPU seconds.
 4. with ``--study``: the wall and CPU time of ``shaketable paper`` warm (cache filled) and cold
    (an empty numba cache), in subprocesses.
 
@@ -125,17 +129,8 @@ def _rigid(y, v, pl, xv, kv, xlim, dp, dtr, eh, area, m, cv, u2, inv_r):
     return v, (area * pl - cv * v) / m + u2 * (1.0 + inv_r * y), eh * (q - area * v)
 
 
-def _best(fn, repeat):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
-
-
 def per_step(params, ctrl, r, repeat):
-    """ns per RK4 step of the project kernel and of the bare loop, and their largest difference."""
+    """CPU ns per RK4 step of the project kernel and of the bare loop (interleaved), and their largest difference."""
     plant = st.build_plant(params, "rigid")
     assert substeps_for(plant, DT) == 1, "the comparison assumes one RK4 substep per sample"
     x0, i0 = plant.equilibrium(0.0)
@@ -149,21 +144,24 @@ def per_step(params, ctrl, r, repeat):
     mats = [np.ascontiguousarray(m) for m in (ctrl.A, ctrl.B, ctrl.C, ctrl.D)]
     bare_loop(p, *mats, r[:10], i0, x0, SPOOL_SUBSTEPS, hist)  # compile outside the timing
     st.simulate(plant, ctrl, r[:10])
-    t_bare, _ = _best(lambda: bare_loop(p, *mats, r, i0, x0, SPOOL_SUBSTEPS, hist), repeat)
     res = None
-    t_proj = math.inf
+    t_proj = t_bare = math.inf
     for _ in range(repeat):
+        t0 = time.thread_time()
+        bare_loop(p, *mats, r, i0, x0, SPOOL_SUBSTEPS, hist)
+        t_bare = min(t_bare, time.thread_time() - t0)
         res = st.simulate(plant, ctrl, r)
-        t_proj = min(t_proj, res.wall_time_s)
+        t_proj = min(t_proj, res.info["kernel_cpu_time_s"])
     diff = float(np.max(np.abs(hist[:, 0] - res.displacement_m)) / np.max(np.abs(res.displacement_m)))
     return 1e9 * t_proj / r.size, 1e9 * t_bare / r.size, diff
 
 
-def real_time(params, ctrl, r, model, repeat):
+def real_time(params, ctrl, r, model, repeat, dt=DT):
+    """× real time of the compiled loop (kernel CPU time, best of ``repeat``), and its substeps per sample."""
     plant = st.build_plant(params, model)
     st.simulate(plant, ctrl, r[:10])
-    best = min(st.simulate(plant, ctrl, r).wall_time_s for _ in range(repeat))
-    return (r.size * DT) / best
+    runs = [st.simulate(plant, ctrl, r) for _ in range(repeat)]
+    return (r.size * dt) / min(res.info["kernel_cpu_time_s"] for res in runs), runs[0].info["substeps"]
 
 
 def study_times() -> dict:
@@ -203,46 +201,47 @@ def main() -> None:
           f"load average {os.getloadavg()[0]:.1f}")
 
     ns_proj, ns_bare, diff = per_step(params, ctrl, r, args.repeat)
-    print("\n1. per RK4 step (rigid, recording on)")
+    print("\n1. per RK4 step (rigid, recording on; CPU time)")
     print(f"   project kernel {ns_proj:8.0f} ns   bare loop {ns_bare:8.0f} ns   project / bare throughput "
           f"{ns_bare / ns_proj:5.2f}   (same displacement to {diff:.1e} of its peak)")
 
-    print("\n2. x real time, against solve_ivp RK45 on a strong segment")
+    print("\n2. x real time (CPU time), against solve_ivp RK45 on a strong segment")
     print(f"   {'model':8s} {'compiled':>10s} {'RK45':>10s} {'ratio':>8s} {'max|dy|/peak vs Radau':>22s}")
     k0 = max(int(np.argmax(np.abs(ref.velocity_m_s))) - int(0.5 * args.baseline_seconds / DT), 0)
     seg = ref.displacement_m[k0: k0 + int(args.baseline_seconds / DT)]
     seg = seg - seg[0]
     for model in ("rigid", "laminar"):
         plant = st.build_plant(params, model)
-        fast = real_time(params, ctrl, r, model, args.repeat)
+        fast, _ = real_time(params, ctrl, r, model, args.repeat)
+        t0 = time.thread_time()
         base = st.simulate_ode(plant, ctrl, seg, method="RK45", rtol=1e-6)
+        base_cpu = time.thread_time() - t0
         radau = st.simulate_ode(plant, ctrl, seg, method="Radau", rtol=1e-8)
         ours = st.simulate(plant, ctrl, seg)
         err = float(np.max(np.abs(ours.displacement_m - radau.displacement_m)) / np.max(np.abs(radau.displacement_m)))
-        base_rate = base.simulated_time_s / base.wall_time_s
+        base_rate = base.simulated_time_s / base_cpu
         print(f"   {model:8s} {fast:10.1f} {base_rate:10.4f} {fast / base_rate:8.0f} {err:22.2e}")
 
-    print("\n3. scaling (x real time)")
+    print("\n3. scaling (x real time, kernel CPU time, best of --repeat)")
     durations = [1.0, 4.0, 16.0]
     print("   duration, s   " + "  ".join(f"{d:8g}" for d in durations))
-    print("   rigid         " + "  ".join(f"{real_time(params, ctrl, ref.displacement_m[: int(d / DT)], 'rigid', 1):8.1f}"
-                                         for d in durations))
-    plates = [10, 20, 40]
+    print("   rigid         " + "  ".join(
+        f"{real_time(params, ctrl, ref.displacement_m[: int(d / DT)], 'rigid', args.repeat)[0]:8.1f}" for d in durations))
+    plates = [10, 20, 40, 100]
     rates = []
     for n in plates:
         p = dataclasses.replace(params, laminar_box=dataclasses.replace(params.laminar_box, n_plates=n))
-        rates.append(real_time(p, ctrl, r[: int(1.0 / DT)], "laminar", 1))
+        rates.append(real_time(p, ctrl, r[: int(1.0 / DT)], "laminar", args.repeat))
     print("   plates        " + "  ".join(f"{n:8d}" for n in plates))
-    print("   laminar       " + "  ".join(f"{x:8.1f}" for x in rates))
+    print("   laminar       " + "  ".join(f"{x:8.1f}" for x, _ in rates))
+    print("   substeps      " + "  ".join(f"{m:8d}" for _, m in rates) + "  per sample")
     print("   sample rate   " + "  ".join(f"{f:8g}" for f in (2000, 5000, 10000)) + "  Hz (LQG-LTR at that rate)")
     row = []
     for f in (2000.0, 5000.0, 10000.0):
         c = st.design_controller("lqg-ltr", params, dataclasses.replace(st.LqgLtrSettings(), sample_rate_hz=f))
         rr = st.prepare_reference(motion, g_level=10.0, length_scale=1.0, amplitude_scale=0.004 / motion.pgd_m,
                                   sample_time_s=1.0 / f).displacement_m[: int(1.0 * f)]
-        plant = st.build_plant(params)
-        st.simulate(plant, c, rr[:10])
-        row.append(rr.size / f / st.simulate(plant, c, rr).wall_time_s)
+        row.append(real_time(params, c, rr, "rigid", args.repeat, dt=1.0 / f)[0])
     print("   rigid         " + "  ".join(f"{x:8.1f}" for x in row))
 
     if args.study:

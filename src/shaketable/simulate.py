@@ -30,8 +30,10 @@ half-steps of the valve friction (eq. 2) applied exactly
 set-valued at zero spool velocity (stiction); the split step treats it as
 such, so no regularisation and no step-size dependent chattering enter.
 ``m`` is chosen so that ``h |λ|max ≤`` :data:`STEP_STIFFNESS` for the fastest
-eigenvalue of the linearised plant (for the laminar box its highest plate
-mode). With valve friction the spool, whose eq. 2 depends on the current
+eigenvalue of the linearised plant, less any linear part the model's kernel
+integrates exactly: the laminar box's kernel runs on the box's modes by
+exponential time differencing (:mod:`shaketable.plants.exponential`), so its
+plate modes, however fast, do not set the step. With valve friction the spool, whose eq. 2 depends on the current
 alone, is sub-cycled :data:`SPOOL_SUBSTEPS` times within each substep, and the
 table and oil rows take its opening at the RK4 stage times.
 
@@ -58,11 +60,11 @@ from .plants.kernel import HISTORY_EXTRA
 from .plants.ode import integrate_constant_input
 from .sensors import Sensors
 
-#: Largest ``h |λ|max`` of an RK4 substep. RK4 is stable up to 2.83 on the imaginary
-#: axis; 2 keeps a margin for any damping of the fastest mode. The fastest modes (the
-#: laminar box's top plate modes, 4 kHz) are far above any reference and barely excited:
-#: against Radau (rtol 1e-8) the table displacement differs by 1e-6 of its peak at 2
-#: and 5e-8 at 1, for twice the cost (benchmarks/bench_simulate.py, tests/test_simulate.py).
+#: Largest ``h |λ|max`` of an RK4 substep, over the eigenvalues of the explicitly integrated
+#: part. RK4 is stable up to 2.83 on the imaginary axis; 2 keeps a margin for any damping of
+#: the fastest mode. The laminar box's plate modes are integrated exactly (ETDRK4); against
+#: Radau (rtol 1e-8) its table displacement differs by 1e-6 of its peak with 20 plates and
+#: 7e-6 with 100, at one substep per 5 kHz sample (tests/test_exponential.py).
 STEP_STIFFNESS = 2.0
 
 #: Most RK4 substeps per output sample :func:`substeps_for` allows (beyond: minutes per simulated second).
@@ -322,11 +324,11 @@ def simulate(
     args = (coeffs, state, plant.u2, *_controller_arrays(controller), setup.refs, meas_idx, setup.sensor_error,
             sensors.delay_samples, setup.extra, float(controller.current_limit_a), setup.ratio, nsub, nf, f0, setup.dt,
             hist)
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.thread_time()
     plant.definition.closed_loop(args)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.thread_time() - start_cpu
     return _result(plant, setup, r, hist, wall, sensors,
-                   {"substeps": nsub, "spool_substeps": nf if f0 > 0.0 else 1,
+                   {"substeps": nsub, "spool_substeps": nf if f0 > 0.0 else 1, "kernel_cpu_time_s": cpu,
                     "integrator": ("RK4" if setup_kernel is None else "ETDRK4 (payload modes exact)")
                     + " + exact friction (Strang), spool sub-cycled"})
 

@@ -21,7 +21,9 @@ Per output sample ``k`` of the grid ``dt``:
    smooth right-hand side wrapped by Strang splitting in half-steps of the
    valve friction applied exactly (:func:`~shaketable.hydraulics.friction_velocity_step`);
    with friction, the spool is sub-cycled ``nf`` times within each substep
-   (:func:`rk4_subcycled_spool_step`).
+   (:func:`rk4_subcycled_spool_step`). A model may pass its own substeps with
+   the same friction treatment: the laminar box runs on its modes by ETDRK4
+   (:mod:`shaketable.plants.exponential`).
 """
 
 from __future__ import annotations
