@@ -111,6 +111,13 @@ def modal_outputs(z, dz, c, y):
 
 
 @jit_inline
+def _half_step(c, t, qy, qv, f):
+    """One mode (coefficients at ``c[t]``) over h/2 from ``(qy, qv)`` under the forcing ``f``."""
+    return (c[t + 4] * qy + c[t + 5] * qv + c[t + 8] * f,
+            c[t + 6] * qy + c[t + 7] * qv + c[t + 9] * f)
+
+
+@jit_inline
 def _stage(x, k, c, h, out):
     """``out = e^{L h/2} x + (h/2) φ1(L h/2) k``, and ẏ_1 of it: classical RK4's stage where L is zero."""
     n_modes = (x.size - MODES) // 2
@@ -120,9 +127,7 @@ def _stage(x, k, c, h, out):
     v1 = 0.0
     for j in range(n_modes):
         iy = MODES + 2 * j
-        qy, qv, f = x[iy], x[iy + 1], c[t] * k[1] + c[t + 1]
-        out[iy] = c[t + 4] * qy + c[t + 5] * qv + c[t + 8] * f
-        out[iy + 1] = c[t + 6] * qy + c[t + 7] * qv + c[t + 9] * f
+        out[iy], out[iy + 1] = _half_step(c, t, x[iy], x[iy + 1], c[t] * k[1] + c[t + 1])
         v1 += c[t] * out[iy + 1]
         t += MODE_WIDTH
     out[1] = v1
@@ -138,12 +143,8 @@ def _last_stage(x, k1, k3, c, h, out):
     v1 = 0.0
     for j in range(n_modes):
         iy = MODES + 2 * j
-        qy, qv, f = x[iy], x[iy + 1], c[t] * k1[1] + c[t + 1]
-        ay = c[t + 4] * qy + c[t + 5] * qv + c[t + 8] * f
-        av = c[t + 6] * qy + c[t + 7] * qv + c[t + 9] * f
-        f = c[t] * (2.0 * k3[1] - k1[1]) + c[t + 1]
-        out[iy] = c[t + 4] * ay + c[t + 5] * av + c[t + 8] * f
-        out[iy + 1] = c[t + 6] * ay + c[t + 7] * av + c[t + 9] * f
+        ay, av = _half_step(c, t, x[iy], x[iy + 1], c[t] * k1[1] + c[t + 1])
+        out[iy], out[iy + 1] = _half_step(c, t, ay, av, c[t] * (2.0 * k3[1] - k1[1]) + c[t + 1])
         v1 += c[t] * out[iy + 1]
         t += MODE_WIDTH
     out[1] = v1
