@@ -313,6 +313,12 @@ def design_three_variable(params: ShakerParameters, settings: TvcSettings = TvcS
             kdp = 10.0 ** _largest(lambda x: _meets(build(kp_low, 10.0**x), plants, settings), lo, best.x)
     kp = 10.0 ** _largest(lambda x: _meets(build(10.0**x, kdp), plants, settings), math.log10(kp_low),
                           math.log10(1e6 * kp_low))
+    # The tuning grid can miss a loop gain that touches 1 on the narrow oil-column resonance (at 40 g with the
+    # integral action): the full analysis of the nominal loop decides, K_p lowered by 10 % steps if need be.
+    for _ in range(KP_BACKOFF_STEPS):
+        if analyze(build(kp, kdp), params, 1).has_margins:
+            break
+        kp *= 0.9
     ctrl = build(kp, kdp)
     if not first_order:
         ctrl = inverse_feedforward(ctrl, params, settings.preview_s,
@@ -397,6 +403,8 @@ def inverse_feedforward(ctrl: DiscreteController, params: ShakerParameters, prev
                    D=np.hstack([ctrl.D[:, :1], taps[None, :], ctrl.D[:, 3:]]), references=refs, design=info)
 
 
+#: Most 10 % reductions of K_p when the full-grid analysis finds less margin than the tuning grid.
+KP_BACKOFF_STEPS = 10
 #: Frequency points of the margin checks while tuning (the final analysis uses the full grid).
 TUNING_GRID = 1000
 
