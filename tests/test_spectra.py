@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy import signal
 from scipy.linalg import expm
 from test_processing import wavelet
 
@@ -135,3 +136,41 @@ def test_fourier_amplitude_of_a_sine_and_parseval():
     assert energy == pytest.approx(np.sum(x**2) * dt, rel=1e-12)
     lo, hi = spectral_band(x, dt)
     assert lo == pytest.approx(5.0) and hi == pytest.approx(5.0)
+
+
+def _lfilter_peak(acc, dt, period, damping=0.05):
+    """Peak |u| the way of one ``scipy.signal.lfilter`` per period: the input refined to 10 steps a period,
+    the sampled response refined at 40 points a step around each candidate local maximum."""
+    m = max(1, math.ceil(10 * dt / period))
+    acc = np.interp(np.arange((acc.size - 1) * m + 1) / m, np.arange(acc.size), acc)
+    dt /= m
+    omega = 2 * math.pi / period
+    a, b = nigam_jennings(omega, damping, dt)
+    # x_{k+1} = A x_k + B0 a_k + B1 a_{k+1}: the transfer function from a_g to each state, by the adjugate of zI - A
+    den = [1.0, -np.trace(a), np.linalg.det(a)]
+    adj = {0: (np.array([1.0, 0.0]), np.array([-a[1, 1], a[0, 1]])), 1: (np.array([0.0, 1.0]), np.array([a[1, 0], -a[0, 0]]))}
+    u, v = (signal.lfilter([z @ b[:, 1], z @ b[:, 0] + c @ b[:, 1], c @ b[:, 0]], den, acc) for z, c in adj.values())
+    mag = np.abs(u)
+    top = mag.max()
+    peak = top
+    for k in range(acc.size):
+        local = (k == 0 or mag[k] >= mag[k - 1]) and (k == acc.size - 1 or mag[k] >= mag[k + 1])
+        if not (local and mag[k] >= top * math.cos(min(omega * dt, math.pi))):
+            continue
+        for j in (k - 1, k):
+            if 0 <= j < acc.size - 1:
+                for f in np.arange(1, 40) / 40:
+                    sa, sb = nigam_jennings(omega, damping, f * dt)
+                    x = sa[0] @ [u[j], v[j]] + sb[0] @ [acc[j], acc[j] + f * (acc[j + 1] - acc[j])]
+                    peak = max(peak, abs(x))
+    return peak
+
+
+def test_one_compiled_pass_matches_one_lfilter_per_period():
+    rng = np.random.default_rng(11)
+    dt = 0.01
+    acc = np.convolve(rng.standard_normal(1500), np.hanning(9), mode="same")
+    periods = np.logspace(math.log10(0.015), 1.0, 25)  # refined 7 times at the shortest, 1000 steps at the longest
+    sd = response_spectrum(acc, dt, periods, 0.05).sd_m
+    expected = np.array([_lfilter_peak(acc, dt, p) for p in periods])
+    np.testing.assert_allclose(sd, expected, rtol=1e-10)

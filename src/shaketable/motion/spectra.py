@@ -6,21 +6,26 @@ samples,
 
     ü + 2 ζ ω u̇ + ω² u = -a_g(t),
 
-written as a second-order IIR filter from ``a_g[k]`` to ``u[k]`` and run with
-``scipy.signal.lfilter`` (one call per period, none per sample). Where a
-period is shorter than 10 time steps, the acceleration is first linearly
-interpolated to a finer step (which is the same piecewise-linear input, so
-the recursion stays exact). The peak is then refined between samples: at 10
-steps a period the samples can miss a harmonic peak by up to
-``1 - cos(π/10)`` ≈ 5 %, so around every sampled local maximum that could
-hide the true peak, the response is evaluated exactly (the same recursion
-over a fraction of the step) at :data:`PEAK_SUBSTEPS` points per step. This
-keeps the spectrum right at model-scale frequencies (hundreds of Hz at a
-5 kHz grid): the error against the exact response is below 1e-4 at every period.
+    [u, u̇]_{k+1} = A [u, u̇]_k + B [a_g,k, a_g,k+1],
+
+run by one compiled loop (numba, :func:`_peak_responses`) that updates the
+oscillators of all periods at every sample. Where a period is shorter than
+10 time steps, the acceleration is first linearly interpolated to a finer
+step (which is the same piecewise-linear input, so the recursion stays
+exact). The peak is then refined between samples: at 10 steps a period the
+samples can miss a harmonic peak by up to ``1 - cos(π/10)`` ≈ 5 %, so around
+every sampled local maximum that could hide the true peak, the response is
+evaluated exactly (the same recursion over a fraction of the step) at
+:data:`PEAK_SUBSTEPS` points per step. This keeps the spectrum right at
+model-scale frequencies (hundreds of Hz at a 5 kHz grid): the error against
+the exact response is below 1e-4 at every period. :func:`sdof_response`
+gives a whole response history (the recursion as a second-order IIR filter,
+``scipy.signal.lfilter``).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -100,6 +105,33 @@ def spectral_band(x: np.ndarray, dt_s: float, fraction: float = 0.99) -> tuple[f
     return float(f[min(lo, f.size - 1)]), float(f[min(hi, f.size - 1)])
 
 
+def _recursion(omega_rad_s, damping: float, dt_s) -> tuple[np.ndarray, ...]:
+    """Entries ``a11, a12, a21, a22, b11, b12, b21, b22`` of :func:`nigam_jennings`, broadcast over arrays of ω and dt."""
+    w, z, h = np.asarray(omega_rad_s, dtype=float), float(damping), np.asarray(dt_s, dtype=float)
+    sq = math.sqrt(1.0 - z * z)
+    wd = w * sq
+    e = np.exp(-z * w * h)
+    s, c = np.sin(wd * h), np.cos(wd * h)
+    a11 = e * (z / sq * s + c)
+    a12 = e * s / wd
+    a21 = -w / sq * e * s
+    a22 = e * (c - z / sq * s)
+    k1 = (2.0 * z * z - 1.0) / (w * w * h)
+    k2 = 2.0 * z / (w**3 * h)
+    b11 = e * ((k1 + z / w) * s / wd + (k2 + 1.0 / w**2) * c) - k2
+    b12 = -e * (k1 * s / wd + k2 * c) - 1.0 / w**2 + k2
+    b21 = e * ((k1 + z / w) * (c - z / sq * s) - (k2 + 1.0 / w**2) * (wd * s + z * w * c)) + 1.0 / (w * w * h)
+    b22 = -e * (k1 * (c - z / sq * s) - k2 * (wd * s + z * w * c)) - 1.0 / (w * w * h)
+    return a11, a12, a21, a22, b11, b12, b21, b22
+
+
+def _check_damping(damping: float) -> float:
+    z = float(damping)
+    if not 0.0 <= z < 1.0:
+        raise ParameterError(f"damping ratio must be in [0, 1), got {z}")
+    return z
+
+
 def nigam_jennings(omega_rad_s: float, damping: float, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     """Matrices of the Nigam-Jennings (1969) recursion.
 
@@ -120,24 +152,8 @@ def nigam_jennings(omega_rad_s: float, damping: float, dt_s: float) -> tuple[np.
     A, B : numpy.ndarray
         2 × 2 each.
     """
-    w, z, h = float(omega_rad_s), float(damping), float(dt_s)
-    if not 0.0 <= z < 1.0:
-        raise ParameterError(f"damping ratio must be in [0, 1), got {z}")
-    sq = math.sqrt(1.0 - z * z)
-    wd = w * sq
-    e = math.exp(-z * w * h)
-    s, c = math.sin(wd * h), math.cos(wd * h)
-    a11 = e * (z / sq * s + c)
-    a12 = e * s / wd
-    a21 = -w / sq * e * s
-    a22 = e * (c - z / sq * s)
-    k1 = (2.0 * z * z - 1.0) / (w * w * h)
-    k2 = 2.0 * z / (w**3 * h)
-    b11 = e * ((k1 + z / w) * s / wd + (k2 + 1.0 / w**2) * c) - k2
-    b12 = -e * (k1 * s / wd + k2 * c) - 1.0 / w**2 + k2
-    b21 = e * ((k1 + z / w) * (c - z / sq * s) - (k2 + 1.0 / w**2) * (wd * s + z * w * c)) + 1.0 / (w * w * h)
-    b22 = -e * (k1 * (c - z / sq * s) - k2 * (wd * s + z * w * c)) - 1.0 / (w * w * h)
-    return np.array([[a11, a12], [a21, a22]]), np.array([[b11, b12], [b21, b22]])
+    entries = _recursion(float(omega_rad_s), _check_damping(damping), float(dt_s))
+    return np.array(entries[:4]).reshape(2, 2), np.array(entries[4:]).reshape(2, 2)
 
 
 def _filter_coefficients(a: np.ndarray, b: np.ndarray, row: int) -> tuple[np.ndarray, np.ndarray]:
@@ -188,38 +204,90 @@ def sdof_response(acceleration_m_s2: np.ndarray, dt_s: float, period_s: float, d
     return u, signal.lfilter(*_filter_coefficients(a, b, 1), acc)
 
 
+def _peak_responses(acc, coefficients, sub_a, sub_b, frac, cos_step, out):
+    """Peak ``|u|`` over continuous time of the oscillator of every period, the input linear between samples.
+
+    The recursion ``x_{k+1} = A x_k + B [a_k, a_{k+1}]`` of each period
+    (``coefficients``: the rows ``a11, a12, a21, a22, b11, b12, b21, b22`` of
+    :func:`_recursion`, shape (8, P)), from rest before the first sample, is
+    run twice over the samples, every period updated at each: first for the
+    sampled peak ``top``, then to refine it around each sampled local maximum
+    of ``|u|`` at or above ``cos_step · top`` (shape (P,)): over the steps
+    before and after it, ``u`` at the fractions ``frac`` (shape (S,)) of the
+    step from the state at the step's start, by the first rows ``sub_a``,
+    ``sub_b`` (shape (P, S, 2)) of the recursion over those fractions. The
+    peak of period p goes to ``out[p]``.
+    """
+    n, n_p = acc.size, coefficients.shape[1]
+    a11, a12, a21, a22, b11, b12, b21, b22 = coefficients  # contiguous per period: the loops over p vectorise
+    u1, v1 = b12 * acc[0], b22 * acc[0]
+    top = np.abs(u1)
+    for k in range(n - 1):  # pass 1: the sampled peak
+        x0, x1 = acc[k], acc[k + 1]
+        for p in range(n_p):
+            u = a11[p] * u1[p] + a12[p] * v1[p] + b11[p] * x0 + b12[p] * x1
+            v1[p] = a21[p] * u1[p] + a22[p] * v1[p] + b21[p] * x0 + b22[p] * x1
+            u1[p] = u
+            top[p] = max(top[p], abs(u))
+    out[:] = top
+    if n < 2:
+        return
+    threshold = cos_step * top
+    u0, v0 = np.zeros(n_p), np.zeros(n_p)  # pass 2: the states at k - 1, k and k + 1
+    u1, v1 = b12 * acc[0], b22 * acc[0]
+    u2, v2 = np.empty(n_p), np.empty(n_p)
+    for k in range(n):
+        if k + 1 < n:
+            x0, x1 = acc[k], acc[k + 1]
+            for p in range(n_p):
+                u2[p] = a11[p] * u1[p] + a12[p] * v1[p] + b11[p] * x0 + b12[p] * x1
+                v2[p] = a21[p] * u1[p] + a22[p] * v1[p] + b21[p] * x0 + b22[p] * x1
+        for p in range(n_p):
+            mag = abs(u1[p])
+            if (top[p] > 0.0 and mag >= threshold[p] and (k == 0 or mag >= abs(u0[p]))
+                    and (k + 1 == n or mag >= abs(u2[p]))):
+                for j in range(max(k - 1, 0), min(k + 1, n - 1)):  # the steps [j, j + 1] either side of k
+                    uj, vj = (u0[p], v0[p]) if j < k else (u1[p], v1[p])
+                    for s in range(frac.size):
+                        inside = (uj * sub_a[p, s, 0] + vj * sub_a[p, s, 1] + acc[j] * sub_b[p, s, 0]
+                                  + (acc[j] + (acc[j + 1] - acc[j]) * frac[s]) * sub_b[p, s, 1])
+                        out[p] = max(out[p], abs(inside))
+        u0, v0, u1, v1, u2, v2 = u1, v1, u2, v2, u0, v0
+
+
+@functools.cache
+def _compiled_peak_responses():
+    """:func:`_peak_responses` compiled (numba, loaded on first use: importing the module does not load numba)."""
+    from .._jit import jit
+
+    return jit(_peak_responses)
+
+
+def _peaks(acc: np.ndarray, dt_s: float, periods_s: np.ndarray, damping: float) -> np.ndarray:
+    """Peak relative displacements (m) of the oscillators of ``periods_s`` on the grid ``dt_s`` (:func:`_peak_responses`)."""
+    omega = 2.0 * math.pi / periods_s
+    frac = np.arange(1, PEAK_SUBSTEPS) / PEAK_SUBSTEPS
+    sub = _recursion(omega[:, None], damping, frac[None, :] * dt_s)  # each (P, S)
+    sub_a, sub_b = np.stack(sub[:2], axis=-1), np.stack(sub[4:6], axis=-1)
+    out = np.empty(periods_s.size)
+    _compiled_peak_responses()(np.ascontiguousarray(acc, dtype=float), np.array(_recursion(omega, damping, dt_s)),
+                               sub_a, sub_b, frac, np.cos(np.minimum(omega * dt_s, math.pi)), out)
+    return out
+
+
 def peak_response(acceleration_m_s2: np.ndarray, dt_s: float, period_s: float, damping: float = 0.05) -> float:
     """Peak relative displacement ``max |u(t)|`` over continuous time, m (input linear between samples).
 
-    The sampled response (:func:`sdof_response`) is refined around each
-    sampled local maximum of ``|u|`` above ``cos(ω dt)`` of the largest (a
-    peak between samples lies next to one of them when a period spans at
-    least a few steps): over the step before and after it, ``u`` is
-    evaluated exactly at :data:`PEAK_SUBSTEPS` points by the Nigam-Jennings
-    recursion over the sub-step (:func:`nigam_jennings`), from the sampled
-    state and the linearly interpolated input.
+    The sampled response (the recursion of :func:`sdof_response`) is
+    refined around each sampled local maximum of ``|u|`` above ``cos(ω dt)``
+    of the largest (a peak between samples lies next to one of them when a
+    period spans at least a few steps): over the step before and after it,
+    ``u`` is evaluated exactly at :data:`PEAK_SUBSTEPS` points by the
+    Nigam-Jennings recursion over the sub-step (:func:`nigam_jennings`),
+    from the sampled state and the linearly interpolated input.
     """
-    acc = np.asarray(acceleration_m_s2, dtype=float)
-    u, v = sdof_response(acc, dt_s, period_s, damping, velocity=True)
-    mag = np.abs(u)
-    top = float(np.max(mag))
-    if top == 0.0 or acc.size < 2:
-        return top
-    omega = 2.0 * math.pi / period_s
-    inner = np.ones(mag.size, dtype=bool)
-    inner[1:] &= mag[1:] >= mag[:-1]
-    inner[:-1] &= mag[:-1] >= mag[1:]
-    cand = np.flatnonzero(inner & (mag >= top * math.cos(min(omega * dt_s, math.pi))))
-    start = np.unique(np.concatenate([cand - 1, cand]))
-    start = start[(start >= 0) & (start < acc.size - 1)]  # intervals [k, k + 1] to refine
-    frac = np.arange(1, PEAK_SUBSTEPS) / PEAK_SUBSTEPS
-    mats = [nigam_jennings(omega, damping, f * dt_s) for f in frac]
-    a_row = np.array([a[0] for a, _ in mats])  # (substeps, 2): u(τ) from [u_k, v_k]
-    b_row = np.array([b[0] for _, b in mats])  # u(τ) from [a_k, a(τ)]
-    a0, a1 = acc[start], acc[start + 1]
-    inside = (np.outer(u[start], a_row[:, 0]) + np.outer(v[start], a_row[:, 1]) + np.outer(a0, b_row[:, 0])
-              + (a0[:, None] + np.outer(a1 - a0, frac)) * b_row[:, 1])
-    return max(top, float(np.max(np.abs(inside)))) if inside.size else top
+    return float(_peaks(np.asarray(acceleration_m_s2, dtype=float), float(dt_s), np.array([float(period_s)]),
+                        _check_damping(damping))[0])
 
 
 @dataclass(frozen=True, eq=False)
@@ -268,13 +336,11 @@ def response_spectrum(acceleration_m_s2: np.ndarray, dt_s: float, periods_s: np.
     periods = np.atleast_1d(np.asarray(DEFAULT_PERIODS_S if periods_s is None else periods_s, dtype=float))
     if np.any(periods <= 0.0):
         raise ParameterError("response-spectrum periods must be positive")
+    damping = _check_damping(damping)
     sd = np.empty(periods.size)
-    refined: dict[int, np.ndarray] = {1: acc}
-    for i, period in enumerate(periods):
-        m = max(1, math.ceil(STEPS_PER_PERIOD * dt_s / period))
-        if m not in refined:
-            t = np.arange(acc.size)
-            refined[m] = np.interp(np.arange((acc.size - 1) * m + 1) / m, t, acc)
-        sd[i] = peak_response(refined[m], dt_s / m, period, damping)
+    refine = np.array([max(1, math.ceil(STEPS_PER_PERIOD * dt_s / period)) for period in periods])
+    for m in np.unique(refine):  # the periods of one refinement share a compiled pass
+        fine = acc if m == 1 else np.interp(np.arange((acc.size - 1) * m + 1) / m, np.arange(acc.size), acc)
+        sd[refine == m] = _peaks(fine, dt_s / m, periods[refine == m], damping)
     omega = 2.0 * math.pi / periods
     return ResponseSpectrum(periods, float(damping), sd, omega * sd, omega**2 * sd)
