@@ -6,11 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from scipy import signal
 from test_processing import wavelet
 
 from shaketable.errors import ParameterError
 from shaketable.metrics import (acceleration_from_displacement, acceleration_scores, band_limited, index_eq17,
-                                run_metrics, time_delay)
+                                prepare_target, run_metrics, time_delay)
 from shaketable.motion.processing import integrate
 from shaketable.motion.spectra import response_spectrum
 
@@ -205,3 +206,38 @@ def test_double_difference_of_the_reference_is_a_filtered_acceleration():
     psa_true = response_spectrum(a, dt, [1 / 500.0]).psa_m_s2[0]
     psa_dd = response_spectrum(acceleration_from_displacement(d, dt), dt, [1 / 500.0]).psa_m_s2[0]
     assert psa_dd / psa_true == pytest.approx((2 + math.cos(2 * math.pi * 500 * dt)) / 3, rel=2e-3)
+
+
+def test_time_delay_is_the_peak_of_scipys_cross_correlation():
+    # independent: scipy.signal.correlate over every lag, the same parabola through the peak
+    rng = np.random.default_rng(5)
+    dt = 1e-3
+    for n, shift, max_delay in ((3001, 7, None), (4000, -12, 0.02), (500, 3, 0.0)):
+        w = np.convolve(rng.standard_normal(n), np.hanning(25), mode="same")
+        y = np.roll(w, shift) + 0.05 * rng.standard_normal(n)
+        corr = signal.correlate(y - y.mean(), w - w.mean(), mode="full", method="direct")
+        lags = signal.correlation_lags(n, n, mode="full")
+        keep = np.abs(lags) <= round((0.1 * n * dt if max_delay is None else max_delay) / dt)
+        corr, lags = corr[keep], lags[keep]
+        k = int(np.argmax(corr))
+        shift_s = 0.0
+        if 0 < k < corr.size - 1:
+            shift_s = 0.5 * (corr[k - 1] - corr[k + 1]) / (corr[k - 1] - 2 * corr[k] + corr[k + 1])
+        assert time_delay(w, y, dt, max_delay) == pytest.approx((lags[k] + shift_s) * dt, rel=1e-9, abs=1e-12)
+
+
+def test_a_prepared_target_scores_every_run_as_if_alone(accel):
+    # the reference's side computed once: scoring one run leaves nothing behind for the next
+    t, a = accel
+    dt = t[1]
+    w = integrate(a, dt)[1]
+    target = prepare_target(t, w, target_acceleration_m_s2=a, psa_band_hz=(0.5, 3.0))
+    runs = [(0.9 * w, 0.85 * a), (np.roll(w, 5), np.roll(a, 5)), (w + 1e-3 * np.sin(t), a)]
+    scored = [target.metrics(y, acc) for y, acc in runs]
+    for (y, acc), m in zip(runs, scored):
+        assert m == run_metrics(t, w, y, target_acceleration_m_s2=a, output_acceleration_m_s2=acc, psa_band_hz=(0.5, 3.0))
+    assert scored[0]["nrmse"] == pytest.approx(0.1, rel=1e-9) and scored[1]["delay_s"] == pytest.approx(5 * dt, rel=1e-6)
+    with pytest.raises(ParameterError, match="same length"):
+        target.metrics(w[:-1], a[:-1])
+    with pytest.raises(ParameterError, match="acceleration"):
+        target.metrics(w)

@@ -14,7 +14,8 @@ reference → controller ↔ plant → metrics → tables/figures):
 - the drive: :class:`NoShaping`, :class:`InverseDrive` (offline inverse, beyond the paper);
 - the closed loop: :func:`simulate` (compiled), :func:`simulate_ode` (solve_ivp), :class:`Sensors`;
 - the simulated machine: :class:`Bench`, :data:`BENCHES` (ideal, realistic), :func:`bench_preset`;
-- metrics: :func:`index_eq17`, :func:`run_metrics`, :func:`acceleration_scores`;
+- metrics: :func:`index_eq17`, :func:`run_metrics`, :func:`acceleration_scores`, :func:`prepare_target`
+  (the reference's side once, for many runs);
 - the paper's study: :func:`run_paper_study`, :func:`write_study`.
 
 Importing the package is cheap: each name is loaded from its module when
@@ -44,6 +45,7 @@ _API = {
     **dict.fromkeys(("LinearModel", "derived_quantities", "linearize", "open_loop_bandwidth_hz"), "linearize"),
     **dict.fromkeys(("control_effort", "index_eq17", "run_metrics"), "metrics"),
     "acceleration_scores": "metrics",
+    "prepare_target": "metrics",
     **dict.fromkeys(("BENCHES", "Bench", "bench_preset"), "bench"),
     **dict.fromkeys(("PAPER_EARTHQUAKES", "ProcessedMotion", "ProcessingSettings", "Record", "Reference",
                      "fourier_amplitude", "load_record", "paper_record", "prepare_reference", "process",

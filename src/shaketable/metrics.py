@@ -25,11 +25,11 @@ both would bias the scores.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import signal
-from scipy.fft import next_fast_len
+from scipy.fft import irfft, next_fast_len, rfft
 
 from .errors import ParameterError
 from .motion.spectra import fourier_amplitude, response_spectrum, spectral_band
@@ -38,16 +38,26 @@ from .motion.spectra import fourier_amplitude, response_spectrum, spectral_band
 PSA_TOLERANCE = 0.10
 
 
-def _pair(w: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    w = np.asarray(w, dtype=float).ravel()
+def _history(x: np.ndarray, role: str) -> np.ndarray:
+    x = np.asarray(x, dtype=float).ravel()
+    if x.size < 2:
+        raise ParameterError(f"{role} needs at least 2 samples")
+    if not np.all(np.isfinite(x)):
+        raise ParameterError(f"{role} must be finite")
+    return x
+
+
+def _output(w: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The output history ``y`` checked against its (checked) reference ``w``."""
     y = np.asarray(y, dtype=float).ravel()
     if w.size != y.size:
         raise ParameterError(f"reference and output must have the same length, got {w.size} and {y.size}")
-    if w.size < 2:
-        raise ParameterError("reference and output need at least 2 samples")
-    if not (np.all(np.isfinite(w)) and np.all(np.isfinite(y))):
-        raise ParameterError("reference and output must be finite")
-    return w, y
+    return _history(y, "the output")
+
+
+def _pair(w: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    w = _history(w, "the reference")
+    return w, _output(w, y)
 
 
 def _check_dt(dt_s: float) -> float:
@@ -76,6 +86,33 @@ def reference_band(w_m: np.ndarray, dt_s: float, fraction: float = 0.99) -> tupl
     :func:`acceleration_from_displacement` of ``w_m``.
     """
     return spectral_band(acceleration_from_displacement(w_m, dt_s), dt_s, fraction)
+
+
+@dataclass(frozen=True, eq=False)
+class _Eq17Reference:
+    """The reference's side of eq. 17: its amplitudes ``|w(f_n)|`` up to the horizon."""
+
+    dt_s: float
+    n_fft: int
+    n_max: int
+    amplitude: np.ndarray
+
+    @classmethod
+    def of(cls, w: np.ndarray, dt_s: float, f_max_hz: float | None, nfft: int | None) -> _Eq17Reference:
+        n_samples = w.size
+        n_fft = 1 << (n_samples - 1).bit_length() if nfft is None else int(nfft)
+        if n_fft < n_samples:
+            raise ParameterError(f"nfft ({n_fft}) must be at least the number of samples ({n_samples})")
+        if f_max_hz is None:
+            f_max_hz = reference_band(w, dt_s)[1]
+        if not f_max_hz >= 0.0:
+            raise ParameterError(f"f_max_hz must be non-negative, got {f_max_hz}")
+        n_max = min(n_fft // 2, int(math.floor(f_max_hz * n_fft * dt_s * (1.0 + 1e-12))))
+        return cls(dt_s, n_fft, n_max, np.abs(np.fft.rfft(w, n_fft)[: n_max + 1]) / n_samples)
+
+    def index(self, y: np.ndarray) -> float:
+        y_amp = np.abs(np.fft.rfft(y, self.n_fft)[: self.n_max + 1]) / y.size
+        return float(2.0 * np.sum((self.amplitude - y_amp) ** 2) * self.dt_s)
 
 
 def index_eq17(w: np.ndarray, y: np.ndarray, dt_s: float, *, f_max_hz: float | None = None,
@@ -120,19 +157,37 @@ def index_eq17(w: np.ndarray, y: np.ndarray, dt_s: float, *, f_max_hz: float | N
         I, in m² s.
     """
     w, y = _pair(w, y)
-    dt_s = _check_dt(dt_s)
-    n_samples = w.size
-    n_fft = 1 << (n_samples - 1).bit_length() if nfft is None else int(nfft)
-    if n_fft < n_samples:
-        raise ParameterError(f"nfft ({n_fft}) must be at least the number of samples ({n_samples})")
-    if f_max_hz is None:
-        f_max_hz = reference_band(w, dt_s)[1]
-    if not f_max_hz >= 0.0:
-        raise ParameterError(f"f_max_hz must be non-negative, got {f_max_hz}")
-    n_max = min(n_fft // 2, int(math.floor(f_max_hz * n_fft * dt_s * (1.0 + 1e-12))))
-    w_amp = np.abs(np.fft.rfft(w, n_fft)[: n_max + 1]) / n_samples
-    y_amp = np.abs(np.fft.rfft(y, n_fft)[: n_max + 1]) / n_samples
-    return float(2.0 * np.sum((w_amp - y_amp) ** 2) * dt_s)
+    return _Eq17Reference.of(w, _check_dt(dt_s), f_max_hz, nfft).index(y)
+
+
+@dataclass(frozen=True, eq=False)
+class _DelayReference:
+    """The reference's side of the cross-correlation: the spectrum of its centred history, reversed."""
+
+    dt_s: float
+    n_fft: int
+    spectrum: np.ndarray
+    max_lag: int
+
+    @classmethod
+    def of(cls, w: np.ndarray, dt_s: float, max_delay_s: float | None) -> _DelayReference:
+        n_fft = next_fast_len(2 * w.size - 1, real=True)  # as scipy.signal.correlate(..., method="fft")
+        max_lag = int(round((0.1 * w.size * dt_s if max_delay_s is None else max_delay_s) / dt_s))
+        return cls(dt_s, n_fft, rfft((w - w.mean())[::-1], n_fft), max_lag)
+
+    def delay(self, y: np.ndarray) -> float:
+        n = y.size
+        corr = irfft(rfft(y - y.mean(), self.n_fft) * self.spectrum, self.n_fft)[: 2 * n - 1]  # lags -(n-1) .. n-1
+        lo, hi = max(n - 1 - self.max_lag, 0), min(n + self.max_lag, 2 * n - 1)
+        corr = corr[lo:hi]
+        k = int(np.argmax(corr))
+        shift = 0.0
+        if 0 < k < corr.size - 1:
+            c0, c1, c2 = corr[k - 1], corr[k], corr[k + 1]
+            denom = c0 - 2.0 * c1 + c2
+            if denom < 0.0:
+                shift = 0.5 * (c0 - c2) / denom
+        return float((lo + k - (n - 1) + shift) * self.dt_s)
 
 
 def time_delay(w: np.ndarray, y: np.ndarray, dt_s: float, max_delay_s: float | None = None) -> float:
@@ -142,20 +197,7 @@ def time_delay(w: np.ndarray, y: np.ndarray, dt_s: float, max_delay_s: float | N
     ``max_delay_s`` bounds the lags searched (default a tenth of the record).
     """
     w, y = _pair(w, y)
-    dt_s = _check_dt(dt_s)
-    corr = signal.correlate(y - y.mean(), w - w.mean(), mode="full", method="fft")
-    lags = signal.correlation_lags(y.size, w.size, mode="full")
-    max_lag = int(round((0.1 * w.size * dt_s if max_delay_s is None else max_delay_s) / dt_s))
-    keep = np.abs(lags) <= max_lag
-    corr, lags = corr[keep], lags[keep]
-    k = int(np.argmax(corr))
-    shift = 0.0
-    if 0 < k < corr.size - 1:
-        c0, c1, c2 = corr[k - 1], corr[k], corr[k + 1]
-        denom = c0 - 2.0 * c1 + c2
-        if denom < 0.0:
-            shift = 0.5 * (c0 - c2) / denom
-    return float((lags[k] + shift) * dt_s)
+    return _DelayReference.of(w, _check_dt(dt_s), max_delay_s).delay(y)
 
 
 def band_limited(x: np.ndarray, dt_s: float, band_hz: tuple[float, float]) -> np.ndarray:
@@ -193,6 +235,68 @@ def psa_pair(target_m_s2: np.ndarray, output_m_s2: np.ndarray, dt_s: float, band
             response_spectrum(y, dt, periods, damping).psa_m_s2)
 
 
+@dataclass(frozen=True, eq=False)
+class AccelerationTarget:
+    """The target's side of :func:`acceleration_scores`, computed once, scored against any number of runs.
+
+    Made by :func:`prepare_acceleration_target`; :meth:`scores` gives the
+    scores of one table acceleration.
+
+    Attributes
+    ----------
+    acceleration_m_s2 : numpy.ndarray
+        Target acceleration, m/s².
+    dt_s : float
+        Sample time, s.
+    band_hz : (float, float)
+        Frequencies scored, Hz, clipped to 1 / duration and Nyquist.
+    damping : float
+        Damping of the response spectra.
+    periods_s, psa_m_s2 : numpy.ndarray
+        Periods over the band (s) and the target's PSA there (m/s²).
+    band_rms_m_s2, peak_m_s2 : float
+        RMS of the band-limited target, peak of the whole target, m/s².
+    """
+
+    acceleration_m_s2: np.ndarray
+    dt_s: float
+    band_hz: tuple[float, float]
+    damping: float
+    periods_s: np.ndarray
+    psa_m_s2: np.ndarray
+    band_rms_m_s2: float
+    peak_m_s2: float
+
+    def scores(self, output_m_s2: np.ndarray) -> dict[str, Any]:
+        """The scores of :func:`acceleration_scores` of the table acceleration ``output_m_s2`` (m/s²)."""
+        w = self.acceleration_m_s2
+        y = _output(w, output_m_s2)
+        err_band = band_limited(y - w, self.dt_s, self.band_hz)
+        psa_y = response_spectrum(y, self.dt_s, self.periods_s, self.damping).psa_m_s2
+        ratio = psa_y / np.where(self.psa_m_s2 > 0.0, self.psa_m_s2, np.nan)
+        rms_w, peak_w = self.band_rms_m_s2, self.peak_m_s2
+        return {
+            "acc_nrmse": float(np.sqrt(np.mean(err_band**2))) / rms_w if rms_w > 0 else float("nan"),
+            "pga_ratio": float(np.max(np.abs(y))) / peak_w if peak_w > 0 else float("nan"),
+            "psa_ratio_min": float(np.nanmin(ratio)),
+            "psa_ratio_max": float(np.nanmax(ratio)),
+            "psa_within_10pct": float(np.mean(np.abs(ratio - 1.0) <= PSA_TOLERANCE)),
+            "psa_band_lo_hz": self.band_hz[0],
+            "psa_band_hi_hz": self.band_hz[1],
+        }
+
+
+def prepare_acceleration_target(target_m_s2: np.ndarray, dt_s: float, band_hz: tuple[float, float], *,
+                                damping: float = 0.05, n_periods: int = 30) -> AccelerationTarget:
+    """The target's side of :func:`acceleration_scores` (same parameters), to score many runs against it."""
+    w = _history(target_m_s2, "the reference")
+    dt = _check_dt(dt_s)
+    band = _band(band_hz, dt, w.size)
+    periods = _periods(band, n_periods)
+    return AccelerationTarget(w, dt, band, float(damping), periods, response_spectrum(w, dt, periods, damping).psa_m_s2,
+                              float(np.sqrt(np.mean(band_limited(w, dt, band) ** 2))), float(np.max(np.abs(w))))
+
+
 def acceleration_scores(target_m_s2: np.ndarray, output_m_s2: np.ndarray, dt_s: float, band_hz: tuple[float, float],
                         *, damping: float = 0.05, n_periods: int = 30) -> dict[str, Any]:
     """Acceleration-true scores of a run: the table's acceleration against the target's (module docstring).
@@ -226,25 +330,127 @@ def acceleration_scores(target_m_s2: np.ndarray, output_m_s2: np.ndarray, dt_s: 
         periods of the band; ``psa_within_10pct``: the fraction of those
         periods within ±:data:`PSA_TOLERANCE` (:func:`psa_pair`);
         ``psa_band_lo_hz``, ``psa_band_hi_hz``.
+        Scoring many runs against one target: :func:`prepare_acceleration_target`.
     """
     w, y = _pair(target_m_s2, output_m_s2)
-    dt = _check_dt(dt_s)
-    band = _band(band_hz, dt, w.size)
-    w_band = band_limited(w, dt, band)
-    err_band = band_limited(y - w, dt, band)
-    rms_w = float(np.sqrt(np.mean(w_band**2)))
-    peak_w = float(np.max(np.abs(w)))
-    _, psa_w, psa_y = psa_pair(w, y, dt, band, damping=damping, n_periods=n_periods)
-    ratio = psa_y / np.where(psa_w > 0.0, psa_w, np.nan)
-    return {
-        "acc_nrmse": float(np.sqrt(np.mean(err_band**2))) / rms_w if rms_w > 0 else float("nan"),
-        "pga_ratio": float(np.max(np.abs(y))) / peak_w if peak_w > 0 else float("nan"),
-        "psa_ratio_min": float(np.nanmin(ratio)),
-        "psa_ratio_max": float(np.nanmax(ratio)),
-        "psa_within_10pct": float(np.mean(np.abs(ratio - 1.0) <= PSA_TOLERANCE)),
-        "psa_band_lo_hz": band[0],
-        "psa_band_hi_hz": band[1],
-    }
+    return prepare_acceleration_target(w, dt_s, band_hz, damping=damping, n_periods=n_periods).scores(y)
+
+
+@dataclass(frozen=True, eq=False)
+class TrackingTarget:
+    """The reference's side of :func:`run_metrics`, computed once, scored against any number of runs.
+
+    Made by :func:`prepare_target` (its FFTs, band, response spectrum and
+    eq. 17 amplitudes); :meth:`metrics` gives the metrics of one output.
+
+    Attributes
+    ----------
+    displacement_m : numpy.ndarray
+        Reference displacement w, m.
+    dt_s : float
+        Sample time, s.
+    band_hz : (float, float)
+        Band of the Fourier and response-spectrum ratios, Hz.
+    horizon_hz : float
+        Horizon of eq. 17, Hz.
+    damping : float
+        Damping of the response spectra.
+    acceleration : AccelerationTarget or None
+        The target acceleration's side of the acceleration-true scores.
+    """
+
+    displacement_m: np.ndarray
+    dt_s: float
+    band_hz: tuple[float, float]
+    horizon_hz: float
+    damping: float
+    acceleration: AccelerationTarget | None
+    _rms_m: float
+    _peak_m: float
+    _n_fft: int
+    _in_band: np.ndarray
+    _energy: float
+    _periods_s: np.ndarray
+    _psa_m_s2: np.ndarray
+    _eq17: _Eq17Reference
+    _delay: _DelayReference
+
+    def metrics(self, y_m: np.ndarray, output_acceleration_m_s2: np.ndarray | None = None) -> dict[str, Any]:
+        """The metrics of :func:`run_metrics` of the output displacement ``y_m`` (m).
+
+        With a target acceleration (:attr:`acceleration`), the table
+        acceleration ``output_acceleration_m_s2`` (m/s²) is scored against it too.
+        """
+        w, dt = self.displacement_m, self.dt_s
+        y = _output(w, y_m)
+        if (self.acceleration is None) != (output_acceleration_m_s2 is None):
+            raise ParameterError("the acceleration scores need both the target and the output acceleration")
+        acc_y = acceleration_from_displacement(y, dt)
+        err = y - w
+        rms_e = float(np.sqrt(np.mean(err**2)))
+        _, amp_y = fourier_amplitude(acc_y, dt, self._n_fft)
+        energy_w = self._energy
+        fourier_ratio = (math.sqrt(float(np.sum(amp_y[self._in_band] ** 2)) / energy_w) if energy_w > 0
+                         else float("nan"))
+        psa_w = self._psa_m_s2
+        psa_y = response_spectrum(acc_y, dt, self._periods_s, self.damping).psa_m_s2
+        ratio = np.where(psa_w > 0.0, psa_y / np.where(psa_w > 0.0, psa_w, 1.0), np.nan)
+        scores = {} if self.acceleration is None else self.acceleration.scores(output_acceleration_m_s2)
+        rms_w, peak_w = self._rms_m, self._peak_m
+        return {
+            "index_eq17": self._eq17.index(y),
+            "nrmse": rms_e / rms_w if rms_w > 0 else float("nan"),
+            "rms_error_m": rms_e,
+            "peak_error_m": float(np.max(np.abs(err))),
+            "peak_error_rel": float(np.max(np.abs(err))) / peak_w if peak_w > 0 else float("nan"),
+            "peak_reference_m": peak_w,
+            "peak_output_m": float(np.max(np.abs(y))),
+            "delay_s": self._delay.delay(y),
+            "fourier_ratio": fourier_ratio,
+            "rs_ratio": float(np.nanmean(ratio)),
+            "rs_ratio_min": float(np.nanmin(ratio)),
+            "rs_ratio_max": float(np.nanmax(ratio)),
+            "band_lo_hz": self.band_hz[0],
+            "band_hi_hz": self.band_hz[1],
+            "eq17_horizon_hz": self.horizon_hz,
+            **scores,
+        }
+
+
+def prepare_target(t_s: np.ndarray, w_m: np.ndarray, *, band_hz: tuple[float, float] | None = None,
+                   f_max_hz: float | None = None, max_delay_s: float | None = None, damping: float = 0.05,
+                   n_periods: int = 30, target_acceleration_m_s2: np.ndarray | None = None,
+                   psa_band_hz: tuple[float, float] | None = None) -> TrackingTarget:
+    """The reference's side of :func:`run_metrics` (same parameters), to score many runs against it.
+
+    Returns
+    -------
+    TrackingTarget
+        ``prepare_target(t, w, ...).metrics(y, a_y)`` is ``run_metrics(t, w, y, ...,
+        output_acceleration_m_s2=a_y)``.
+    """
+    w = _history(w_m, "the reference")
+    t = np.asarray(t_s, dtype=float).ravel()
+    if t.size != w.size:
+        raise ParameterError(f"t_s has {t.size} samples, the histories {w.size}")
+    dt = _check_dt(t[1] - t[0])
+    if not np.allclose(np.diff(t), dt, rtol=1e-6, atol=0.0):
+        raise ParameterError("t_s must be uniformly spaced")
+    acc_w = acceleration_from_displacement(w, dt)
+    band = _band(spectral_band(acc_w, dt) if band_hz is None else band_hz, dt, w.size)
+    horizon = band[1] if f_max_hz is None else float(f_max_hz)
+    n_fast = next_fast_len(w.size, real=True)  # zero padding to a fast length
+    f, amp_w = fourier_amplitude(acc_w, dt, n_fast)
+    in_band = (f >= band[0]) & (f <= band[1])
+    periods = _periods(band, n_periods)
+    accel = None
+    if target_acceleration_m_s2 is not None:
+        accel = prepare_acceleration_target(target_acceleration_m_s2, dt, band if psa_band_hz is None else psa_band_hz,
+                                            damping=damping, n_periods=n_periods)
+    return TrackingTarget(
+        w, dt, band, horizon, float(damping), accel, float(np.sqrt(np.mean(w**2))), float(np.max(np.abs(w))), n_fast,
+        in_band, float(np.sum(amp_w[in_band] ** 2)), periods, response_spectrum(acc_w, dt, periods, damping).psa_m_s2,
+        _Eq17Reference.of(w, dt, horizon, None), _DelayReference.of(w, dt, max_delay_s))
 
 
 def run_metrics(t_s: np.ndarray, w_m: np.ndarray, y_m: np.ndarray, *, band_hz: tuple[float, float] | None = None,
@@ -289,59 +495,14 @@ def run_metrics(t_s: np.ndarray, w_m: np.ndarray, y_m: np.ndarray, *, band_hz: t
         min and max of PSA_y / PSA_w over the periods of the band;
         ``band_lo_hz``, ``band_hi_hz``, ``eq17_horizon_hz``; with the
         accelerations, the keys of :func:`acceleration_scores`.
+        Scoring many runs against one reference: :func:`prepare_target`.
     """
     w, y = _pair(w_m, y_m)
-    t = np.asarray(t_s, dtype=float).ravel()
-    if t.size != w.size:
-        raise ParameterError(f"t_s has {t.size} samples, the histories {w.size}")
-    dt = _check_dt(t[1] - t[0])
-    if not np.allclose(np.diff(t), dt, rtol=1e-6, atol=0.0):
-        raise ParameterError("t_s must be uniformly spaced")
-    acc_w = acceleration_from_displacement(w, dt)
-    acc_y = acceleration_from_displacement(y, dt)
-    f_lo, f_hi = _band(spectral_band(acc_w, dt) if band_hz is None else band_hz, dt, w.size)
-    horizon = f_hi if f_max_hz is None else float(f_max_hz)
-
-    err = y - w
-    rms_w = float(np.sqrt(np.mean(w**2)))
-    peak_w = float(np.max(np.abs(w)))
-    rms_e = float(np.sqrt(np.mean(err**2)))
-
-    n_fast = next_fast_len(w.size, real=True)  # zero padding to a fast length
-    f, amp_w = fourier_amplitude(acc_w, dt, n_fast)
-    _, amp_y = fourier_amplitude(acc_y, dt, n_fast)
-    in_band = (f >= f_lo) & (f <= f_hi)
-    energy_w = float(np.sum(amp_w[in_band] ** 2))
-    fourier_ratio = math.sqrt(float(np.sum(amp_y[in_band] ** 2)) / energy_w) if energy_w > 0 else float("nan")
-
-    periods = _periods((f_lo, f_hi), n_periods)
-    psa_w = response_spectrum(acc_w, dt, periods, damping).psa_m_s2
-    psa_y = response_spectrum(acc_y, dt, periods, damping).psa_m_s2
-    ratio = np.where(psa_w > 0.0, psa_y / np.where(psa_w > 0.0, psa_w, 1.0), np.nan)
-
-    scores = {}
-    if target_acceleration_m_s2 is not None and output_acceleration_m_s2 is not None:
-        scores = acceleration_scores(target_acceleration_m_s2, output_acceleration_m_s2, dt,
-                                     (f_lo, f_hi) if psa_band_hz is None else psa_band_hz,
-                                     damping=damping, n_periods=n_periods)
-    return {
-        "index_eq17": index_eq17(w, y, dt, f_max_hz=horizon),
-        "nrmse": rms_e / rms_w if rms_w > 0 else float("nan"),
-        "rms_error_m": rms_e,
-        "peak_error_m": float(np.max(np.abs(err))),
-        "peak_error_rel": float(np.max(np.abs(err))) / peak_w if peak_w > 0 else float("nan"),
-        "peak_reference_m": peak_w,
-        "peak_output_m": float(np.max(np.abs(y))),
-        "delay_s": time_delay(w, y, dt, max_delay_s),
-        "fourier_ratio": fourier_ratio,
-        "rs_ratio": float(np.nanmean(ratio)),
-        "rs_ratio_min": float(np.nanmin(ratio)),
-        "rs_ratio_max": float(np.nanmax(ratio)),
-        "band_lo_hz": f_lo,
-        "band_hi_hz": f_hi,
-        "eq17_horizon_hz": horizon,
-        **scores,
-    }
+    both = target_acceleration_m_s2 is not None and output_acceleration_m_s2 is not None
+    target = prepare_target(t_s, w, band_hz=band_hz, f_max_hz=f_max_hz, max_delay_s=max_delay_s, damping=damping,
+                            n_periods=n_periods, target_acceleration_m_s2=target_acceleration_m_s2 if both else None,
+                            psa_band_hz=psa_band_hz)
+    return target.metrics(y, output_acceleration_m_s2 if both else None)
 
 
 def control_effort(command_a: np.ndarray, dt_s: float) -> dict[str, float]:
