@@ -36,17 +36,18 @@ import numpy as np
 
 from ..bench import BENCHES, Bench
 from ..capacity import check_capacity
-from ..controllers import Dither, InverseDrive, InverseSettings, friction_dither
+from ..controllers import DiscreteController, Dither, InverseDrive, InverseSettings, friction_dither
 from ..controllers.registry import CONTROLLERS, controller_type, scaled_settings
 from ..errors import RecordError, ShaketableError
-from ..metrics import control_effort
-from ..motion import PAPER_EARTHQUAKES, ProcessedMotion, ProcessingSettings, paper_record, prepare_reference, process
+from ..metrics import TrackingTarget, control_effort, prepare_target
+from ..motion import (PAPER_EARTHQUAKES, ProcessedMotion, ProcessingSettings, Reference, paper_record, prepare_reference,
+                      process)
 from ..motion import synthetic_record
 from ..params import ShakerParameters
 from ..simulate import SimulationResult, simulate
 from .paper_data import (FIGURE_CASES, FIGURE_HISTORIES, PAPER_TUNINGS, TABLES, StudyCase, beyond_paper_cases,
                          other_bench_cases, paper_cases)
-from .runner import run_all
+from .runner import FORKS, process_pool, run_all
 
 
 @dataclass(frozen=True)
@@ -122,21 +123,54 @@ class StudySettings:
         return PAPER_TUNINGS[name] if name in PAPER_TUNINGS else controller_type(name).settings()
 
 
-@functools.lru_cache(maxsize=64)
-def _controller(params: ShakerParameters, name: str, settings):
-    return controller_type(name).design(params, settings)
-
-
-def run_case(case: StudyCase, params: ShakerParameters, motion: ProcessedMotion,
-             settings: StudySettings) -> tuple[dict, SimulationResult]:
-    """Simulate one cell and score it; returns the table row and the time histories."""
-    p = params.at_g(case.g_level)
+def case_controller(case: StudyCase, params: ShakerParameters, settings: StudySettings) -> DiscreteController:
+    """The cell's controller, designed at its g-level with the study's settings and the cell's factors."""
     design_settings = scaled_settings(settings.settings_of(case.controller), dict(case.settings_factors))
-    controller = _controller(p, case.controller, design_settings)
-    amplitude = settings.peak_displacement_m / motion.pgd_m
-    dt = settings.sample_time_s
+    return controller_type(case.controller).design(params.at_g(case.g_level), design_settings)
+
+
+def case_reference(case: StudyCase, motion: ProcessedMotion, settings: StudySettings
+                   ) -> tuple[Reference, TrackingTarget]:
+    """The cell's reference (its record at its time compression and g-level) and its scoring target.
+
+    The target is the reference's side of the metrics
+    (:func:`~shaketable.metrics.prepare_target`: over the record's band, the
+    target acceleration included), computed once for every run on it.
+    """
     ref = prepare_reference(motion, g_level=case.g_level, time_scale=case.time_scale, length_scale=1.0,
-                            amplitude_scale=amplitude, sample_time_s=dt, trim=settings.trim)
+                            amplitude_scale=settings.peak_displacement_m / motion.pgd_m,
+                            sample_time_s=settings.sample_time_s, trim=settings.trim)
+    return ref, prepare_target(ref.t_s, ref.displacement_m, band_hz=ref.band_hz,
+                               target_acceleration_m_s2=ref.acceleration_m_s2)
+
+
+@dataclass(frozen=True, eq=False)
+class CaseInputs:
+    """What a cell runs with besides its case: its controller, reference and the reference's scoring target.
+
+    Cells with the same controller (g-level, design, factors) or the same
+    reference (record, g-level, time compression) share these objects:
+    :func:`run_paper_study` makes each once (:func:`case_controller`,
+    :func:`case_reference`).
+    """
+
+    controller: DiscreteController
+    reference: Reference
+    target: TrackingTarget
+
+
+def run_case(case: StudyCase, params: ShakerParameters, motion: ProcessedMotion | None, settings: StudySettings,
+             inputs: CaseInputs | None = None) -> tuple[dict, SimulationResult]:
+    """Simulate one cell and score it; returns the table row and the time histories.
+
+    ``inputs``: the cell's controller and reference made beforehand (then
+    ``motion`` is not read); default made here from ``motion``.
+    """
+    if inputs is None:
+        inputs = CaseInputs(case_controller(case, params, settings), *case_reference(case, motion, settings))
+    controller, ref = inputs.controller, inputs.reference
+    p = params.at_g(case.g_level)
+    dt = settings.sample_time_s
     bench = settings.bench_named(case.bench) if case.bench else settings.benches[0]
     plant = bench.plant(p, friction=case.friction)
     dither = None
@@ -149,7 +183,7 @@ def run_case(case: StudyCase, params: ShakerParameters, motion: ProcessedMotion,
     res = simulate(plant, controller, drive if case.compensated else ref.channels(), sample_time_s=dt,
                    sensors=bench.sensors, dither=dither)
     # Scored against the desired motion, whatever drive the controller was given.
-    metrics = res.metrics(ref.band_hz, desired_m=ref.displacement_m, desired_acceleration_m_s2=ref.acceleration_m_s2)
+    metrics = inputs.target.metrics(res.displacement_m, res.acceleration_m_s2)
     row = {**dataclasses.asdict(case), **metrics, **control_effort(res.command_a, dt),
            "in_paper": controller_type(case.controller).in_paper,
            "saturated_fraction": res.saturated_fraction, "stroke_exceeded": res.stroke_exceeded,
@@ -180,12 +214,40 @@ class CaseResult:
     histories: dict[str, np.ndarray] | None
 
 
-def run_and_keep(work: tuple[StudyCase, ShakerParameters, ProcessedMotion, StudySettings, bool]) -> CaseResult:
-    """One run for :func:`~.runner.run_all`: ``work = (case, params, motion, settings, keep_histories)``."""
-    case, params, motion, settings, keep = work
-    row, res = run_case(case, params, motion, settings)
+#: The inputs of the cells, inherited by the worker processes the study forks (:func:`run_paper_study`).
+_INHERITED: list[CaseInputs] = []
+
+
+def run_and_keep(work: tuple) -> CaseResult:
+    """One run for :func:`~.runner.run_all`: ``work = (case, params, motion, settings, keep_histories[, inputs])``.
+
+    ``inputs`` (:func:`run_case`) is a :class:`CaseInputs`, or the index of
+    one in the list the study's own worker processes inherit.
+    """
+    case, params, motion, settings, keep, *given = work
+    inputs = given[0] if given else None
+    row, res = run_case(case, params, motion, settings, _INHERITED[inputs] if isinstance(inputs, int) else inputs)
     cols = res.columns()
     return CaseResult(case, row, {k: cols[k] for k in FIGURE_HISTORIES} if keep else None)
+
+
+def _call(task: Callable[[], object]) -> object:
+    """``task()``, for :func:`~.runner.run_all`."""
+    return task()
+
+
+def _make_inputs(cases: list[StudyCase], params: ShakerParameters, motions: dict[str, ProcessedMotion],
+                 settings: StudySettings, executor: Executor | None, jobs: int | None) -> list[CaseInputs]:
+    """Each cell's inputs, every distinct controller designed and every distinct reference prepared once."""
+    designs = {(c.g_level, c.controller, c.settings_factors): functools.partial(case_controller, c, params, settings)
+               for c in cases}
+    references = {(c.record, c.g_level, c.time_scale): functools.partial(case_reference, c, motions[c.record], settings)
+                  for c in cases}
+    made = iter(run_all(_call, [*designs.values(), *references.values()], executor=executor, jobs=jobs))
+    designs = {key: next(made) for key in designs}
+    references = {key: next(made) for key in references}
+    return [CaseInputs(designs[(c.g_level, c.controller, c.settings_factors)],
+                       *references[(c.record, c.g_level, c.time_scale)]) for c in cases]
 
 
 def load_motions(records: Path | None, umbria: Path | None,
@@ -252,9 +314,24 @@ def run_paper_study(params: ShakerParameters, motions: dict[str, ProcessedMotion
     if not cases:
         raise RecordError(f"{records}: none of the paper's records could be read ("
                           + "; ".join(f"{name}: {note}" for name, note in notes.items()) + ")")
-    work = [(c, params, motions[c.record], settings, not (c.compensated or c.bench) and c.key in FIGURE_CASES)
-            for c in cases]
-    results = run_all(run_and_keep, work, executor=executor, jobs=jobs, progress=progress)
+    # The longest runs first (the further benches' models are the slower), so that no worker finishes last alone.
+    cases.sort(key=lambda c: (-motions[c.record].duration_s / max(c.time_scale, 1.0), not c.bench))
+    inputs = _make_inputs(cases, params, motions, settings, executor, jobs)
+    keep = [not (c.compensated or c.bench) and c.key in FIGURE_CASES for c in cases]
+    if executor is None and FORKS:
+        # The study's own workers inherit the inputs at fork: none is pickled to them.
+        _INHERITED[:] = inputs
+        try:
+            with process_pool(jobs, len(cases)) as pool:
+                results = run_all(run_and_keep, [(c, params, None, settings, k, i) for i, (c, k) in
+                                                 enumerate(zip(cases, keep))], executor=pool, progress=progress)
+        finally:
+            _INHERITED.clear()
+    else:
+        results = run_all(run_and_keep, [(c, params, None, settings, k, i) for c, k, i in zip(cases, keep, inputs)],
+                          executor=executor, jobs=jobs, progress=progress)
+    order = {c: n for n, c in enumerate(wanted)}
+    results.sort(key=lambda r: order[r.case])
     rows = [r.row for r in results]
     rows += [{**dataclasses.asdict(c), "index_eq17": None, "nrmse": None, "note": notes[c.record]}
              for c in wanted if c.record not in motions]

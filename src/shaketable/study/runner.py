@@ -9,12 +9,25 @@ total)`` as they complete. It does no I/O.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from typing import Any
 
 from ..errors import SimulationError
+
+
+#: Whether worker processes can be forked here: they then inherit the parent's module state.
+FORKS = "fork" in multiprocessing.get_all_start_methods()
+
+
+def process_pool(jobs: int | None, n_items: int) -> ProcessPoolExecutor:
+    """A pool of ``jobs`` worker processes (default one per core; at most ``n_items``), forked where :data:`FORKS`."""
+    if jobs is not None and jobs < 1:
+        raise SimulationError(f"jobs: must be >= 1, got {jobs}")
+    return ProcessPoolExecutor(max_workers=min(jobs or os.cpu_count() or 1, n_items),
+                               mp_context=multiprocessing.get_context("fork") if FORKS else None)
 
 
 def run_all(fn: Callable[[Any], Any], items: Sequence[Any], *, executor: Executor | None = None,
@@ -38,11 +51,9 @@ def run_all(fn: Callable[[Any], Any], items: Sequence[Any], *, executor: Executo
     items = list(items)
     if not items:
         return []
-    if jobs is not None and jobs < 1:
-        raise SimulationError(f"jobs: must be >= 1, got {jobs}")
     own = executor is None
     if own:
-        executor = ProcessPoolExecutor(max_workers=min(jobs or os.cpu_count() or 1, len(items)))
+        executor = process_pool(jobs, len(items))
     try:
         futures = {executor.submit(fn, item): i for i, item in enumerate(items)}
         results: list[Any] = [None] * len(items)
