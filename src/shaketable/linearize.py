@@ -193,7 +193,7 @@ def open_loop_bandwidth_hz(params: ShakerParameters, model: str = "rigid") -> fl
     is a pure flow source: ``K_q / (A i_max)`` with the flow gain K_q at the
     operating point (at a g-level the load pressure holding the centrifugal
     load lowers K_q below its zero-load value of :func:`velocity_gain`).
-    Evaluated on the linearisation at rest with python-control, from 1 Hz to
+    Evaluated on the linearisation at rest, from 1 Hz to
     ~3 kHz, widened to two decades beyond the slowest and the fastest mode
     of the model. Below a slow unstable or leakage mode the response may
     start under that level: the bandwidth is then where it falls below it
@@ -201,13 +201,15 @@ def open_loop_bandwidth_hz(params: ShakerParameters, model: str = "rigid") -> fl
     it never reaches it.
     """
     lin = linearize(params, model, output="y_dot")
-    sys = lin.to_control(("i",))
     mode_hz = np.abs(np.linalg.eigvals(lin.A)) / (2 * np.pi)
     mode_hz = mode_hz[mode_hz > 0.0]
     lo = min(0.0, math.log10(0.01 * mode_hz.min())) if mode_hz.size else 0.0
     hi = max(3.5, math.log10(100.0 * mode_hz.max())) if mode_hz.size else 3.5
     f = np.logspace(lo, hi, int(math.ceil(860 * (hi - lo))))
-    mag = np.abs(sys(2j * np.pi * f)).ravel()
+    # |C (jωI - A)⁻¹ b| for the current's column b (D = 0), as python-control evaluates it without slycot; numpy alone
+    # keeps `shaketable params` from loading python-control and matplotlib
+    eye, b = np.eye(lin.A.shape[0]), lin.B[:, lin.inputs.index("i")]
+    mag = np.abs([lin.C[0] @ np.linalg.solve(s * eye - lin.A, b) for s in 2j * np.pi * f])
     c = build_plant(params, model).coeffs
     k_q, _ = load_flow_gains(lin.x0[3], lin.x0[2], c[C_KV], c[C_XLIM], c[C_DP], c[C_DT])
     level = k_q / (params.actuator.piston_area * params.valve.rated_current) / math.sqrt(2.0)

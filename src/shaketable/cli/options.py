@@ -5,12 +5,15 @@ from __future__ import annotations
 import contextlib
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 from ..errors import RecordError
-from ..motion import PAPER_EARTHQUAKES, Record, load_record, paper_record, synthetic_record
 from ..params import ShakerParameters, load_parameters
 from ..serialization import dumps
+
+if TYPE_CHECKING:
+    from ..motion import Record
 
 param_file_option = click.option(
     "--file", "param_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
@@ -50,6 +53,8 @@ def echo_json(data) -> None:
 def load_source(file, component, units, dt_s, paper, synthetic, seed) -> Record:
     """The record a command works on: a file, one of the paper's earthquakes (FILE then being the
     user's own copy of it), or the seeded synthetic motion."""
+    from ..motion import load_record, paper_record, synthetic_record  # here: `shaketable params` needs no scipy.signal
+
     if synthetic and (file is not None or paper is not None):
         raise RecordError("give FILE, --paper or --synthetic, not several")
     if synthetic:
@@ -87,6 +92,8 @@ def progress_bar(desc: str, unit: str, disable: bool = False):
 
 def record_argument(source: str, component, units, dt_s, seed) -> Record:
     """RECORD: 'synthetic', a paper earthquake's name (when no such file exists), or a file."""
+    from ..motion import PAPER_EARTHQUAKES
+
     if source == "synthetic":
         return load_source(None, component, units, dt_s, None, True, seed)
     if source.lower() in PAPER_EARTHQUAKES and not Path(source).exists():
