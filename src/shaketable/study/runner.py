@@ -23,11 +23,21 @@ FORKS = "fork" in multiprocessing.get_all_start_methods()
 
 
 def process_pool(jobs: int | None, n_items: int) -> ProcessPoolExecutor:
-    """A pool of ``jobs`` worker processes (default one per core; at most ``n_items``), forked where :data:`FORKS`."""
+    """A pool of ``jobs`` worker processes (default one per core; at most ``n_items``), forked where :data:`FORKS`,
+    each with one BLAS thread."""
     if jobs is not None and jobs < 1:
         raise SimulationError(f"jobs: must be >= 1, got {jobs}")
     return ProcessPoolExecutor(max_workers=min(jobs or os.cpu_count() or 1, n_items),
-                               mp_context=multiprocessing.get_context("fork") if FORKS else None)
+                               mp_context=multiprocessing.get_context("fork") if FORKS else None,
+                               initializer=_one_blas_thread)
+
+
+def _one_blas_thread() -> None:
+    """Worker initializer: one BLAS thread per worker process (the workers fill the cores already; BLAS threads
+    spinning on the designs' small matrices made them 2-4 times slower)."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
 
 
 def run_all(fn: Callable[[Any], Any], items: Sequence[Any], *, executor: Executor | None = None,
