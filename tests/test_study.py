@@ -16,7 +16,8 @@ from shaketable.study import PAPER_INDEX, StudySettings, load_motions, paper_cas
 from shaketable.study.paper_data import PAPER_CONTROLLERS as CONTROLLERS
 
 REQUIRED = ("controller", "record", "g_level", "time_scale", "friction", "dither", "index_eq17", "nrmse",
-            "paper_index_eq17", "acc_nrmse", "psa_ratio_min", "psa_ratio_max", "psa_within_10pct", "pga_ratio")
+            "paper_index_eq17", "acc_nrmse", "psa_ratio_min", "psa_ratio_max", "psa_within_10pct", "pga_ratio",
+            "simulated_time_s", "wall_time_s", "substeps")
 
 
 def test_cases_cover_every_published_cell_once():
@@ -86,6 +87,8 @@ def test_summary_has_every_cell(synthetic_study):
         for r in rows:
             assert all(key in r for key in REQUIRED)
             assert r["index_eq17"] > 0 and np.isfinite(r["nrmse"])
+    for r in on_disk["beyond_paper"]:  # every run's row says what it cost
+        assert r["simulated_time_s"] > 0 and r["wall_time_s"] > 0 and r["substeps"] >= 1
     assert set(on_disk["notes"]) == set(PAPER_EARTHQUAKES)  # every motion is labelled synthetic
     assert all("synthetic" in n for n in on_disk["notes"].values())
 
