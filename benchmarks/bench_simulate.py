@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import math
 import os
 import resource
@@ -30,6 +31,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -167,7 +169,12 @@ def real_time(params, ctrl, r, model, repeat):
 
 
 def study_times() -> dict:
-    """Wall and CPU time of ``shaketable paper`` cold (empty numba cache) and warm, in subprocesses."""
+    """Wall and CPU time of ``shaketable paper`` cold (empty numba cache) and warm, in subprocesses, and its runs.
+
+    Returns ``{label: (wall_s, cpu_s)}`` and, under ``"runs"``, the number of
+    closed-loop runs and the sum of their ``wall_time_s`` (the compiled
+    loop's share), from the warm run's ``summary.json``.
+    """
     out = {}
     with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as dest:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
@@ -179,6 +186,11 @@ def study_times() -> dict:
             wall = time.perf_counter() - t0
             after = resource.getrusage(resource.RUSAGE_CHILDREN)
             out[label] = (wall, after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+        summary = json.loads((Path(dest) / "summary.json").read_text())
+    rows = [r for key, rows in summary.items() if key.startswith("table") or key == "beyond_paper" for r in rows]
+    rows += [r for tables in summary["benches"].values() for rows in tables.values() for r in rows]
+    runs = [r["wall_time_s"] for r in rows if "wall_time_s" in r]
+    out["runs"] = (len(runs), sum(runs))
     return out
 
 
@@ -247,9 +259,11 @@ def main() -> None:
 
     if args.study:
         t = study_times()
-        print("\n4. shaketable paper (36 + 16 runs, default jobs)")
+        n_runs, loop_s = t.pop("runs")
+        print(f"\n4. shaketable paper ({n_runs} runs, default jobs; load average {os.getloadavg()[0]:.1f} at the end)")
         for label, (wall, cpu) in t.items():
             print(f"   {label}: {wall:6.1f} s wall, {cpu:6.1f} s CPU")
+        print(f"   of which in the compiled loop (sum of the runs' wall_time_s): {loop_s:6.1f} s")
 
 
 if __name__ == "__main__":
