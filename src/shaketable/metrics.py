@@ -355,7 +355,7 @@ class TrackingTarget:
         Horizon of eq. 17, Hz.
     damping : float
         Damping of the response spectra.
-    acceleration : AccelerationTarget or None
+    acceleration_target : AccelerationTarget or None
         The target acceleration's side of the acceleration-true scores.
     """
 
@@ -364,7 +364,7 @@ class TrackingTarget:
     band_hz: tuple[float, float]
     horizon_hz: float
     damping: float
-    acceleration: AccelerationTarget | None
+    acceleration_target: AccelerationTarget | None
     _rms_m: float
     _peak_m: float
     _n_fft: int
@@ -378,12 +378,12 @@ class TrackingTarget:
     def metrics(self, y_m: np.ndarray, output_acceleration_m_s2: np.ndarray | None = None) -> dict[str, Any]:
         """The metrics of :func:`run_metrics` of the output displacement ``y_m`` (m).
 
-        With a target acceleration (:attr:`acceleration`), the table
+        With a target acceleration (:attr:`acceleration_target`), the table
         acceleration ``output_acceleration_m_s2`` (m/s²) is scored against it too.
         """
         w, dt = self.displacement_m, self.dt_s
         y = _output(w, y_m)
-        if (self.acceleration is None) != (output_acceleration_m_s2 is None):
+        if (self.acceleration_target is None) != (output_acceleration_m_s2 is None):
             raise ParameterError("the acceleration scores need both the target and the output acceleration")
         acc_y = acceleration_from_displacement(y, dt)
         err = y - w
@@ -395,7 +395,7 @@ class TrackingTarget:
         psa_w = self._psa_m_s2
         psa_y = response_spectrum(acc_y, dt, self._periods_s, self.damping).psa_m_s2
         ratio = np.where(psa_w > 0.0, psa_y / np.where(psa_w > 0.0, psa_w, 1.0), np.nan)
-        scores = {} if self.acceleration is None else self.acceleration.scores(output_acceleration_m_s2)
+        scores = {} if self.acceleration_target is None else self.acceleration_target.scores(output_acceleration_m_s2)
         rms_w, peak_w = self._rms_m, self._peak_m
         return {
             "index_eq17": self._eq17.index(y),
