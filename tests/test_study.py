@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -201,3 +202,34 @@ def test_a_cell_row_carries_its_capacity_verdict():
     case = next(c for c in paper_cases() if c.table == "table3" and c.controller == "lqg-ltr")
     row, _ = run_case(case, params, motion, settings)
     assert isinstance(row["capacity_feasible"], bool) and row["capacity_binding"] and row["capacity_utilisation"] > 0
+
+
+def test_each_distinct_controller_and_reference_is_made_once(monkeypatch):
+    import shaketable.study.paper as study
+
+    made = {"controllers": [], "references": []}
+
+    def controller(case, params, settings, real=study.case_controller):
+        made["controllers"].append((case.g_level, case.controller, case.settings_factors))
+        return real(case, params, settings)
+
+    def reference(case, motion, settings, real=study.case_reference):
+        made["references"].append((case.record, case.g_level, case.time_scale))
+        return real(case, motion, settings)
+
+    monkeypatch.setattr(study, "case_controller", controller)
+    monkeypatch.setattr(study, "case_reference", reference)
+    settings = StudySettings(synthetic_duration_s=4.0, controllers=("gpc-rst",))
+    motions, notes = load_motions(None, None, settings)
+    with ThreadPoolExecutor(2) as pool:  # in this process, where the counts are
+        result = run_paper_study(default_parameters(), motions, notes, settings=settings, executor=pool)
+    cases = [c for c in paper_cases(("gpc-rst",)) if c.record in motions]
+    for kind, keys in (("controllers", {(c.g_level, c.controller, c.settings_factors) for c in cases}),
+                       ("references", {(c.record, c.g_level, c.time_scale) for c in cases})):
+        assert sorted(made[kind]) == sorted(keys), kind  # every one needed, none twice
+    # and every cell, compensated ones included, still scored against its own reference
+    rows = [r for t in ("table2", "table3", "table4") for r in result.summary[t]] + result.summary["beyond_paper"]
+    assert len(rows) == 2 * len(cases) and all(np.isfinite(r["nrmse"]) for r in rows)
+    alone, _ = run_case(cases[-1], default_parameters(), motions[cases[-1].record], settings)
+    shared = next(r for r in result.summary["table4"] if r["column"] == cases[-1].column)
+    assert shared["nrmse"] == alone["nrmse"] and shared["psa_ratio_min"] == alone["psa_ratio_min"]
