@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -16,7 +17,8 @@ from shaketable.study import PAPER_INDEX, StudySettings, load_motions, paper_cas
 from shaketable.study.paper_data import PAPER_CONTROLLERS as CONTROLLERS
 
 REQUIRED = ("controller", "record", "g_level", "time_scale", "friction", "dither", "index_eq17", "nrmse",
-            "paper_index_eq17", "acc_nrmse", "psa_ratio_min", "psa_ratio_max", "psa_within_10pct", "pga_ratio")
+            "paper_index_eq17", "acc_nrmse", "psa_ratio_min", "psa_ratio_max", "psa_within_10pct", "pga_ratio",
+            "simulated_time_s", "wall_time_s", "substeps")
 
 
 def test_cases_cover_every_published_cell_once():
@@ -86,6 +88,8 @@ def test_summary_has_every_cell(synthetic_study):
         for r in rows:
             assert all(key in r for key in REQUIRED)
             assert r["index_eq17"] > 0 and np.isfinite(r["nrmse"])
+    for r in on_disk["beyond_paper"]:  # every run's row says what it cost
+        assert r["simulated_time_s"] > 0 and r["wall_time_s"] > 0 and r["substeps"] >= 1
     assert set(on_disk["notes"]) == set(PAPER_EARTHQUAKES)  # every motion is labelled synthetic
     assert all("synthetic" in n for n in on_disk["notes"].values())
 
@@ -198,3 +202,34 @@ def test_a_cell_row_carries_its_capacity_verdict():
     case = next(c for c in paper_cases() if c.table == "table3" and c.controller == "lqg-ltr")
     row, _ = run_case(case, params, motion, settings)
     assert isinstance(row["capacity_feasible"], bool) and row["capacity_binding"] and row["capacity_utilisation"] > 0
+
+
+def test_each_distinct_controller_and_reference_is_made_once(monkeypatch):
+    import shaketable.study.paper as study
+
+    made = {"controllers": [], "references": []}
+
+    def controller(case, params, settings, real=study.case_controller):
+        made["controllers"].append((case.g_level, case.controller, case.settings_factors))
+        return real(case, params, settings)
+
+    def reference(case, motion, settings, real=study.case_reference):
+        made["references"].append((case.record, case.g_level, case.time_scale))
+        return real(case, motion, settings)
+
+    monkeypatch.setattr(study, "case_controller", controller)
+    monkeypatch.setattr(study, "case_reference", reference)
+    settings = StudySettings(synthetic_duration_s=4.0, controllers=("gpc-rst",))
+    motions, notes = load_motions(None, None, settings)
+    with ThreadPoolExecutor(2) as pool:  # in this process, where the counts are
+        result = run_paper_study(default_parameters(), motions, notes, settings=settings, executor=pool)
+    cases = [c for c in paper_cases(("gpc-rst",)) if c.record in motions]
+    for kind, keys in (("controllers", {(c.g_level, c.controller, c.settings_factors) for c in cases}),
+                       ("references", {(c.record, c.g_level, c.time_scale) for c in cases})):
+        assert sorted(made[kind]) == sorted(keys), kind  # every one needed, none twice
+    # and every cell, compensated ones included, still scored against its own reference
+    rows = [r for t in ("table2", "table3", "table4") for r in result.summary[t]] + result.summary["beyond_paper"]
+    assert len(rows) == 2 * len(cases) and all(np.isfinite(r["nrmse"]) for r in rows)
+    alone, _ = run_case(cases[-1], default_parameters(), motions[cases[-1].record], settings)
+    shared = next(r for r in result.summary["table4"] if r["column"] == cases[-1].column)
+    assert shared["nrmse"] == alone["nrmse"] and shared["psa_ratio_min"] == alone["psa_ratio_min"]
