@@ -4,7 +4,7 @@
 :class:`concurrent.futures.Executor` (a process pool of ``jobs`` workers by
 default; pass a thread pool, a Dask client's executor, ... to run elsewhere)
 and returns the results in the order of the items, calling ``progress(done,
-total)`` as they complete. It does no I/O.
+total)`` (and ``on_result(index, result)``) as they complete. It does no I/O.
 """
 
 from __future__ import annotations
@@ -18,7 +18,8 @@ from ..errors import SimulationError
 
 
 def run_all(fn: Callable[[Any], Any], items: Sequence[Any], *, executor: Executor | None = None,
-            jobs: int | None = None, progress: Callable[[int, int], None] | None = None) -> list[Any]:
+            jobs: int | None = None, progress: Callable[[int, int], None] | None = None,
+            on_result: Callable[[int, Any], None] | None = None) -> list[Any]:
     """``[fn(item) for item in items]``, computed on ``executor``.
 
     Parameters
@@ -34,6 +35,8 @@ def run_all(fn: Callable[[Any], Any], items: Sequence[Any], *, executor: Executo
         Workers of the default pool: at most the number of items and of cores.
     progress : callable, optional
         ``progress(done, total)`` after each completed run.
+    on_result : callable, optional
+        ``on_result(index, result)`` in this process as each run completes (to save it before the others end).
     """
     items = list(items)
     if not items:
@@ -48,6 +51,8 @@ def run_all(fn: Callable[[Any], Any], items: Sequence[Any], *, executor: Executo
         results: list[Any] = [None] * len(items)
         for done, future in enumerate(as_completed(futures), start=1):
             results[futures[future]] = future.result()
+            if on_result is not None:
+                on_result(futures[future], results[futures[future]])
             if progress is not None:
                 progress(done, len(items))
         return results

@@ -1,0 +1,18 @@
+"""Campaigns: robustness Monte Carlo and sweeps of closed-loop runs, on a process pool or Dask, resumable.
+
+A TOML spec (:mod:`.spec`) says which parameters vary and how
+(:mod:`.sampling`), on which records, g-levels, controllers, benches and
+drive methods; :func:`run_campaign` (:mod:`.run`) designs each controller
+once, plays the runs in chunks on any :class:`concurrent.futures.Executor`
+(:mod:`.executors`: a local process pool, a Dask cluster) through
+:mod:`.worker`, saves them as they come (:mod:`.store`: Parquet, CSV, NPZ
+histories, resume) and sums them up (:mod:`.robustness`: probability of
+meeting each criterion, worst case, rank sensitivity, instabilities).
+"""
+
+from .robustness import robustness_tables
+from .run import CampaignResult, run_campaign
+from .spec import CampaignSpec, SpecError, load_spec, parse_spec
+
+__all__ = ["CampaignResult", "CampaignSpec", "SpecError", "load_spec", "parse_spec", "robustness_tables",
+           "run_campaign"]

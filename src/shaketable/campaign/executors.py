@@ -1,0 +1,73 @@
+"""Where a campaign runs: a local process pool, a Dask cluster (local or remote), or any Executor.
+
+:func:`dask_executor` opens a Dask ``distributed`` client: on an existing
+scheduler (``tcp://host:port``; e.g. a cluster of dask-jobqueue on SLURM or
+PBS), or on a :class:`~distributed.LocalCluster` of one-threaded worker
+processes. Either way every worker is prepared (one BLAS thread, the compiled
+loop loaded: :func:`.worker.prepare_worker`) and the campaign gets the
+client's :class:`concurrent.futures.Executor`. :func:`process_executor` is
+the same without Dask. :func:`share` places the data every chunk reads on
+the workers once (Dask's scatter) instead of sending it with every chunk.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator
+from concurrent.futures import Executor, ProcessPoolExecutor
+
+from ..errors import ShaketableError
+from .worker import prepare_worker
+
+#: Environment of local workers: one thread for every BLAS and OpenMP library (the processes are the parallelism).
+THREAD_ENV = {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                                      "NUMBA_NUM_THREADS")}
+
+
+def default_workers(workers: int | None) -> int:
+    """``workers``, or the machine's cores."""
+    if workers is not None and workers < 1:
+        raise ShaketableError(f"--workers: must be >= 1, got {workers}")
+    return workers or os.cpu_count() or 1
+
+
+@contextlib.contextmanager
+def process_executor(workers: int | None = None) -> Iterator[Executor]:
+    """A pool of ``workers`` prepared processes (default: the cores)."""
+    with ProcessPoolExecutor(max_workers=default_workers(workers), initializer=prepare_worker) as pool:
+        yield pool
+
+
+@contextlib.contextmanager
+def dask_executor(scheduler: str | None = None, workers: int | None = None,
+                  processes: bool = True) -> Iterator[Executor]:
+    """The Executor of a Dask client: on ``scheduler``, or on a local cluster of ``workers`` processes.
+
+    ``processes=False`` runs the local workers as threads of this process (tests).
+    """
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ShaketableError("campaigns on Dask need the 'dask' extra: pip install 'shaketable[dask]'") from None
+    with contextlib.ExitStack() as stack:
+        if scheduler is not None:
+            try:
+                client = stack.enter_context(Client(scheduler, timeout="10s"))
+            except (OSError, TimeoutError) as exc:
+                raise ShaketableError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})") from None
+        else:
+            cluster = stack.enter_context(LocalCluster(
+                n_workers=default_workers(workers), threads_per_worker=1, processes=processes,
+                dashboard_address=None, **({"env": THREAD_ENV} if processes else {})))
+            client = stack.enter_context(Client(cluster))
+        client.run(prepare_worker)
+        yield client.get_executor()
+
+
+def share(executor: Executor, data):
+    """``data`` as the chunks should receive it: scattered to every worker of a Dask executor, else as it is."""
+    client = getattr(executor, "_client", None)
+    if client is None or not hasattr(client, "scatter"):
+        return data
+    return client.scatter(data, broadcast=True, hash=False)

@@ -1,0 +1,219 @@
+"""Running a campaign: the plan of runs, the designs once, the runs in chunks, the results saved as they come.
+
+:func:`plan` turns a spec into its runs: every draw × controller × g-level ×
+record × bench, each keyed by a hash of everything that decides its result
+(:func:`run_key`), so that a resumed campaign recognises the runs it already
+made and a changed spec does not reuse runs it no longer describes.
+
+:func:`run_campaign` runs it in two stages on any
+:class:`concurrent.futures.Executor` (:func:`shaketable.study.runner.run_all`):
+first every distinct design (controller × settings × g-level × the values
+marked ``design = true``) once, then the runs in chunks, each chunk saved as
+it completes (:mod:`.store`). Records are read and processed once, here, and
+their references prepared once per g-level; the chunks share them
+(:func:`.executors.share`). A run's result depends on its inputs only, not
+on the workers or the chunking.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+from collections.abc import Callable
+from concurrent.futures import Executor
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..bench import bench_preset
+from ..motion import ProcessedMotion, load_record, paper_record, prepare_reference, process, synthetic_record
+from ..params import ShakerParameters, load_parameters, parameters_as_dict
+from ..study.runner import run_all
+from .executors import process_executor, share
+from .robustness import robustness_tables
+from .sampling import draw, noise_seed
+from .spec import CampaignSpec, RecordSource, SpecError
+from .store import Store
+from .worker import DesignTask, RunTask, Shared, design, design_params, run_chunk
+
+
+def _digest(data) -> str:
+    return hashlib.sha256(json.dumps(data, sort_keys=True, default=repr).encode()).hexdigest()[:20]
+
+
+def load_motions(spec: CampaignSpec) -> dict[str, ProcessedMotion]:
+    """Each record of the spec, read and processed once: ``{label: motion}``."""
+    out = {}
+    for source in spec.records:
+        out[source.label] = process(_record(source))
+    return out
+
+
+def _record(source: RecordSource):
+    if source.path is not None:
+        return load_record(source.path, component=source.component, units=source.units, dt_s=source.dt_s)
+    if source.paper is not None:
+        return paper_record(source.paper)
+    return synthetic_record(source.seed, duration_s=source.duration_s)
+
+
+def references(spec: CampaignSpec, motions: dict[str, ProcessedMotion]) -> dict:
+    """The model-scale reference of each record at each g-level: ``{(label, g): Reference}``."""
+    rule, out = spec.reference, {}
+    for label, motion in motions.items():
+        for g in spec.g_levels:
+            amplitude = 1.0 if rule.peak_m is None else rule.peak_m / motion.pgd_m
+            out[(label, g)] = prepare_reference(
+                motion, g_level=g, time_scale=rule.time_scale,
+                length_scale=1.0 if rule.peak_m is not None else rule.length_scale, amplitude_scale=amplitude,
+                sample_time_s=rule.sample_time_s, trim=rule.trim)
+    return out
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A campaign's designs and runs, in plan order."""
+
+    designs: dict[str, DesignTask]
+    runs: list[RunTask]
+
+
+def plan(spec: CampaignSpec, base: ShakerParameters, motions: dict[str, ProcessedMotion]) -> Plan:
+    """Every run of the campaign and the designs they need (module docstring)."""
+    common = {"base": {s: {k: e["value"] for k, e in entries.items()}
+                       for s, entries in parameters_as_dict(base).items()},
+              **{k: getattr(spec, k) for k in ("drive", "iterations", "dither", "friction", "metrics", "histories")},
+              "reference": dataclasses.asdict(spec.reference),
+              "design_keys": sorted(d.key for d in spec.distributions if d.design),
+              "ranges": {d.key: d.range for d in spec.distributions if d.range is not None}}
+    record_ids = {label: _digest([m.dt_s, hashlib.sha256(m.acceleration_m_s2.tobytes()).hexdigest()])
+                  for label, m in motions.items()}
+    designs: dict[str, DesignTask] = {}
+    runs = []
+    draws = [(draw(spec.distributions, spec.seed, i), noise_seed(spec.seed, i)) for i in range(spec.samples)]
+    for name, settings in spec.controllers:
+        for g in spec.g_levels:
+            for label in motions:
+                for bench in spec.benches:
+                    for i, (values, seed) in enumerate(draws):
+                        known = {k: v for k, v in values.items() if k in common["design_keys"]}
+                        key = _digest([name, repr(settings), g, known, common["base"], common["ranges"]])
+                        if key not in designs:
+                            designs[key] = DesignTask(key, name, settings, design_params(values, spec, base, g))
+                        inputs = [common, record_ids[label], label, g, name, repr(settings),
+                                  bench_preset(bench).as_dict(), values, seed]
+                        runs.append(RunTask(_digest(inputs), i, label, g, name, bench, key,
+                                            tuple(values.items()), seed))
+    return Plan(designs, runs)
+
+
+@dataclass(frozen=True)
+class CampaignResult:
+    """What a campaign leaves: one row per run, timings, the robustness tables, the files, and what was run now.
+
+    Attributes
+    ----------
+    results, timing : pandas.DataFrame
+        :mod:`.store`'s ``results`` and ``timing``.
+    tables : dict of str to DataFrame
+        :func:`.robustness.robustness_tables`.
+    files : list of Path
+        Written in the campaign folder.
+    ran, reused : int
+        Runs made by this call, and runs found done (``resume``).
+    designs : int
+        Designs made by this call.
+    """
+
+    results: object
+    timing: object
+    tables: dict
+    files: list[Path]
+    ran: int
+    reused: int
+    designs: int
+
+
+def run_campaign(spec: CampaignSpec, out_dir: str | Path, *, executor: Executor | None = None,
+                 workers: int | None = None, resume: bool = False, chunk_size: int | None = None,
+                 progress: Callable[[int, int], None] | None = None) -> CampaignResult:
+    """Run a campaign into ``out_dir`` (module docstring).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        From :func:`.spec.load_spec`.
+    out_dir : path
+        The campaign folder (:mod:`.store`); the caller holds its lock (:func:`shaketable.output.claim_folder`).
+    executor : Executor, optional
+        Where the designs and runs go (a Dask client's ``get_executor()``,
+        ...); default a pool of ``workers`` prepared processes.
+    workers : int, optional
+        Processes of the default pool (default: the cores); also sizes the chunks.
+    resume : bool
+        Make only the runs the folder does not hold yet. Without it, a folder
+        holding runs is refused.
+    chunk_size : int, optional
+        Runs per chunk (default: about four chunks per worker, at most 50 runs).
+    progress : callable, optional
+        ``progress(done, total)`` in runs, as chunks complete.
+    """
+    store = Store(Path(out_dir))
+    if store.has_runs() and not resume:
+        raise SpecError(f"{out_dir}: holds runs of a campaign already; pass --resume to finish it, or another --out")
+    base = load_parameters(spec.parameters_file)
+    motions = load_motions(spec)
+    the_plan = plan(spec, base, motions)
+    done = store.done_ids() if resume else set()
+    todo = [r for r in the_plan.runs if r.run_id not in done]
+    needed = sorted({r.design_key for r in todo})
+    if todo:
+        if executor is None:
+            with process_executor(workers) as pool:
+                made = _execute(spec, base, motions, the_plan, todo, needed, store, pool, workers, chunk_size, progress)
+        else:
+            made = _execute(spec, base, motions, the_plan, todo, needed, store, executor, workers, chunk_size,
+                            progress)
+    else:
+        made = 0
+    results, timing = store.collect([r.run_id for r in the_plan.runs])
+    tables = robustness_tables(results, list(spec.criteria), list(spec.metrics))
+    files = store.write_results(results, timing, tables)
+    return CampaignResult(results, timing, tables, files, len(todo), len(the_plan.runs) - len(todo), made)
+
+
+def _execute(spec, base, motions, the_plan: Plan, todo: list[RunTask], needed: list[str], store: Store,
+             executor: Executor, workers: int | None, chunk_size: int | None, progress) -> int:
+    """Stage 1, the designs; stage 2, the runs in chunks, each saved as it completes. Returns the designs made."""
+    made = run_all(design, [the_plan.designs[k] for k in needed], executor=executor)
+    designs = dict(zip(needed, made))
+    refs = references(spec, motions)
+    size = chunk_size or max(1, min(50, math.ceil(len(todo) / (4 * (workers or _workers(executor))))))
+    chunks = [todo[i:i + size] for i in range(0, len(todo), size)]
+    whole = Shared(spec, base, refs, designs)
+    shared = share(executor, whole)
+    if shared is whole:  # not scattered: send each chunk only what it reads
+        items = [(Shared(spec, base, {(r.record, r.g_level): refs[(r.record, r.g_level)] for r in chunk},
+                         {r.design_key: designs[r.design_key] for r in chunk}), chunk) for chunk in chunks]
+    else:
+        items = [(shared, chunk) for chunk in chunks]
+    count = [0]
+
+    def save(index: int, outputs: list[dict]) -> None:
+        store.write_chunk(outputs)
+        count[0] += len(outputs)
+        if progress is not None:
+            progress(count[0], len(todo))
+
+    run_all(run_chunk, items, executor=executor, on_result=save)
+    return len(needed)
+
+
+def _workers(executor: Executor) -> int:
+    """Workers of an executor, as far as it says (else the cores)."""
+    client = getattr(executor, "_client", None)
+    if client is not None and hasattr(client, "nthreads"):
+        return max(1, sum(client.nthreads().values()))
+    return getattr(executor, "_max_workers", None) or os.cpu_count() or 1

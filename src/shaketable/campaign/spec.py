@@ -1,0 +1,474 @@
+"""The campaign spec: a TOML file saying what varies, what is run and what is kept.
+
+Layout (every table optional but ``[campaign]``; units as in a parameter file,
+:mod:`shaketable.units`; paths relative to the spec's folder)::
+
+    [campaign]
+    name = "robustness"
+    samples = 50            # draws of the varied parameters (Monte Carlo)
+    seed = 2026             # numpy SeedSequence entropy
+    parameters_file = "my.toml"   # base parameter set (default: the shipped one)
+    g_levels = [10, 20]
+    benches = ["ideal"]     # presets of shaketable.bench
+    drive = "none"          # none | feedforward | iteration
+    iterations = 3          # runs corrected, with drive = "iteration"
+    dither = "auto"         # none | auto | a current in mA
+    friction = true
+    metrics = ["nrmse", "psa_within_10pct"]   # default: every metric
+    histories = ["displacement_m"]            # channels kept, one NPZ per run
+
+    [reference]             # Table 1 scaling of each record
+    time_scale = "g"        # "g" (N_t = N, Table 1) or a number
+    peak_mm = 5.0           # normalise the peak displacement (or length_scale = "time_scale" | number)
+    rate_hz = 5000.0
+    trim = 1e-3
+
+    [records]
+    files = ["a.AT2", { path = "sct.txt", component = "EW" }]
+    globs = ["records/*.AT2"]
+    paper = ["mexico"]      # found in SHAKETABLE_RECORDS
+    synthetic_seeds = [0, 1]
+    synthetic_duration_s = 20.0
+
+    [parameters."actuator.bulk_modulus"]   # a dotted key of the parameter file
+    dist = "uniform"        # fixed | list | uniform | normal | lognormal
+    low = 70000
+    high = 130000
+    unit = "psi"
+    design = false          # true: the controller is designed knowing the drawn value
+
+    [parameters."sensors.displacement_m"]  # sensor noise RMS, as shaketable.sensors.Sensors
+    dist = "list"
+    values = [0.0, 2.0]
+    unit = "mm"
+
+    [controllers.gpc-rst]   # registered controllers and their settings
+    n2 = 8
+
+    [[criteria]]            # acceptance criteria of the robustness tables
+    metric = "psa_within_10pct"
+    op = ">="
+    threshold = 0.8
+
+Every mistake is a :class:`SpecError` naming the file, the key and the reason.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..bench import BENCHES
+from ..controllers.registry import CONTROLLERS, settings_fields
+from ..errors import ShaketableError
+from ..metrics import PSA_TOLERANCE
+from ..motion import PAPER_EARTHQUAKES
+from ..params import _SECTIONS, parameter_ranges
+from ..sensors import Sensors
+from ..units import UnitError, si_unit, to_si
+
+DRIVES = ("none", "feedforward", "iteration")
+
+#: Dimension of each sensor field that a campaign may vary (``sensors.<field>``).
+SENSOR_DIMENSIONS = {"displacement_m": "length", "velocity_m_s": "velocity", "acceleration_m_s2": "acceleration",
+                     "load_pressure_pa": "pressure", "spool": "dimensionless"}
+
+#: Every metric a run reports (:func:`shaketable.metrics.run_metrics` with the acceleration scores,
+#: :func:`shaketable.metrics.control_effort`, and what the simulation says of its limits).
+METRICS = ("index_eq17", "nrmse", "rms_error_m", "peak_error_m", "peak_error_rel", "peak_reference_m",
+           "peak_output_m", "delay_s", "fourier_ratio", "rs_ratio", "rs_ratio_min", "rs_ratio_max", "band_lo_hz",
+           "band_hi_hz", "eq17_horizon_hz", "acc_nrmse", "pga_ratio", "psa_ratio_min", "psa_ratio_max",
+           "psa_within_10pct", "psa_band_lo_hz", "psa_band_hi_hz", "command_rms_a", "command_tv_a",
+           "command_slew_a_s", "saturated_fraction", "stroke_exceeded", "pressure_exceeded_fraction")
+
+#: Histories a run may keep (:meth:`shaketable.simulate.SimulationResult.columns` and the desired motion).
+HISTORIES = ("t_s", "reference_m", "displacement_m", "velocity_m_s", "acceleration_m_s2", "load_pressure_pa",
+             "spool", "current_a", "command_a", "desired_m", "desired_acceleration_m_s2")
+
+#: Criteria used when the spec gives none: the issue-10 targets of a good shake.
+DEFAULT_CRITERIA = (
+    {"metric": "psa_within_10pct", "op": ">=", "threshold": 0.8,
+     "label": f"PSA within ±{PSA_TOLERANCE:.0%} at 80 % of the periods"},
+    {"metric": "nrmse", "op": "<=", "threshold": 0.1, "label": "displacement NRMSE <= 0.1"},
+)
+
+_DIST_FIELDS = {"fixed": ("value",), "list": ("values",), "uniform": ("low", "high"), "normal": ("mean", "std"),
+                "lognormal": ("median", "sigma")}
+
+
+class SpecError(ShaketableError):
+    """A campaign spec that cannot be run as written."""
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """How one parameter varies; numbers in SI (``sigma`` of a lognormal: of the natural log, no unit).
+
+    Attributes
+    ----------
+    key : str
+        Dotted key: ``section.name`` of the parameter file, or ``sensors.<field>``.
+    kind : str
+        ``fixed``, ``list``, ``uniform``, ``normal`` or ``lognormal``.
+    args : tuple of float
+        ``(value,)``, the list's values, ``(low, high)``, ``(mean, std)``, ``(median, sigma)``.
+    design : bool
+        Whether the controller is designed knowing the drawn value (else only the machine has it).
+    range : tuple of float or None
+        A widened range for the parameter file's check, SI (``range = [lo, hi]`` in the entry's unit).
+    """
+
+    key: str
+    kind: str
+    args: tuple[float, ...]
+    design: bool = False
+    range: tuple[float, float] | None = None
+
+    @property
+    def varies(self) -> bool:
+        """Whether draws can differ."""
+        return self.kind not in ("fixed",) and not (self.kind == "list" and len(set(self.args)) == 1)
+
+
+@dataclass(frozen=True)
+class RecordSource:
+    """One record of the campaign: a file (with its channel options), a paper earthquake or a synthetic seed."""
+
+    label: str
+    path: Path | None = None
+    paper: str | None = None
+    seed: int | None = None
+    duration_s: float = 20.0
+    component: str | int | None = None
+    units: str | None = None
+    dt_s: float | None = None
+
+
+@dataclass(frozen=True)
+class ReferenceRule:
+    """How each record becomes the table's reference (:func:`~shaketable.motion.prepare_reference`).
+
+    ``time_scale`` None is Table 1's ``N_t = N``; ``peak_m`` normalises the
+    peak displacement (then ``length_scale`` is 1), else ``length_scale``
+    (None: the time scale) applies.
+    """
+
+    time_scale: float | None = None
+    length_scale: float | None = None
+    peak_m: float | None = 0.005
+    sample_time_s: float = 2e-4
+    trim: float | None = 1e-3
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """A parsed campaign spec (module docstring)."""
+
+    name: str
+    origin: str
+    samples: int
+    seed: int
+    parameters_file: Path | None
+    distributions: tuple[Distribution, ...]
+    records: tuple[RecordSource, ...]
+    g_levels: tuple[float, ...]
+    reference: ReferenceRule
+    controllers: tuple[tuple[str, Any], ...]
+    benches: tuple[str, ...] = ("ideal",)
+    drive: str = "none"
+    iterations: int = 3
+    dither: str | float = "auto"
+    friction: bool = True
+    metrics: tuple[str, ...] = METRICS
+    histories: tuple[str, ...] = ()
+    criteria: tuple[dict, ...] = DEFAULT_CRITERIA
+
+    def with_samples(self, samples: int) -> CampaignSpec:
+        """The same campaign with another number of draws (the first draws are the same)."""
+        if not (isinstance(samples, int) and samples >= 1):
+            raise SpecError(f"samples: must be a whole number >= 1, got {samples!r}")
+        return dataclasses.replace(self, samples=samples)
+
+
+def load_spec(path: str | Path) -> CampaignSpec:
+    """Read and check a campaign spec file (module docstring)."""
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8-sig")
+    except OSError as exc:
+        raise SpecError(f"{path}: cannot read the campaign spec ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise SpecError(f"{path}: not UTF-8 text; save the spec as UTF-8") from None
+    return parse_spec(text, str(path), path.parent)
+
+
+def parse_spec(text: str, origin: str = "<string>", base: Path = Path(".")) -> CampaignSpec:
+    """Parse the TOML text of a campaign spec; relative paths are taken from ``base``."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"{origin}: not valid TOML ({exc})") from None
+    _known(data, ("campaign", "reference", "records", "parameters", "controllers", "criteria"), origin, "")
+    camp = _table(data, "campaign", origin, required=True)
+    _known(camp, ("name", "samples", "seed", "parameters_file", "g_levels", "benches", "drive", "iterations",
+                  "dither", "friction", "metrics", "histories"), origin, "campaign.")
+    g_levels = tuple(_number(g, f"campaign.g_levels", origin) for g in _list(camp, "g_levels", origin, [10.0]))
+    for g in g_levels:
+        if not (g == 0.0 or g >= 1.0):
+            raise SpecError(f"{origin}: campaign.g_levels: {g:g} must be 0 (not spinning) or at least 1")
+    benches = tuple(_choice(b, BENCHES, "campaign.benches", origin) for b in _list(camp, "benches", origin, ["ideal"]))
+    params_file = camp.get("parameters_file")
+    if params_file is not None and not isinstance(params_file, str):
+        raise SpecError(f"{origin}: campaign.parameters_file: must be a path (a string)")
+    dither = camp.get("dither", "auto")
+    if isinstance(dither, str):
+        dither = _choice(dither, ("none", "auto"), "campaign.dither", origin)
+    else:
+        dither = _number(dither, "campaign.dither", origin) * 1e-3
+        if dither < 0.0:
+            raise SpecError(f"{origin}: campaign.dither: a current in mA must be >= 0")
+    friction = camp.get("friction", True)
+    if not isinstance(friction, bool):
+        raise SpecError(f"{origin}: campaign.friction: must be true or false")
+    criteria = tuple(_criterion(c, i, origin) for i, c in enumerate(data.get("criteria", DEFAULT_CRITERIA)))
+    metrics = tuple(_choice(m, METRICS, "campaign.metrics", origin) for m in _list(camp, "metrics", origin, METRICS))
+    for c in criteria:
+        if c["metric"] not in metrics:
+            raise SpecError(f"{origin}: criteria: metric {c['metric']!r} is not among campaign.metrics")
+    spec = CampaignSpec(
+        name=_string(camp.get("name", Path(origin).stem), "campaign.name", origin),
+        origin=origin,
+        samples=_count(camp.get("samples", 1), "campaign.samples", origin, 1),
+        seed=_count(camp.get("seed", 0), "campaign.seed", origin, 0),
+        parameters_file=None if params_file is None else base / params_file,
+        distributions=tuple(_distribution(k, v, origin) for k, v in _table(data, "parameters", origin).items()),
+        records=_records(_table(data, "records", origin), origin, base),
+        g_levels=g_levels,
+        reference=_reference(_table(data, "reference", origin), origin),
+        controllers=_controllers(_table(data, "controllers", origin), origin),
+        benches=benches,
+        drive=_choice(camp.get("drive", "none"), DRIVES, "campaign.drive", origin),
+        iterations=_count(camp.get("iterations", 3), "campaign.iterations", origin, 1),
+        dither=dither, friction=friction, metrics=metrics,
+        histories=tuple(_choice(h, HISTORIES, "campaign.histories", origin) for h in _list(camp, "histories", origin, [])),
+        criteria=criteria,
+    )
+    return spec
+
+
+def _known(table: dict, keys: tuple[str, ...], origin: str, prefix: str) -> None:
+    unknown = sorted(set(table) - set(keys))
+    if unknown:
+        raise SpecError(f"{origin}: {prefix}{unknown[0]}: unknown key (known: {', '.join(keys)})")
+
+
+def _table(data: dict, key: str, origin: str, required: bool = False) -> dict:
+    if key not in data:
+        if required:
+            raise SpecError(f"{origin}: missing table [{key}]")
+        return {}
+    if not isinstance(data[key], dict):
+        raise SpecError(f"{origin}: {key}: must be a table")
+    return data[key]
+
+
+def _list(table: dict, key: str, origin: str, default) -> list:
+    value = table.get(key, default)
+    if not isinstance(value, (list, tuple)) or not value and default:
+        raise SpecError(f"{origin}: {key}: must be a non-empty list")
+    return list(value)
+
+
+def _number(value, key: str, origin: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise SpecError(f"{origin}: {key}: must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _count(value, key: str, origin: str, lowest: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < lowest:
+        raise SpecError(f"{origin}: {key}: must be a whole number >= {lowest}, got {value!r}")
+    return value
+
+
+def _string(value, key: str, origin: str) -> str:
+    if not isinstance(value, str) or not value:
+        raise SpecError(f"{origin}: {key}: must be a non-empty string, got {value!r}")
+    return value
+
+
+def _choice(value, choices, key: str, origin: str) -> str:
+    if not isinstance(value, str) or value not in choices:
+        raise SpecError(f"{origin}: {key}: {value!r} is not one of {', '.join(choices)}")
+    return value
+
+
+def _dimension(key: str, origin: str) -> str:
+    """The quantity of a dotted parameter key (for its units)."""
+    section, _, name = key.partition(".")
+    if section == "sensors":
+        if name not in SENSOR_DIMENSIONS:
+            raise SpecError(f"{origin}: parameters.{key}: unknown sensor (known: {', '.join(SENSOR_DIMENSIONS)})")
+        return SENSOR_DIMENSIONS[name]
+    if section not in _SECTIONS:
+        raise SpecError(f"{origin}: parameters.{key}: unknown section {section!r} (known: "
+                        f"{', '.join([*_SECTIONS, 'sensors'])})")
+    fields = {f.name: f for f in dataclasses.fields(_SECTIONS[section])}
+    if name not in fields:
+        raise SpecError(f"{origin}: parameters.{key}: unknown key (known: {', '.join(fields)})")
+    dimension = fields[name].metadata["dimension"]
+    if dimension == "choice":
+        raise SpecError(f"{origin}: parameters.{key}: a choice cannot be drawn; set it in campaign.parameters_file")
+    return dimension
+
+
+def _distribution(key: str, entry, origin: str) -> Distribution:
+    where = f"{origin}: parameters.{key}"
+    dimension = _dimension(key, origin)
+    if not isinstance(entry, dict):
+        raise SpecError(f"{where}: must be a table with dist = ...")
+    kind = _choice(entry.get("dist"), tuple(_DIST_FIELDS), f"parameters.{key}.dist", origin)
+    fields = _DIST_FIELDS[kind]
+    _known(entry, ("dist", "unit", "design", "range", *fields), origin, f"parameters.{key}.")
+    unit = entry.get("unit", si_unit(dimension))
+    design = entry.get("design", False)
+    if not isinstance(design, bool):
+        raise SpecError(f"{where}.design: must be true or false")
+    if design and key.startswith("sensors."):
+        raise SpecError(f"{where}.design: sensors are the machine's, a design does not know them")
+    missing = [f for f in fields if f not in entry]
+    if missing:
+        raise SpecError(f"{where}: dist = {kind!r} needs {', '.join(fields)} (missing {missing[0]})")
+
+    def si(value, name: str) -> float:
+        try:
+            return to_si(_number(value, f"parameters.{key}.{name}", origin), str(unit), dimension)
+        except UnitError as exc:
+            raise SpecError(f"{where}.unit: {exc}") from None
+
+    if kind == "list":
+        values = entry["values"]
+        if not isinstance(values, list) or not values:
+            raise SpecError(f"{where}.values: must be a non-empty list of numbers")
+        args = tuple(si(v, "values") for v in values)
+    elif kind == "lognormal":
+        args = (si(entry["median"], "median"), _number(entry["sigma"], f"parameters.{key}.sigma", origin))
+    else:
+        args = tuple(si(entry[f], f) for f in fields)
+    if kind == "uniform" and not args[0] < args[1]:
+        raise SpecError(f"{where}: low must be below high")
+    if kind == "normal" and not args[1] > 0.0:
+        raise SpecError(f"{where}.std: must be > 0")
+    if kind == "lognormal" and not (args[0] > 0.0 and args[1] > 0.0):
+        raise SpecError(f"{where}: median and sigma must be > 0")
+    widened = None
+    if "range" in entry:
+        given = entry["range"]
+        if not isinstance(given, list) or len(given) != 2:
+            raise SpecError(f"{where}.range: must be [lo, hi] in the entry's unit")
+        widened = (si(given[0], "range"), si(given[1], "range"))
+        if not widened[0] < widened[1]:
+            raise SpecError(f"{where}.range: lo must be below hi")
+    lo, hi = widened or parameter_ranges().get(key, (0.0, math.inf))[:2]
+    bounded = {"fixed": args, "list": args, "uniform": args}.get(kind, ())
+    for value in bounded:
+        if not lo <= value <= hi:
+            raise SpecError(f"{where}: {value:.6g} {si_unit(dimension)} is outside the key's range {lo:.4g} to "
+                            f"{hi:.4g} (widen it with range = [lo, hi])")
+    return Distribution(key, kind, args, design, widened)
+
+
+def _records(table: dict, origin: str, base: Path) -> tuple[RecordSource, ...]:
+    _known(table, ("files", "globs", "paper", "synthetic_seeds", "synthetic_duration_s"), origin, "records.")
+    out: list[RecordSource] = []
+    for entry in table.get("files", []):
+        if isinstance(entry, str):
+            entry = {"path": entry}
+        if not isinstance(entry, dict) or "path" not in entry:
+            raise SpecError(f"{origin}: records.files: each entry is a path or {{ path = ..., component = ... }}")
+        _known(entry, ("path", "component", "units", "dt_s"), origin, "records.files.")
+        path = base / _string(entry["path"], "records.files.path", origin)
+        out.append(RecordSource(path.name, path=path, component=entry.get("component"), units=entry.get("units"),
+                                dt_s=entry.get("dt_s")))
+    for pattern in table.get("globs", []):
+        found = sorted(base.glob(_string(pattern, "records.globs", origin)))
+        if not found:
+            raise SpecError(f"{origin}: records.globs: {pattern!r} matches no file in {base}")
+        out += [RecordSource(p.name, path=p) for p in found if p.is_file() and p.suffix.lower() != ".md"]
+    for name in table.get("paper", []):
+        out.append(RecordSource(_choice(name, tuple(PAPER_EARTHQUAKES), "records.paper", origin), paper=name))
+    duration = _number(table.get("synthetic_duration_s", 20.0), "records.synthetic_duration_s", origin)
+    if duration <= 0.0:
+        raise SpecError(f"{origin}: records.synthetic_duration_s: must be > 0")
+    for seed in table.get("synthetic_seeds", []):
+        seed = _count(seed, "records.synthetic_seeds", origin, 0)
+        out.append(RecordSource(f"synthetic-{seed}", seed=seed, duration_s=duration))
+    if not out:
+        out.append(RecordSource("synthetic-0", seed=0, duration_s=duration))
+    labels = [r.label for r in out]
+    if len(set(labels)) != len(labels):
+        twice = next(x for x in labels if labels.count(x) > 1)
+        raise SpecError(f"{origin}: records: {twice!r} is named twice")
+    return tuple(out)
+
+
+def _reference(table: dict, origin: str) -> ReferenceRule:
+    _known(table, ("time_scale", "length_scale", "peak_mm", "rate_hz", "trim"), origin, "reference.")
+    time_scale = table.get("time_scale", "g")
+    time_scale = None if time_scale == "g" else _number(time_scale, "reference.time_scale", origin)
+    length = table.get("length_scale")
+    peak = table.get("peak_mm", None if length is not None else 5.0)
+    if peak is not None and length is not None:
+        raise SpecError(f"{origin}: reference: give either peak_mm or length_scale, not both")
+    length = None if length in (None, "time_scale") else _number(length, "reference.length_scale", origin)
+    rate = _number(table.get("rate_hz", 5000.0), "reference.rate_hz", origin)
+    trim = table.get("trim", 1e-3)
+    for name, value in (("time_scale", time_scale), ("length_scale", length), ("rate_hz", rate),
+                        ("peak_mm", None if peak is None else _number(peak, "reference.peak_mm", origin))):
+        if value is not None and not value > 0.0:
+            raise SpecError(f"{origin}: reference.{name}: must be > 0")
+    return ReferenceRule(time_scale, length, None if peak is None else peak * 1e-3, 1.0 / rate,
+                         None if trim is False else _number(trim, "reference.trim", origin))
+
+
+def _controllers(table: dict, origin: str) -> tuple[tuple[str, Any], ...]:
+    if not table:
+        table = {"lqg-ltr": {}, "gpc-rst": {}}
+    out = []
+    for name, given in table.items():
+        entry = CONTROLLERS.get(name)
+        if entry is None:
+            raise SpecError(f"{origin}: controllers.{name}: not a registered controller ({', '.join(CONTROLLERS)})")
+        if not isinstance(given, dict):
+            raise SpecError(f"{origin}: controllers.{name}: must be a table of settings")
+        kinds = {f[0]: f[1] for f in settings_fields(entry.settings)}
+        for key, value in given.items():
+            if key not in kinds:
+                raise SpecError(f"{origin}: controllers.{name}.{key}: unknown setting (known: {', '.join(kinds)})")
+            ok = (isinstance(value, (int, float)) and not isinstance(value, bool) if kinds[key] is float
+                  else isinstance(value, kinds[key]) and not (kinds[key] is int and isinstance(value, bool)))
+            if not ok:
+                raise SpecError(f"{origin}: controllers.{name}.{key}: must be a {kinds[key].__name__}, got {value!r}")
+        try:
+            settings = entry.settings(**{k: float(v) if kinds[k] is float else v for k, v in given.items()})
+        except ShaketableError as exc:
+            raise SpecError(f"{origin}: controllers.{name}: {exc}") from None
+        out.append((name, settings))
+    return tuple(out)
+
+
+def _criterion(entry, index: int, origin: str) -> dict:
+    where = f"{origin}: criteria[{index}]"
+    if not isinstance(entry, dict):
+        raise SpecError(f"{where}: must be a table with metric, op, threshold")
+    _known(entry, ("metric", "op", "threshold", "label"), origin, f"criteria[{index}].")
+    metric = _choice(entry.get("metric"), METRICS, f"criteria[{index}].metric", origin)
+    op = _choice(entry.get("op"), (">=", "<="), f"criteria[{index}].op", origin)
+    threshold = _number(entry.get("threshold"), f"criteria[{index}].threshold", origin)
+    label = entry.get("label", f"{metric} {op} {threshold:g}")
+    return {"metric": metric, "op": op, "threshold": threshold, "label": _string(label, "label", origin)}
+

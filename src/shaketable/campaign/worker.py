@@ -1,0 +1,249 @@
+"""What a worker does: design a controller, and play a chunk of runs, each ending as one row.
+
+Everything here is a module-level function of picklable arguments, so that it
+runs on any :class:`concurrent.futures.Executor` (a process pool, a Dask
+client's executor, a thread pool). A run's machine is the spec's base
+parameter set with the run's drawn values (:func:`with_values`, checked as a
+parameter file is), on the run's bench (:mod:`shaketable.bench`, its factors
+on top), with the drawn sensor noise. Its controller is designed on the base
+set with the drawn values marked ``design = true`` only.
+
+A run never raises for what its inputs do: a closed loop that diverges (a
+non-finite state) or runs away (the table beyond twice its half stroke) is a
+row of status ``unstable``; a design or a run that cannot be computed for its
+parameters (a :class:`~shaketable.errors.ShaketableError`, a singular
+matrix, ...) a row of status ``error`` with the reason in ``message``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import ShaketableError, SimulationError
+from ..params import ShakerParameters, parameters_as_dict, parse_parameters
+from ..sensors import Sensors
+from .spec import CampaignSpec, Distribution
+
+#: A closed loop whose table goes beyond this many half strokes has run away (an unstable loop held by the
+#: valve's flow limit stays finite).
+RUNAWAY_HALF_STROKES = 2.0
+
+
+@dataclass(frozen=True)
+class DesignTask:
+    """One controller design: ``key`` names it for the runs that use it."""
+
+    key: str
+    controller: str
+    settings: Any
+    params: ShakerParameters
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """One run of the campaign (case keys, drawn values in SI, the noise seed, the design it uses)."""
+
+    run_id: str
+    sample: int
+    record: str
+    g_level: float
+    controller: str
+    bench: str
+    design_key: str
+    values: tuple[tuple[str, float], ...]
+    noise_seed: int
+
+
+@dataclass(frozen=True)
+class Shared:
+    """What every run of a chunk reads: the spec, the base parameter set, the references and the designs."""
+
+    spec: CampaignSpec
+    base: ShakerParameters
+    references: dict
+    designs: dict
+
+
+def with_values(base: ShakerParameters, values: dict[str, float], distributions: tuple[Distribution, ...],
+                origin: str) -> ShakerParameters:
+    """``base`` with the dotted keys of ``values`` (SI) replaced, checked as a parameter file is.
+
+    A drawn value must lie in its key's physical range (or the range its
+    distribution widens); the base set's own values are kept as accepted.
+    """
+    widened = {d.key: d.range for d in distributions if d.range is not None}
+    lines = []
+    for section, entries in parameters_as_dict(base).items():
+        lines.append(f"[{section}]")
+        for name, entry in entries.items():
+            key = f"{section}.{name}"
+            value = values.get(key, entry["value"])
+            text = f"{name} = {{ value = {value!r}, unit = \"{entry['unit']}\""
+            if "range" in entry:
+                lo, hi = widened.get(key) or entry["range"]
+                if key not in values:
+                    lo, hi = min(lo, value), max(hi, value)
+                text += f", range = [{float(lo)!r}, {float(hi)!r}]"
+            lines.append(text + " }")
+    return parse_parameters("\n".join(lines), origin)
+
+
+def design_params(task_values: dict[str, float], spec: CampaignSpec, base: ShakerParameters,
+                  g_level: float) -> ShakerParameters:
+    """The design model of a run: the base set at its g-level with its ``design = true`` values."""
+    known = {d.key for d in spec.distributions if d.design}
+    return with_values(base.at_g(g_level), {k: v for k, v in task_values.items() if k in known},
+                       spec.distributions, f"{spec.origin} (design values)")
+
+
+def design(task: DesignTask):
+    """A controller design, or the one-line reason it cannot be made (a string)."""
+    from ..controllers.registry import controller_type
+
+    _prepare()
+    try:
+        return controller_type(task.controller).design(task.params, task.settings)
+    except (ShaketableError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        return f"design of {task.controller} at {task.params.centrifuge.g_level:g} g: {exc}"
+
+
+def run_chunk(work: tuple[Shared, list[RunTask]]) -> list[dict]:
+    """Play each run of a chunk (:func:`run_one`)."""
+    shared, tasks = work
+    _prepare()
+    return [run_one(shared, task) for task in tasks]
+
+
+def run_one(shared: Shared, task: RunTask) -> dict:
+    """One run: ``{"row": case keys, drawn values and metrics, "histories": {...} or None, "kernel_s", "run_s"}``."""
+    start = time.perf_counter()
+    spec = shared.spec
+    values = dict(task.values)
+    row: dict[str, Any] = {"run_id": task.run_id, "sample": task.sample, "controller": task.controller,
+                           "g_level": task.g_level, "record": task.record, "bench": task.bench,
+                           "drive": spec.drive, "status": "ok", "message": "",
+                           **{f"param.{k}": v for k, v in task.values}}
+    metrics: dict[str, float] = {}
+    histories, kernel = None, 0.0
+    controller = shared.designs[task.design_key]
+    try:
+        if isinstance(controller, str):
+            raise _Failed(controller)
+        metrics, histories, kernel, runaway = _play(shared, task, values, controller)
+        if runaway:
+            row.update(status="unstable", message=runaway)
+    except _Diverged as exc:
+        row.update(status="unstable", message=str(exc))
+    except (_Failed, ShaketableError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        row.update(status="error", message=str(exc))
+    row.update({m: float(metrics.get(m, np.nan)) for m in spec.metrics})
+    return {"row": row, "histories": histories, "kernel_s": kernel, "run_s": time.perf_counter() - start}
+
+
+class _Failed(Exception):
+    """A run that cannot be made (its design failed)."""
+
+
+class _Diverged(Exception):
+    """A closed loop whose state became non-finite."""
+
+
+def _play(shared: Shared, task: RunTask, values: dict[str, float], controller):
+    from ..bench import bench_preset
+    from ..controllers import Dither, friction_dither
+    from ..identification import identify_for_reference
+    from ..iteration import FeedforwardDrive, IterativeDrive, iterate
+    from ..metrics import control_effort
+    from ..simulate import simulate
+
+    spec = shared.spec
+    ref = shared.references[(task.record, task.g_level)]
+    dt = ref.sample_time_s
+    design = design_params(values, spec, shared.base, task.g_level)
+    machine = with_values(shared.base.at_g(task.g_level), {k: v for k, v in values.items()
+                                                           if not k.startswith("sensors.")},
+                          spec.distributions, f"{spec.origin} (run {task.run_id})")
+    preset = bench_preset(task.bench)
+    sensors = _sensors(preset.sensors, values, task.noise_seed)
+    bench = dataclasses.replace(preset, params=machine, sensors=sensors)
+    plant = bench.plant(design, friction=spec.friction)
+    dither = None
+    if spec.dither == "auto" and spec.friction:
+        dither = friction_dither(design, dt)
+    elif isinstance(spec.dither, float) and spec.dither > 0.0:
+        dither = Dither("sine", spec.dither, Dither.frequency_hz)
+    try:
+        if spec.drive == "none":  # the reference's exact velocity and acceleration go with it
+            results = [simulate(plant, controller, ref.channels(), sample_time_s=dt, sensors=sensors, dither=dither)]
+        else:
+            frf = identify_for_reference(plant, controller, ref, sensors=sensors, dither=dither)
+            if spec.drive == "feedforward":
+                drive = FeedforwardDrive(frf, design, ref).next_drive(ref.displacement_m, None, None)
+                results = [simulate(plant, controller, drive, sample_time_s=dt, sensors=sensors, dither=dither)]
+            else:
+                shaper = IterativeDrive(frf, design, ref, sensors=sensors)
+                results = iterate(plant, controller, ref, shaper, spec.iterations, sensors=sensors,
+                                  dither=dither).results
+    except SimulationError as exc:
+        if "diverged" in str(exc):
+            raise _Diverged(str(exc)) from None
+        raise
+    res = results[-1]
+    metrics = {**res.metrics(ref.band_hz, desired_m=ref.displacement_m,
+                             desired_acceleration_m_s2=ref.acceleration_m_s2),
+               **control_effort(res.command_a, dt), "saturated_fraction": res.saturated_fraction,
+               "stroke_exceeded": float(res.stroke_exceeded),
+               "pressure_exceeded_fraction": res.pressure_exceeded_fraction}
+    peak, half = float(np.max(np.abs(res.displacement_m))), plant.limits.half_stroke_m
+    runaway = (f"the table ran away to {peak * 1e3:.4g} mm, beyond {RUNAWAY_HALF_STROKES:g} half strokes"
+               if peak > RUNAWAY_HALF_STROKES * half else "")
+    histories = None
+    if spec.histories:
+        cols = {**res.columns(), "desired_m": ref.displacement_m, "desired_acceleration_m_s2": ref.acceleration_m_s2}
+        histories = {h: np.asarray(cols[h]) for h in spec.histories}
+    return metrics, histories, sum(r.wall_time_s for r in results), runaway
+
+
+def _sensors(base: Sensors, values: dict[str, float], seed: int) -> Sensors:
+    """``base`` with the drawn ``sensors.<field>`` noise RMS (SI) and the run's noise seed."""
+    given = {k.partition(".")[2]: v for k, v in values.items() if k.startswith("sensors.")}
+    return dataclasses.replace(base, seed=seed, **given)
+
+
+_PREPARED = False
+
+
+def _prepare() -> None:
+    """Once per process: one BLAS thread (the workers are the parallelism), the compiled loop loaded."""
+    global _PREPARED
+    if _PREPARED:
+        return
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)
+    warm()
+    _PREPARED = True
+
+
+def warm() -> None:
+    """Compile (or load from numba's cache) the rigid closed loop with a short run."""
+    from ..controllers.interop import from_control  # noqa: F401  (loads python-control once)
+    from ..plants import build_plant
+    from ..params import default_parameters
+    from ..simulate import simulate
+    import control
+
+    params = default_parameters()
+    plant = build_plant(params, "rigid")
+    gain = control.ss([], [], [], [[0.5]], dt=1e-3)
+    simulate(plant, gain, np.zeros(20), sample_time_s=1e-3)
+
+
+def prepare_worker() -> None:
+    """Initializer of a worker process (a process pool's ``initializer``, a Dask ``client.run``)."""
+    _prepare()
