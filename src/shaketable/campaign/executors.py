@@ -13,6 +13,7 @@ the workers once (Dask's scatter) instead of sending it with every chunk.
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 from collections.abc import Iterator
 from concurrent.futures import Executor, ProcessPoolExecutor
@@ -59,7 +60,7 @@ def dask_executor(scheduler: str | None = None, workers: int | None = None,
         else:
             cluster = stack.enter_context(LocalCluster(
                 n_workers=default_workers(workers), threads_per_worker=1, processes=processes,
-                dashboard_address=None, **({"env": THREAD_ENV} if processes else {})))
+                dashboard_address=None, silence_logs=logging.ERROR, **({"env": THREAD_ENV} if processes else {})))
             client = stack.enter_context(Client(cluster))
         client.run(prepare_worker)
         yield client.get_executor()

@@ -144,7 +144,7 @@ def run_campaign(spec: CampaignSpec, out_dir: str | Path, *, executor: Executor 
     Parameters
     ----------
     spec : CampaignSpec
-        From :func:`.spec.load_spec`.
+        From :func:`.spec.load_campaign_spec`.
     out_dir : path
         The campaign folder (:mod:`.store`); the caller holds its lock (:func:`shaketable.output.claim_folder`).
     executor : Executor, optional

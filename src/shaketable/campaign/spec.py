@@ -75,7 +75,7 @@ DRIVES = ("none", "feedforward", "iteration")
 
 #: Dimension of each sensor field that a campaign may vary (``sensors.<field>``).
 SENSOR_DIMENSIONS = {"displacement_m": "length", "velocity_m_s": "velocity", "acceleration_m_s2": "acceleration",
-                     "load_pressure_pa": "pressure", "spool": "dimensionless"}
+                     "load_pressure_pa": "pressure", "spool": "dimensionless", "delay_samples": "count"}
 
 #: Every metric a run reports (:func:`shaketable.metrics.run_metrics` with the acceleration scores,
 #: :func:`shaketable.metrics.control_effort`, and what the simulation says of its limits).
@@ -98,6 +98,9 @@ DEFAULT_CRITERIA = (
 
 _DIST_FIELDS = {"fixed": ("value",), "list": ("values",), "uniform": ("low", "high"), "normal": ("mean", "std"),
                 "lognormal": ("median", "sigma")}
+
+
+_KIND_NAMES = {float: "a number", int: "a whole number", str: "a string", bool: "true or false"}
 
 
 class SpecError(ShaketableError):
@@ -194,7 +197,7 @@ class CampaignSpec:
         return dataclasses.replace(self, samples=samples)
 
 
-def load_spec(path: str | Path) -> CampaignSpec:
+def load_campaign_spec(path: str | Path) -> CampaignSpec:
     """Read and check a campaign spec file (module docstring)."""
     path = Path(path)
     try:
@@ -203,10 +206,10 @@ def load_spec(path: str | Path) -> CampaignSpec:
         raise SpecError(f"{path}: cannot read the campaign spec ({exc.strerror})") from None
     except UnicodeDecodeError:
         raise SpecError(f"{path}: not UTF-8 text; save the spec as UTF-8") from None
-    return parse_spec(text, str(path), path.parent)
+    return parse_campaign_spec(text, str(path), path.parent)
 
 
-def parse_spec(text: str, origin: str = "<string>", base: Path = Path(".")) -> CampaignSpec:
+def parse_campaign_spec(text: str, origin: str = "<string>", base: Path = Path(".")) -> CampaignSpec:
     """Parse the TOML text of a campaign spec; relative paths are taken from ``base``."""
     try:
         data = tomllib.loads(text)
@@ -452,7 +455,7 @@ def _controllers(table: dict, origin: str) -> tuple[tuple[str, Any], ...]:
             ok = (isinstance(value, (int, float)) and not isinstance(value, bool) if kinds[key] is float
                   else isinstance(value, kinds[key]) and not (kinds[key] is int and isinstance(value, bool)))
             if not ok:
-                raise SpecError(f"{origin}: controllers.{name}.{key}: must be a {kinds[key].__name__}, got {value!r}")
+                raise SpecError(f"{origin}: controllers.{name}.{key}: must be {_KIND_NAMES[kinds[key]]}, got {value!r}")
         try:
             settings = entry.settings(**{k: float(v) if kinds[k] is float else v for k, v in given.items()})
         except ShaketableError as exc:

@@ -12,7 +12,7 @@ Layout of ``DIR``:
     timings: an interrupted campaign resumed gives the same file's data as
     an uninterrupted one.
 ``timing.parquet``
-    Kernel and whole-run wall time per run (these differ from run to run).
+    Wall times per run, s: the compiled loop, the scoring, the whole run (they differ from run to run).
 ``tables/<name>.csv``
     The robustness tables (:mod:`.robustness`).
 """
@@ -29,7 +29,7 @@ from ..output import atomic_path
 CSV_MAX_RUNS = 20_000
 
 #: Columns of a chunk file that are not results.
-TIMING_COLUMNS = ("kernel_s", "run_s")
+TIMING_COLUMNS = ("kernel_s", "metrics_s", "run_s")
 
 
 class Store:

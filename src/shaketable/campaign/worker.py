@@ -76,6 +76,8 @@ def with_values(base: ShakerParameters, values: dict[str, float], distributions:
     A drawn value must lie in its key's physical range (or the range its
     distribution widens); the base set's own values are kept as accepted.
     """
+    if not values:
+        return base
     widened = {d.key: d.range for d in distributions if d.range is not None}
     lines = []
     for section, entries in parameters_as_dict(base).items():
@@ -120,7 +122,8 @@ def run_chunk(work: tuple[Shared, list[RunTask]]) -> list[dict]:
 
 
 def run_one(shared: Shared, task: RunTask) -> dict:
-    """One run: ``{"row": case keys, drawn values and metrics, "histories": {...} or None, "kernel_s", "run_s"}``."""
+    """One run: ``{"row": case keys, drawn values and metrics, "histories": {...} or None, and its wall times
+    "kernel_s" (the compiled loop), "metrics_s" (the scoring), "run_s" (the whole run)}``."""
     start = time.perf_counter()
     spec = shared.spec
     values = dict(task.values)
@@ -129,12 +132,12 @@ def run_one(shared: Shared, task: RunTask) -> dict:
                            "drive": spec.drive, "status": "ok", "message": "",
                            **{f"param.{k}": v for k, v in task.values}}
     metrics: dict[str, float] = {}
-    histories, kernel = None, 0.0
+    histories, kernel, scoring = None, 0.0, 0.0
     controller = shared.designs[task.design_key]
     try:
         if isinstance(controller, str):
             raise _Failed(controller)
-        metrics, histories, kernel, runaway = _play(shared, task, values, controller)
+        metrics, histories, kernel, scoring, runaway = _play(shared, task, values, controller)
         if runaway:
             row.update(status="unstable", message=runaway)
     except _Diverged as exc:
@@ -142,7 +145,8 @@ def run_one(shared: Shared, task: RunTask) -> dict:
     except (_Failed, ShaketableError, ArithmeticError, np.linalg.LinAlgError) as exc:
         row.update(status="error", message=str(exc))
     row.update({m: float(metrics.get(m, np.nan)) for m in spec.metrics})
-    return {"row": row, "histories": histories, "kernel_s": kernel, "run_s": time.perf_counter() - start}
+    return {"row": row, "histories": histories, "kernel_s": kernel, "metrics_s": scoring,
+            "run_s": time.perf_counter() - start}
 
 
 class _Failed(Exception):
@@ -194,11 +198,13 @@ def _play(shared: Shared, task: RunTask, values: dict[str, float], controller):
             raise _Diverged(str(exc)) from None
         raise
     res = results[-1]
+    start = time.perf_counter()
     metrics = {**res.metrics(ref.band_hz, desired_m=ref.displacement_m,
                              desired_acceleration_m_s2=ref.acceleration_m_s2),
                **control_effort(res.command_a, dt), "saturated_fraction": res.saturated_fraction,
                "stroke_exceeded": float(res.stroke_exceeded),
                "pressure_exceeded_fraction": res.pressure_exceeded_fraction}
+    scoring = time.perf_counter() - start
     peak, half = float(np.max(np.abs(res.displacement_m))), plant.limits.half_stroke_m
     runaway = (f"the table ran away to {peak * 1e3:.4g} mm, beyond {RUNAWAY_HALF_STROKES:g} half strokes"
                if peak > RUNAWAY_HALF_STROKES * half else "")
@@ -206,12 +212,18 @@ def _play(shared: Shared, task: RunTask, values: dict[str, float], controller):
     if spec.histories:
         cols = {**res.columns(), "desired_m": ref.displacement_m, "desired_acceleration_m_s2": ref.acceleration_m_s2}
         histories = {h: np.asarray(cols[h]) for h in spec.histories}
-    return metrics, histories, sum(r.wall_time_s for r in results), runaway
+    return metrics, histories, sum(r.wall_time_s for r in results), scoring, runaway
 
 
 def _sensors(base: Sensors, values: dict[str, float], seed: int) -> Sensors:
-    """``base`` with the drawn ``sensors.<field>`` noise RMS (SI) and the run's noise seed."""
+    """``base`` with the drawn ``sensors.<field>`` values (noise RMS in SI, the delay in samples) and the run's
+    noise seed."""
     given = {k.partition(".")[2]: v for k, v in values.items() if k.startswith("sensors.")}
+    if "delay_samples" in given:
+        delay = given["delay_samples"]
+        if delay != int(delay):
+            raise SimulationError(f"sensors.delay_samples: must be a whole number of samples, got {delay!r}")
+        given["delay_samples"] = int(delay)
     return dataclasses.replace(base, seed=seed, **given)
 
 

@@ -34,6 +34,7 @@ COMMANDS = {
     "simulate": ("simulate", "Simulate the closed loop tracking a record."),
     "paper": ("paper", "Reproduce the paper's study (Tables 2-4, Figures 5-6)."),
     "capacity": ("capacity", "Can this shaker play this record at N g? Capacity, bandwidth and friction limits."),
+    "campaign": ("campaign", "Run a robustness Monte Carlo or sweep from a TOML spec (Dask, resumable)."),
 }
 
 

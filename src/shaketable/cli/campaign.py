@@ -1,0 +1,74 @@
+"""``shaketable campaign``: a robustness Monte Carlo or sweep from a TOML spec, on Dask, resumable."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from ..campaign import load_campaign_spec, run_campaign
+from ..campaign.executors import dask_executor
+from ..output import claim_folder
+from .options import echo_json, json_option, out_option, progress_bar
+
+
+@click.command("campaign")
+@click.argument("spec", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Dask scheduler to run on (tcp://host:port; e.g. one of dask-jobqueue on SLURM/PBS); default: "
+                   "a local cluster of --workers processes.")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Worker processes of the local cluster (default: one per core).")
+@click.option("--resume", is_flag=True, help="Finish an interrupted campaign in --out: make only the missing runs.")
+@click.option("--samples", type=click.IntRange(min=1), default=None,
+              help="Draws of the varied parameters, instead of the spec's (the first draws are the same).")
+@click.option("--no-progress", is_flag=True, help="No progress bar.")
+@out_option
+@json_option
+def command(spec, scheduler, workers, resume, samples, no_progress, out_dir, as_json):
+    """Run the campaign of SPEC (TOML; see shaketable.campaign.spec) into --out.
+
+    Writes results.parquet (one row per run: case keys, drawn parameters,
+    status and metrics; results.csv too for a small campaign), histories/
+    (one NPZ per run, if the spec keeps any), tables/*.csv (probability of
+    meeting each criterion, worst cases, rank sensitivity, instabilities) and
+    report.html. Interrupted, it is finished by the same command with
+    --resume.
+    """
+    campaign = load_campaign_spec(spec)
+    if samples is not None:
+        campaign = campaign.with_samples(samples)
+    with claim_folder(out_dir):
+        with dask_executor(scheduler, workers) as executor, \
+                progress_bar(f"campaign {campaign.name}", "run", disable=no_progress) as progress:
+            result = run_campaign(campaign, out_dir, executor=executor, workers=workers, resume=resume,
+                                  progress=progress)
+        report = write_report(out_dir / "report.html", campaign, result)
+    files = [*result.files, *([report] if report else [])]
+    summary = {"name": campaign.name, "runs": len(result.results), "ran": result.ran, "reused": result.reused,
+               "designs": result.designs, "status": result.results["status"].value_counts().to_dict(),
+               "probability": result.tables["probability"].to_dict(orient="records"),
+               "files": [str(f) for f in files]}
+    if as_json:
+        echo_json(summary)
+        return
+    click.echo(f"campaign {campaign.name}: {summary['runs']} runs ({result.ran} run now, {result.reused} found done, "
+               f"{result.designs} designs); status " + ", ".join(f"{k} {v}" for k, v in summary["status"].items()))
+    table = result.tables["probability"]
+    if len(table):
+        click.echo(table[["controller", "g_level", "bench", "criterion", "runs", "met", "probability"]]
+                   .to_string(index=False))
+    for f in files:
+        click.echo(str(f))
+
+
+def write_report(path: Path, campaign, result) -> Path | None:
+    """The campaign's HTML report (:mod:`shaketable.htmlreport`), or a note when this version has none."""
+    try:
+        from ..htmlreport import write_campaign_report
+    except ImportError:
+        click.echo("shaketable: note: no HTML report: shaketable.htmlreport is not in this version", err=True)
+        return None
+    write_campaign_report(path, result.results, result.tables, title=f"Campaign {campaign.name}",
+                          criteria=list(campaign.criteria))
+    return path

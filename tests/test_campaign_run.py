@@ -1,0 +1,157 @@
+"""Running campaigns: one row per run, results independent of workers and chunking, resume, failures kept as rows."""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from shaketable.campaign import SpecError, parse_campaign_spec, run_campaign
+from shaketable.campaign.sampling import draw
+
+SPEC = """
+[campaign]
+name = "small"
+samples = 6
+seed = 12
+g_levels = [20]
+metrics = ["nrmse", "acc_nrmse", "psa_within_10pct", "stroke_exceeded"]
+histories = ["displacement_m", "desired_m"]
+
+[records]
+synthetic_seeds = [3]
+synthetic_duration_s = 3.0
+
+[controllers.gpc-rst]
+
+[parameters."actuator.bulk_modulus"]
+dist = "uniform"
+low = 60000
+high = 120000
+unit = "psi"
+
+[parameters."sensors.displacement_m"]
+dist = "uniform"
+low = 0
+high = 5
+unit = "mm"
+
+[[criteria]]
+metric = "nrmse"
+op = "<="
+threshold = 0.75
+"""
+
+
+def _run(tmp_path, name, text=SPEC, workers=1, **kwargs):
+    spec = parse_campaign_spec(text, "small.toml")
+    with ThreadPoolExecutor(workers) as pool:
+        return run_campaign(spec, tmp_path / name, executor=pool, workers=workers, **kwargs)
+
+
+@pytest.fixture(scope="module")
+def reference_run(tmp_path_factory):
+    """The small campaign, uninterrupted, one run per chunk."""
+    return _run(tmp_path_factory.mktemp("campaign"), "one", chunk_size=1)
+
+
+def test_one_row_per_run_with_case_keys_drawn_values_and_metrics(reference_run):
+    res = reference_run.results
+    spec = parse_campaign_spec(SPEC, "small.toml")
+    assert len(res) == 6 and res["run_id"].is_unique and list(res["sample"]) == list(range(6))
+    assert set(res["controller"]) == {"gpc-rst"} and set(res["g_level"]) == {20.0}
+    assert set(res["record"]) == {"synthetic-3"} and set(res["bench"]) == {"ideal"} and set(res["status"]) == {"ok"}
+    for i, row in res.iterrows():
+        drawn = draw(spec.distributions, spec.seed, i)
+        assert row["param.actuator.bulk_modulus"] == drawn["actuator.bulk_modulus"]
+        assert row["param.sensors.displacement_m"] == drawn["sensors.displacement_m"]
+    assert np.all(np.isfinite(res[list(spec.metrics)].to_numpy(dtype=float)))
+    assert res["nrmse"].nunique() == 6  # each draw is its own machine
+    assert reference_run.ran == 6 and reference_run.reused == 0 and reference_run.designs == 1
+    timing = reference_run.timing
+    assert np.all(timing["run_s"] >= timing["kernel_s"] + timing["metrics_s"]) and np.all(timing["kernel_s"] > 0)
+
+
+def test_files_results_histories_and_tables(reference_run):
+    folder = reference_run.files[0].parent
+    assert pd.read_parquet(folder / "results.parquet").equals(reference_run.results)
+    assert len(pd.read_csv(folder / "results.csv")) == 6
+    for name in ("probability", "worst_case", "sensitivity", "instabilities"):
+        assert (folder / "tables" / f"{name}.csv").is_file()
+    for run_id in reference_run.results["run_id"]:
+        with np.load(folder / "histories" / f"{run_id}.npz") as h:
+            assert set(h.files) == {"displacement_m", "desired_m"}
+            rms = np.sqrt(np.mean((h["displacement_m"] - h["desired_m"]) ** 2) / np.mean(h["desired_m"] ** 2))
+            nrmse = reference_run.results.set_index("run_id").loc[run_id, "nrmse"]
+            assert rms == pytest.approx(nrmse, rel=1e-9)
+
+
+def test_results_do_not_depend_on_workers_or_chunking(reference_run, tmp_path):
+    other = _run(tmp_path, "two", workers=2, chunk_size=4)
+    pd.testing.assert_frame_equal(other.results, reference_run.results)
+
+
+def test_resume_after_an_interruption_does_only_the_missing_runs_and_gives_the_same_results(reference_run, tmp_path):
+    class Interrupted(Exception):
+        pass
+
+    def stop(done, total):
+        if done >= 2:
+            raise Interrupted
+
+    with pytest.raises(Interrupted):
+        _run(tmp_path, "cut", chunk_size=2, progress=stop)
+    saved = len(list((tmp_path / "cut" / "runs").glob("*.parquet")))
+    assert 1 <= saved < 3 and not (tmp_path / "cut" / "results.parquet").exists()
+    with pytest.raises(SpecError, match="holds runs of a campaign already; pass --resume"):
+        _run(tmp_path, "cut")
+    resumed = _run(tmp_path, "cut", chunk_size=2, resume=True)
+    assert resumed.ran == 6 - 2 * saved and resumed.reused == 2 * saved
+    pd.testing.assert_frame_equal(resumed.results, reference_run.results)
+    again = _run(tmp_path, "cut", resume=True)
+    assert again.ran == 0 and again.designs == 0
+    pd.testing.assert_frame_equal(again.results, reference_run.results)
+
+
+def test_more_samples_keep_the_first_runs(reference_run, tmp_path):
+    more = _run(tmp_path, "more", SPEC.replace("samples = 6", "samples = 8"))
+    pd.testing.assert_frame_equal(more.results.iloc[:6], reference_run.results)
+
+
+def test_unstable_and_failed_runs_are_rows_counted_never_hidden(tmp_path):
+    text = SPEC.replace('[parameters."sensors.displacement_m"]\ndist = "uniform"\nlow = 0\nhigh = 5\nunit = "mm"', """
+[parameters."sensors.delay_samples"]
+dist = "list"
+values = [0, 30]
+
+[parameters."table.table_mass"]
+dist = "normal"
+mean = 2
+std = 5
+unit = "kg"
+""")
+    spec = parse_campaign_spec(text, "small.toml")
+    drawn = [draw(spec.distributions, spec.seed, i) for i in range(spec.samples)]
+    res = _run(tmp_path, "bad", text)
+    rows = res.results
+    bad_mass = [d["table.table_mass"] < 0.1 for d in drawn]
+    assert list(rows["status"] == "error") == bad_mass and any(bad_mass)
+    assert all("table.table_mass" in m for m in rows.loc[rows["status"] == "error", "message"])
+    assert np.all(np.isnan(rows.loc[rows["status"] == "error", "nrmse"]))
+    unstable = rows["status"] == "unstable"
+    assert unstable.any() and set(rows.loc[unstable, "param.sensors.delay_samples"]) == {30.0}
+    assert all("ran away" in m or "diverged" in m for m in rows.loc[unstable, "message"])
+    counts = res.tables["instabilities"].iloc[0]
+    assert (counts["runs"], counts["ok"], counts["unstable"], counts["error"]) == (
+        6, int((rows["status"] == "ok").sum()), int(unstable.sum()), sum(bad_mass))
+    prob = res.tables["probability"].iloc[0]
+    assert prob["runs"] == 6 and prob["met"] <= (rows["status"] == "ok").sum()
+
+
+def test_designs_are_made_once_per_distinct_design_model(tmp_path):
+    text = SPEC.replace('dist = "uniform"\nlow = 60000\nhigh = 120000\nunit = "psi"',
+                        'dist = "list"\nvalues = [80000, 100000]\nunit = "psi"\ndesign = true')
+    res = _run(tmp_path, "designs", text)
+    assert res.designs == 2 and res.results["param.actuator.bulk_modulus"].nunique() == 2
