@@ -41,11 +41,12 @@ def process_executor(workers: int | None = None) -> Iterator[Executor]:
 
 
 @contextlib.contextmanager
-def dask_executor(scheduler: str | None = None, workers: int | None = None,
-                  processes: bool = True) -> Iterator[Executor]:
+def dask_executor(scheduler: str | None = None, workers: int | None = None, processes: bool = True,
+                  timeout_s: float = 10.0) -> Iterator[Executor]:
     """The Executor of a Dask client: on ``scheduler``, or on a local cluster of ``workers`` processes.
 
-    ``processes=False`` runs the local workers as threads of this process (tests).
+    ``processes=False`` runs the local workers as threads of this process (tests); ``timeout_s`` is how long a
+    scheduler is waited for.
     """
     try:
         from distributed import Client, LocalCluster
@@ -54,7 +55,7 @@ def dask_executor(scheduler: str | None = None, workers: int | None = None,
     with contextlib.ExitStack() as stack:
         if scheduler is not None:
             try:
-                client = stack.enter_context(Client(scheduler, timeout="10s"))
+                client = stack.enter_context(Client(scheduler, timeout=f"{timeout_s}s"))
             except (OSError, TimeoutError) as exc:
                 raise ShaketableError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})") from None
         else:

@@ -1,0 +1,46 @@
+"""``shaketable campaign``: the shipped example end to end (fewer draws), resume, and bad input as one line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+from click.testing import CliRunner
+
+from shaketable.cli import main
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "robustness.toml"
+
+
+def test_the_shipped_example_end_to_end_then_resumed(tmp_path):
+    out = tmp_path / "out"
+    run = CliRunner().invoke(main, ["campaign", str(EXAMPLE), "--out", str(out), "--samples", "1", "--workers", "2"])
+    assert run.exit_code == 0, run.output
+    results = pd.read_parquet(out / "results.parquet")
+    assert len(results) == 2 * 2 and set(results["controller"]) == {"three-variable", "gpc-rst"}
+    assert set(results["g_level"]) == {5.0, 10.0} and results["status"].isin(["ok", "unstable", "error"]).all()
+    assert {f"param.{k}" for k in ("actuator.bulk_modulus", "table.table_mass", "valve.friction_per_acceleration",
+                                   "sensors.displacement_m")} <= set(results.columns)
+    assert "campaign robustness: 4 runs (4 run now, 0 found done, 4 designs)" in run.output
+    assert (out / "report.html").is_file() or "no HTML report" in run.output
+    probability = pd.read_csv(out / "tables" / "probability.csv")
+    assert len(probability) == 2 * 2 * 3 and probability["probability"].between(0, 1).all()
+
+    again = CliRunner().invoke(main, ["campaign", str(EXAMPLE), "--out", str(out), "--samples", "1", "--workers", "1",
+                                      "--resume", "--json"])
+    assert again.exit_code == 0, again.output
+    summary = json.loads(again.stdout)
+    assert (summary["runs"], summary["ran"], summary["reused"], summary["designs"]) == (4, 0, 4, 0)
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"), results)
+
+    refused = CliRunner().invoke(main, ["campaign", str(EXAMPLE), "--out", str(out), "--samples", "1"])
+    assert refused.exit_code == 1 and "pass --resume to finish it" in refused.stderr
+
+
+def test_a_bad_spec_is_one_line_on_stderr(tmp_path):
+    spec = tmp_path / "bad.toml"
+    spec.write_text("[campaign]\nsamples = -1\n")
+    run = CliRunner().invoke(main, ["campaign", str(spec), "--out", str(tmp_path / "out")])
+    assert run.exit_code == 1
+    assert run.stderr == f"shaketable: error: {spec}: campaign.samples: must be a whole number >= 1, got -1\n"

@@ -1,0 +1,72 @@
+"""Campaigns on Dask: an in-process local cluster, and a ``dask scheduler`` with two ``dask worker`` processes on
+localhost driven through ``shaketable campaign --scheduler``; both give the results of a plain thread pool."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from shaketable.campaign import parse_campaign_spec, run_campaign
+from shaketable.campaign.executors import dask_executor
+from shaketable.cli import main
+from shaketable.errors import ShaketableError
+from test_campaign_run import SPEC, _run
+
+pytest.importorskip("distributed")
+
+
+@pytest.fixture(scope="module")
+def plain(tmp_path_factory):
+    return _run(tmp_path_factory.mktemp("plain"), "plain", workers=2)
+
+
+def test_an_in_process_local_cluster_gives_the_same_results(plain, tmp_path):
+    spec = parse_campaign_spec(SPEC, "small.toml")
+    with dask_executor(workers=2, processes=False) as executor:
+        res = run_campaign(spec, tmp_path / "dask", executor=executor, chunk_size=2)
+    pd.testing.assert_frame_equal(res.results, plain.results)
+
+
+def test_an_unreachable_scheduler_is_a_one_line_error():
+    with pytest.raises(ShaketableError, match="--scheduler tcp://127.0.0.1:9: cannot reach the Dask scheduler"):
+        with dask_executor("tcp://127.0.0.1:9", timeout_s=1.0):
+            pass
+
+
+def _dask(*args) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "dask", *args], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+
+
+def test_a_dask_scheduler_and_two_worker_processes_on_localhost(plain, tmp_path):
+    from distributed import Client
+
+    info = tmp_path / "scheduler.json"
+    procs = [_dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", str(info))]
+    try:
+        deadline = time.monotonic() + 60
+        while not info.is_file() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        address = json.loads(info.read_text())["address"]
+        procs += [_dask("worker", address, "--nthreads", "1", "--no-dashboard", "--name", f"w{k}") for k in (1, 2)]
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=120)
+        spec_file = tmp_path / "small.toml"
+        spec_file.write_text(SPEC)
+        run = CliRunner().invoke(main, ["campaign", str(spec_file), "--out", str(tmp_path / "out"), "--scheduler",
+                                        address, "--json"])
+        assert run.exit_code == 0, run.output
+        summary = json.loads(run.stdout)
+        assert summary["ran"] == 6 and summary["status"] == {"ok": 6}
+        pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "out" / "results.parquet"), plain.results)
+    finally:
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            p.wait(timeout=30)
