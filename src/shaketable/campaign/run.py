@@ -22,6 +22,7 @@ import hashlib
 import json
 import math
 import os
+import time
 from collections.abc import Callable
 from concurrent.futures import Executor
 from dataclasses import dataclass
@@ -125,6 +126,8 @@ class CampaignResult:
         Runs made by this call, and runs found done (``resume``).
     designs : int
         Designs made by this call.
+    stages_s : dict of str to float
+        Wall time of this call's stages, s: ``designs``, ``runs`` (0 when nothing was to do).
     """
 
     results: object
@@ -134,6 +137,7 @@ class CampaignResult:
     ran: int
     reused: int
     designs: int
+    stages_s: dict
 
 
 def run_campaign(spec: CampaignSpec, out_dir: str | Path, *, executor: Executor | None = None,
@@ -169,25 +173,28 @@ def run_campaign(spec: CampaignSpec, out_dir: str | Path, *, executor: Executor 
     done = store.done_ids() if resume else set()
     todo = [r for r in the_plan.runs if r.run_id not in done]
     needed = sorted({r.design_key for r in todo})
+    stages = {"designs": 0.0, "runs": 0.0}
     if todo:
         if executor is None:
             with process_executor(workers) as pool:
-                made = _execute(spec, base, motions, the_plan, todo, needed, store, pool, workers, chunk_size, progress)
+                stages = _execute(spec, base, motions, the_plan, todo, needed, store, pool, workers, chunk_size,
+                                  progress)
         else:
-            made = _execute(spec, base, motions, the_plan, todo, needed, store, executor, workers, chunk_size,
-                            progress)
-    else:
-        made = 0
+            stages = _execute(spec, base, motions, the_plan, todo, needed, store, executor, workers, chunk_size,
+                              progress)
     results, timing = store.collect([r.run_id for r in the_plan.runs])
     tables = robustness_tables(results, list(spec.criteria), list(spec.metrics))
     files = store.write_results(results, timing, tables)
-    return CampaignResult(results, timing, tables, files, len(todo), len(the_plan.runs) - len(todo), made)
+    return CampaignResult(results, timing, tables, files, len(todo), len(the_plan.runs) - len(todo), len(needed),
+                          stages)
 
 
 def _execute(spec, base, motions, the_plan: Plan, todo: list[RunTask], needed: list[str], store: Store,
-             executor: Executor, workers: int | None, chunk_size: int | None, progress) -> int:
-    """Stage 1, the designs; stage 2, the runs in chunks, each saved as it completes. Returns the designs made."""
+             executor: Executor, workers: int | None, chunk_size: int | None, progress) -> dict:
+    """Stage 1, the designs; stage 2, the runs in chunks, each saved as it completes. Returns the stages' wall times."""
+    start = time.perf_counter()
     made = run_all(design, [the_plan.designs[k] for k in needed], executor=executor)
+    designed = time.perf_counter()
     designs = dict(zip(needed, made))
     refs = references(spec, motions)
     size = chunk_size or max(1, min(50, math.ceil(len(todo) / (4 * (workers or _workers(executor))))))
@@ -208,7 +215,7 @@ def _execute(spec, base, motions, the_plan: Plan, todo: list[RunTask], needed: l
             progress(count[0], len(todo))
 
     run_all(run_chunk, items, executor=executor, on_result=save)
-    return len(needed)
+    return {"designs": designed - start, "runs": time.perf_counter() - designed}
 
 
 def _workers(executor: Executor) -> int:
