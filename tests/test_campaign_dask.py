@@ -7,6 +7,8 @@ import json
 import subprocess
 import sys
 import time
+import types
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -44,9 +46,24 @@ def _dask(*args) -> subprocess.Popen:
                             stderr=subprocess.DEVNULL)
 
 
-def test_a_dask_scheduler_and_two_worker_processes_on_localhost(plain, tmp_path):
+def _fake_report(calls: list):
+    """A stand-in for shaketable.htmlreport that records what the command hands it (the interface of issue 15)."""
+    module = types.ModuleType("shaketable.htmlreport")
+
+    def write_campaign_report(path, runs, tables, *, title, criteria, spectra=None):
+        calls.append({"path": path, "runs": runs, "tables": tables, "title": title, "criteria": criteria,
+                      "spectra": spectra})
+        Path(path).write_text("<html></html>")
+
+    module.write_campaign_report = write_campaign_report
+    return module
+
+
+def test_a_dask_scheduler_and_two_worker_processes_on_localhost(plain, tmp_path, monkeypatch):
     from distributed import Client
 
+    calls: list = []
+    monkeypatch.setitem(sys.modules, "shaketable.htmlreport", _fake_report(calls))
     info = tmp_path / "scheduler.json"
     procs = [_dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", str(info))]
     try:
@@ -65,6 +82,15 @@ def test_a_dask_scheduler_and_two_worker_processes_on_localhost(plain, tmp_path)
         summary = json.loads(run.stdout)
         assert summary["ran"] == 6 and summary["status"] == {"ok": 6}
         pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "out" / "results.parquet"), plain.results)
+        (call,) = calls
+        assert call["path"] == tmp_path / "out" / "report.html" and str(call["path"]) in summary["files"]
+        runs = call["runs"]
+        assert {"run_id", "controller", "g_level", "record", "bench", "status", "nrmse"} <= set(runs.columns)
+        assert runs["g_level"].dtype == float and runs["run_id"].map(type).eq(str).all()
+        assert set(call["tables"]) == {"probability", "worst_case", "sensitivity", "instabilities"}
+        assert {"controller", "g_level", "metric", "parameter", "spearman"} <= set(call["tables"]["sensitivity"])
+        assert call["criteria"] == [{"metric": "nrmse", "op": "<=", "threshold": 0.75, "label": "nrmse <= 0.75"}]
+        assert [set(s) for s in call["spectra"]] == [{"label", "period_s", "target", "achieved"}] * 2
     finally:
         for p in procs:
             p.terminate()

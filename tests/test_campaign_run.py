@@ -155,3 +155,16 @@ def test_designs_are_made_once_per_distinct_design_model(tmp_path):
                         'dist = "list"\nvalues = [80000, 100000]\nunit = "psi"\ndesign = true')
     res = _run(tmp_path, "designs", text)
     assert res.designs == 2 and res.results["param.actuator.bulk_modulus"].nunique() == 2
+
+
+def test_report_spectra_replay_the_worst_and_median_runs(reference_run, tmp_path):
+    res = _run(tmp_path, "spectra", chunk_size=3, spectra=True)
+    assert [s["label"].split(": ")[1].split()[0] for s in res.spectra] == ["worst", "median"]
+    rows = res.results.set_index("run_id")
+    worst, median = (rows.loc[s["run_id"], "nrmse"] for s in res.spectra)
+    assert worst == rows["nrmse"].max() and rows["nrmse"].min() <= median <= worst  # the criterion is nrmse <= 0.75
+    for s in res.spectra:
+        assert s["period_s"].shape == s["target"].shape == s["achieved"].shape and np.all(s["target"] > 0)
+        within = np.mean(np.abs(s["achieved"] / s["target"] - 1.0) <= 0.1)
+        assert within == rows.loc[s["run_id"], "psa_within_10pct"]  # the run played again is the run scored
+    pd.testing.assert_frame_equal(res.results, reference_run.results)

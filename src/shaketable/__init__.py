@@ -15,7 +15,8 @@ reference → controller ↔ plant → metrics → tables/figures):
 - the closed loop: :func:`simulate` (compiled), :func:`simulate_ode` (solve_ivp), :class:`Sensors`;
 - the simulated machine: :class:`Bench`, :data:`BENCHES` (ideal, realistic), :func:`bench_preset`;
 - metrics: :func:`index_eq17`, :func:`run_metrics`, :func:`acceleration_scores`;
-- the paper's study: :func:`run_paper_study`, :func:`write_study`.
+- the paper's study: :func:`run_paper_study`, :func:`write_study`;
+- campaigns (Monte Carlo, sweeps): :func:`load_campaign_spec`, :func:`run_campaign`, :func:`robustness_tables`.
 
 Importing the package is cheap: each name is loaded from its module when
 first used (numba, python-control and matplotlib only then).
@@ -61,6 +62,7 @@ _API = {
     **dict.fromkeys(("angular_velocity", "centrifugal_acceleration", "scale_factor"), "similitude"),
     **dict.fromkeys(("SimulationResult", "simulate", "simulate_ode"), "simulate"),
     **dict.fromkeys(("StudyResult", "StudySettings", "load_motions", "run_paper_study"), "study"),
+    **dict.fromkeys(("CampaignSpec", "load_campaign_spec", "robustness_tables", "run_campaign"), "campaign"),
 }
 
 __all__ = sorted(_API)

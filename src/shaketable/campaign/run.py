@@ -36,6 +36,7 @@ from .executors import process_executor, share
 from .robustness import robustness_tables
 from .sampling import draw, noise_seed
 from .spec import CampaignSpec, RecordSource, SpecError
+from .spectra import report_spectra
 from .store import Store
 from .worker import DesignTask, RunTask, Shared, design, design_params, run_chunk
 
@@ -128,6 +129,8 @@ class CampaignResult:
         Designs made by this call.
     stages_s : dict of str to float
         Wall time of this call's stages, s: ``designs``, ``runs`` (0 when nothing was to do).
+    spectra : list of dict
+        :func:`.spectra.report_spectra` (empty unless asked for).
     """
 
     results: object
@@ -138,11 +141,12 @@ class CampaignResult:
     reused: int
     designs: int
     stages_s: dict
+    spectra: list
 
 
 def run_campaign(spec: CampaignSpec, out_dir: str | Path, *, executor: Executor | None = None,
                  workers: int | None = None, resume: bool = False, chunk_size: int | None = None,
-                 progress: Callable[[int, int], None] | None = None) -> CampaignResult:
+                 progress: Callable[[int, int], None] | None = None, spectra: bool = False) -> CampaignResult:
     """Run a campaign into ``out_dir`` (module docstring).
 
     Parameters
@@ -163,6 +167,9 @@ def run_campaign(spec: CampaignSpec, out_dir: str | Path, *, executor: Executor 
         Runs per chunk (default: about four chunks per worker, at most 50 runs).
     progress : callable, optional
         ``progress(done, total)`` in runs, as chunks complete.
+    spectra : bool
+        Also play each controller's worst and median run again here for their PSA
+        (:func:`.spectra.report_spectra`, the report's figures).
     """
     store = Store(Path(out_dir))
     if store.has_runs() and not resume:
@@ -173,30 +180,37 @@ def run_campaign(spec: CampaignSpec, out_dir: str | Path, *, executor: Executor 
     done = store.done_ids() if resume else set()
     todo = [r for r in the_plan.runs if r.run_id not in done]
     needed = sorted({r.design_key for r in todo})
-    stages = {"designs": 0.0, "runs": 0.0}
+    stages, designs = {"designs": 0.0, "runs": 0.0}, {}
+    refs = references(spec, motions)
     if todo:
         if executor is None:
             with process_executor(workers) as pool:
-                stages = _execute(spec, base, motions, the_plan, todo, needed, store, pool, workers, chunk_size,
-                                  progress)
+                stages, designs = _execute(spec, base, refs, the_plan, todo, needed, store, pool, workers,
+                                           chunk_size, progress)
         else:
-            stages = _execute(spec, base, motions, the_plan, todo, needed, store, executor, workers, chunk_size,
-                              progress)
+            stages, designs = _execute(spec, base, refs, the_plan, todo, needed, store, executor, workers,
+                                       chunk_size, progress)
     results, timing = store.collect([r.run_id for r in the_plan.runs])
     tables = robustness_tables(results, list(spec.criteria), list(spec.metrics))
     files = store.write_results(results, timing, tables)
+    curves = []
+    if spectra:
+        shared = Shared(spec, base, refs, designs)
+        curves = report_spectra(shared, {r.run_id: r for r in the_plan.runs}, the_plan.designs, results)
     return CampaignResult(results, timing, tables, files, len(todo), len(the_plan.runs) - len(todo), len(needed),
-                          stages)
+                          stages, curves)
 
 
-def _execute(spec, base, motions, the_plan: Plan, todo: list[RunTask], needed: list[str], store: Store,
-             executor: Executor, workers: int | None, chunk_size: int | None, progress) -> dict:
-    """Stage 1, the designs; stage 2, the runs in chunks, each saved as it completes. Returns the stages' wall times."""
+def _execute(spec, base, refs, the_plan: Plan, todo: list[RunTask], needed: list[str], store: Store,
+             executor: Executor, workers: int | None, chunk_size: int | None, progress) -> tuple[dict, dict]:
+    """Stage 1, the designs; stage 2, the runs in chunks, each saved as it completes.
+
+    Returns the stages' wall times and the designs by key.
+    """
     start = time.perf_counter()
     made = run_all(design, [the_plan.designs[k] for k in needed], executor=executor)
     designed = time.perf_counter()
     designs = dict(zip(needed, made))
-    refs = references(spec, motions)
     size = chunk_size or max(1, min(50, math.ceil(len(todo) / (4 * (workers or _workers(executor))))))
     chunks = [todo[i:i + size] for i in range(0, len(todo), size)]
     whole = Shared(spec, base, refs, designs)
@@ -215,7 +229,7 @@ def _execute(spec, base, motions, the_plan: Plan, todo: list[RunTask], needed: l
             progress(count[0], len(todo))
 
     run_all(run_chunk, items, executor=executor, on_result=save)
-    return {"designs": designed - start, "runs": time.perf_counter() - designed}
+    return {"designs": designed - start, "runs": time.perf_counter() - designed}, designs
 
 
 def _workers(executor: Executor) -> int:

@@ -157,12 +157,17 @@ class _Diverged(Exception):
     """A closed loop whose state became non-finite."""
 
 
-def _play(shared: Shared, task: RunTask, values: dict[str, float], controller):
+def replay(shared: Shared, task: RunTask, controller):
+    """Play a run again (it gives the same histories): ``(reference, plant, simulation results)``, the last
+    result the one scored."""
+    return _simulate(shared, task, dict(task.values), controller)
+
+
+def _simulate(shared: Shared, task: RunTask, values: dict[str, float], controller):
     from ..bench import bench_preset
     from ..controllers import Dither, friction_dither
     from ..identification import identify_for_reference
     from ..iteration import FeedforwardDrive, IterativeDrive, iterate
-    from ..metrics import control_effort
     from ..simulate import simulate
 
     spec = shared.spec
@@ -197,6 +202,15 @@ def _play(shared: Shared, task: RunTask, values: dict[str, float], controller):
         if "diverged" in str(exc):
             raise _Diverged(str(exc)) from None
         raise
+    return ref, plant, results
+
+
+def _play(shared: Shared, task: RunTask, values: dict[str, float], controller):
+    from ..metrics import control_effort
+
+    ref, plant, results = _simulate(shared, task, values, controller)
+    dt = ref.sample_time_s
+    spec = shared.spec
     res = results[-1]
     start = time.perf_counter()
     metrics = {**res.metrics(ref.band_hz, desired_m=ref.displacement_m,

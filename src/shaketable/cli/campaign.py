@@ -38,12 +38,18 @@ def command(spec, scheduler, workers, resume, samples, no_progress, out_dir, as_
     campaign = load_campaign_spec(spec)
     if samples is not None:
         campaign = campaign.with_samples(samples)
+    writer = report_writer()
     with claim_folder(out_dir):
         with dask_executor(scheduler, workers) as executor, \
                 progress_bar(f"campaign {campaign.name}", "run", disable=no_progress) as progress:
             result = run_campaign(campaign, out_dir, executor=executor, workers=workers, resume=resume,
-                                  progress=progress)
-        report = write_report(out_dir / "report.html", campaign, result)
+                                  progress=progress, spectra=writer is not None)
+        report = None
+        if writer is not None:
+            report = out_dir / "report.html"
+            writer(report, result.results, result.tables, title=f"Campaign {campaign.name}",
+                   criteria=list(campaign.criteria),
+                   spectra=[{k: s[k] for k in ("label", "period_s", "target", "achieved")} for s in result.spectra])
     files = [*result.files, *([report] if report else [])]
     summary = {"name": campaign.name, "runs": len(result.results), "ran": result.ran, "reused": result.reused,
                "designs": result.designs, "status": result.results["status"].value_counts().to_dict(),
@@ -62,13 +68,11 @@ def command(spec, scheduler, workers, resume, samples, no_progress, out_dir, as_
         click.echo(str(f))
 
 
-def write_report(path: Path, campaign, result) -> Path | None:
-    """The campaign's HTML report (:mod:`shaketable.htmlreport`), or a note when this version has none."""
+def report_writer():
+    """:func:`shaketable.htmlreport.write_campaign_report`, or None with a note when this version has no HTML report."""
     try:
         from ..htmlreport import write_campaign_report
     except ImportError:
         click.echo("shaketable: note: no HTML report: shaketable.htmlreport is not in this version", err=True)
         return None
-    write_campaign_report(path, result.results, result.tables, title=f"Campaign {campaign.name}",
-                          criteria=list(campaign.criteria))
-    return path
+    return write_campaign_report
