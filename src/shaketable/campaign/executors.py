@@ -60,8 +60,9 @@ def dask_executor(scheduler: str | None = None, workers: int | None = None, proc
                 raise ShaketableError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})") from None
         else:
             cluster = stack.enter_context(LocalCluster(
+                # ":0": any free port for the scheduler's HTTP server (it starts even without a dashboard)
                 n_workers=default_workers(workers), threads_per_worker=1, processes=processes,
-                dashboard_address=None, silence_logs=logging.ERROR, **({"env": THREAD_ENV} if processes else {})))
+                dashboard_address=":0", silence_logs=logging.ERROR, **({"env": THREAD_ENV} if processes else {})))
             client = stack.enter_context(Client(cluster))
         client.run(prepare_worker)
         yield client.get_executor()
