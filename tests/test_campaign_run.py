@@ -168,3 +168,21 @@ def test_report_spectra_replay_the_worst_and_median_runs(reference_run, tmp_path
         within = np.mean(np.abs(s["achieved"] / s["target"] - 1.0) <= 0.1)
         assert within == rows.loc[s["run_id"], "psa_within_10pct"]  # the run played again is the run scored
     pd.testing.assert_frame_equal(res.results, reference_run.results)
+
+
+def test_a_design_model_made_impossible_by_its_draw_fails_its_runs_only(tmp_path):
+    text = SPEC.replace('[parameters."sensors.displacement_m"]\ndist = "uniform"\nlow = 0\nhigh = 5\nunit = "mm"', """
+[parameters."table.table_mass"]
+dist = "normal"
+mean = 2
+std = 5
+unit = "kg"
+design = true
+""")
+    res = _run(tmp_path, "design", text)
+    rows = res.results
+    bad = rows["param.table.table_mass"] < 0.1
+    assert bad.any() and (~bad).any()
+    assert set(rows.loc[bad, "status"]) == {"error"} and set(rows.loc[~bad, "status"]) == {"ok"}
+    assert all(m.startswith("design model of gpc-rst at 20 g:") and "table.table_mass" in m
+               for m in rows.loc[bad, "message"])

@@ -1,12 +1,12 @@
 """Campaigns: robustness Monte Carlo and sweeps of closed-loop runs, on a process pool or Dask, resumable.
 
-A TOML spec (:mod:`.spec`) says which parameters vary and how
-(:mod:`.sampling`), on which records, g-levels, controllers, benches and
-drive methods; :func:`run_campaign` (:mod:`.run`) designs each controller
+A TOML spec (:mod:`shaketable.campaign.spec`) says which parameters vary and how
+(:mod:`shaketable.campaign.sampling`), on which records, g-levels, controllers, benches and
+drive methods; :func:`run_campaign` (:mod:`shaketable.campaign.run`) designs each controller
 once, plays the runs in chunks on any :class:`concurrent.futures.Executor`
-(:mod:`.executors`: a local process pool, a Dask cluster) through
-:mod:`.worker`, saves them as they come (:mod:`.store`: Parquet, CSV, NPZ
-histories, resume) and sums them up (:mod:`.robustness`: probability of
+(:mod:`shaketable.campaign.executors`: a local process pool, a Dask cluster) through
+:mod:`shaketable.campaign.worker`, saves them as they come (:mod:`shaketable.campaign.store`: Parquet, CSV, NPZ
+histories, resume) and sums them up (:mod:`shaketable.campaign.robustness`: probability of
 meeting each criterion, worst case, rank sensitivity, instabilities).
 """
 

@@ -4,7 +4,7 @@
 scheduler (``tcp://host:port``; e.g. a cluster of dask-jobqueue on SLURM or
 PBS), or on a :class:`~distributed.LocalCluster` of one-threaded worker
 processes. Either way every worker is prepared (one BLAS thread, the compiled
-loop loaded: :func:`.worker.prepare_worker`) and the campaign gets the
+loop loaded: :func:`shaketable.campaign.worker.prepare_worker`) and the campaign gets the
 client's :class:`concurrent.futures.Executor`. :func:`process_executor` is
 the same without Dask. :func:`share` places the data every chunk reads on
 the workers once (Dask's scatter) instead of sending it with every chunk.

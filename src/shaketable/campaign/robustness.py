@@ -1,7 +1,7 @@
 """What a campaign says of each controller: how often it meets each criterion, its worst case, what matters.
 
 All tables are per group of runs sharing controller, g-level and bench
-(:data:`GROUP`), from the one-row-per-run results (:mod:`.store`):
+(:data:`GROUP`), from the one-row-per-run results (:mod:`shaketable.campaign.store`):
 
 ``probability``
     For each acceptance criterion, the share of the group's runs meeting it.

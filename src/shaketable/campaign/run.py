@@ -9,9 +9,9 @@ made and a changed spec does not reuse runs it no longer describes.
 :class:`concurrent.futures.Executor` (:func:`shaketable.study.runner.run_all`):
 first every distinct design (controller × settings × g-level × the values
 marked ``design = true``) once, then the runs in chunks, each chunk saved as
-it completes (:mod:`.store`). Records are read and processed once, here, and
+it completes (:mod:`shaketable.campaign.store`). Records are read and processed once, here, and
 their references prepared once per g-level; the chunks share them
-(:func:`.executors.share`). A run's result depends on its inputs only, not
+(:func:`shaketable.campaign.executors.share`). A run's result depends on its inputs only, not
 on the workers or the chunking.
 """
 
@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..bench import bench_preset
+from ..errors import ShaketableError
 from ..motion import ProcessedMotion, load_record, paper_record, prepare_reference, process, synthetic_record
 from ..params import ShakerParameters, load_parameters, parameters_as_dict
 from ..study.runner import run_all
@@ -103,12 +104,21 @@ def plan(spec: CampaignSpec, base: ShakerParameters, motions: dict[str, Processe
                         known = {k: v for k, v in values.items() if k in common["design_keys"]}
                         key = _digest([name, repr(settings), g, known, common["base"], common["ranges"]])
                         if key not in designs:
-                            designs[key] = DesignTask(key, name, settings, design_params(values, spec, base, g))
+                            designs[key] = _design_task(key, name, settings, values, spec, base, g)
                         inputs = [common, record_ids[label], label, g, name, repr(settings),
                                   bench_preset(bench).as_dict(), values, seed]
                         runs.append(RunTask(_digest(inputs), i, label, g, name, bench, key,
                                             tuple(values.items()), seed))
     return Plan(designs, runs)
+
+
+def _design_task(key: str, name: str, settings, values: dict, spec: CampaignSpec, base: ShakerParameters,
+                 g: float) -> DesignTask:
+    """The design of a run; a design model its drawn values make impossible is the runs' error, not the campaign's."""
+    try:
+        return DesignTask(key, name, settings, design_params(values, spec, base, g))
+    except ShaketableError as exc:
+        return DesignTask(key, name, settings, None, f"design model of {name} at {g:g} g: {exc}")
 
 
 @dataclass(frozen=True)
@@ -118,9 +128,9 @@ class CampaignResult:
     Attributes
     ----------
     results, timing : pandas.DataFrame
-        :mod:`.store`'s ``results`` and ``timing``.
+        :mod:`shaketable.campaign.store`'s ``results`` and ``timing``.
     tables : dict of str to DataFrame
-        :func:`.robustness.robustness_tables`.
+        :func:`shaketable.campaign.robustness.robustness_tables`.
     files : list of Path
         Written in the campaign folder.
     ran, reused : int
@@ -130,7 +140,7 @@ class CampaignResult:
     stages_s : dict of str to float
         Wall time of this call's stages, s: ``designs``, ``runs`` (0 when nothing was to do).
     spectra : list of dict
-        :func:`.spectra.report_spectra` (empty unless asked for).
+        :func:`shaketable.campaign.spectra.report_spectra` (empty unless asked for).
     """
 
     results: object
@@ -152,9 +162,9 @@ def run_campaign(spec: CampaignSpec, out_dir: str | Path, *, executor: Executor 
     Parameters
     ----------
     spec : CampaignSpec
-        From :func:`.spec.load_campaign_spec`.
+        From :func:`shaketable.campaign.spec.load_campaign_spec`.
     out_dir : path
-        The campaign folder (:mod:`.store`); the caller holds its lock (:func:`shaketable.output.claim_folder`).
+        The campaign folder (:mod:`shaketable.campaign.store`); the caller holds its lock (:func:`shaketable.output.claim_folder`).
     executor : Executor, optional
         Where the designs and runs go (a Dask client's ``get_executor()``,
         ...); default a pool of ``workers`` prepared processes.
@@ -169,7 +179,7 @@ def run_campaign(spec: CampaignSpec, out_dir: str | Path, *, executor: Executor 
         ``progress(done, total)`` in runs, as chunks complete.
     spectra : bool
         Also play each controller's worst and median run again here for their PSA
-        (:func:`.spectra.report_spectra`, the report's figures).
+        (:func:`shaketable.campaign.spectra.report_spectra`, the report's figures).
     """
     store = Store(Path(out_dir))
     if store.has_runs() and not resume:

@@ -8,7 +8,7 @@ were). The sensor-noise seed of draw ``i`` is spawned the same way
 (``spawn_key=(i, 0)``). Every controller, g-level, record and bench meets
 the same draw ``i``: the campaign compares them on common random numbers.
 
-Distributions (numbers in SI, :class:`~.spec.Distribution`): ``fixed``
+Distributions (numbers in SI, :class:`~shaketable.campaign.spec.Distribution`): ``fixed``
 value; ``list``: one of the values, equally likely; ``uniform(low, high)``;
 ``normal(mean, std)``; ``lognormal(median, sigma)``: ``median · exp(sigma Z)``.
 """

@@ -1,7 +1,7 @@
 """The spectra a campaign's report shows: PSA target against achieved for each controller's worst and median run.
 
 A run's result depends on its inputs only, so these runs are played again
-here (:func:`.worker.replay`) rather than keeping every run's histories. The
+here (:func:`shaketable.campaign.worker.replay`) rather than keeping every run's histories. The
 runs are picked among each controller's finished runs by the first
 criterion's metric: the worst (lowest for ``>=``, highest for ``<=``) and
 the one nearest the median.

@@ -14,7 +14,7 @@ Layout of ``DIR``:
 ``timing.parquet``
     Wall times per run, s: the compiled loop, the scoring, the whole run (they differ from run to run).
 ``tables/<name>.csv``
-    The robustness tables (:mod:`.robustness`).
+    The robustness tables (:mod:`shaketable.campaign.robustness`).
 """
 
 from __future__ import annotations

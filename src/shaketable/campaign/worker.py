@@ -36,12 +36,13 @@ RUNAWAY_HALF_STROKES = 2.0
 
 @dataclass(frozen=True)
 class DesignTask:
-    """One controller design: ``key`` names it for the runs that use it."""
+    """One controller design: ``key`` names it for the runs that use it; ``error`` why its model cannot be made."""
 
     key: str
     controller: str
     settings: Any
-    params: ShakerParameters
+    params: ShakerParameters | None
+    error: str = ""
 
 
 @dataclass(frozen=True)
@@ -107,6 +108,8 @@ def design(task: DesignTask):
     """A controller design, or the one-line reason it cannot be made (a string)."""
     from ..controllers.registry import controller_type
 
+    if task.error:
+        return task.error
     _prepare()
     try:
         return controller_type(task.controller).design(task.params, task.settings)
