@@ -126,6 +126,7 @@ def _edit(old: str, new: str) -> str:
     (_edit("samples = 7", "samples = 0"), r"campaign\.samples: must be a whole number >= 1"),
     (_edit("samples = 7", "samples = 2.5"), r"campaign\.samples: must be a whole number"),
     (_edit("g_levels = [10, 20]", "g_levels = [0.5]"), r"campaign\.g_levels: 0\.5 must be 0"),
+    (_edit("g_levels = [10, 20]", "g_levels = [10, 10.0]"), r"campaign\.g_levels: 10\.0 is given twice"),
     (_edit('benches = ["ideal", "realistic"]', 'benches = ["real"]'), r"campaign\.benches: 'real' is not one of"),
     (_edit('drive = "iteration"', 'drive = "iterate"'), r"campaign\.drive: 'iterate' is not one of none"),
     (_edit("dither = 4.0", "dither = -1"), r"campaign\.dither: a current in mA must be >= 0"),

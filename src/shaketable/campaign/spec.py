@@ -224,6 +224,10 @@ def parse_campaign_spec(text: str, origin: str = "<string>", base: Path = Path("
         if not (g == 0.0 or g >= 1.0):
             raise SpecError(f"{origin}: campaign.g_levels: {g:g} must be 0 (not spinning) or at least 1")
     benches = tuple(_choice(b, BENCHES, "campaign.benches", origin) for b in _list(camp, "benches", origin, ["ideal"]))
+    for key, values in (("g_levels", g_levels), ("benches", benches)):
+        if len(set(values)) != len(values):
+            raise SpecError(f"{origin}: campaign.{key}: {next(v for v in values if values.count(v) > 1)!r} is given "
+                            "twice")
     params_file = camp.get("parameters_file")
     if params_file is not None and not isinstance(params_file, str):
         raise SpecError(f"{origin}: campaign.parameters_file: must be a path (a string)")
