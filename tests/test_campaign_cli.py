@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import json
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pandas as pd
 from click.testing import CliRunner
 
+from shaketable.campaign.store import Store
 from shaketable.cli import main
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "robustness.toml"
@@ -44,3 +49,30 @@ def test_a_bad_spec_is_one_line_on_stderr(tmp_path):
     run = CliRunner().invoke(main, ["campaign", str(spec), "--out", str(tmp_path / "out")])
     assert run.exit_code == 1
     assert run.stderr == f"shaketable: error: {spec}: campaign.samples: must be a whole number >= 1, got -1\n"
+
+
+def test_interrupted_half_way_then_resumed_finishes_only_the_rest_with_the_same_results(tmp_path):
+    from test_campaign_run import SPEC, _run
+
+    text = SPEC.replace("samples = 6", "samples = 16")
+    spec = tmp_path / "small.toml"
+    spec.write_text(text)
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "shaketable", "campaign", str(spec), "--out", str(out), "--workers", "1"]
+    first = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300
+    store = Store(out)
+    while not store.chunk_files() and first.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert first.poll() is None, first.communicate()
+    first.send_signal(signal.SIGINT)  # Ctrl-C, half way
+    first.communicate(timeout=120)
+    done = len(store.finished())
+    assert first.returncode != 0 and 1 <= done < 16 and not (out / "results.parquet").exists()
+
+    resumed = subprocess.run([*command, "--resume", "--json"], capture_output=True, text=True, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr
+    summary = json.loads(resumed.stdout)
+    assert (summary["runs"], summary["ran"], summary["reused"]) == (16, 16 - done, done)
+    whole = _run(tmp_path, "whole", text, workers=2)
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"), whole.results)

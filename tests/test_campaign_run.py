@@ -10,6 +10,7 @@ import pytest
 
 from shaketable.campaign import SpecError, parse_campaign_spec, run_campaign
 from shaketable.campaign.sampling import draw
+from shaketable.campaign.store import Store
 
 SPEC = """
 [campaign]
@@ -103,7 +104,7 @@ def test_resume_after_an_interruption_does_only_the_missing_runs_and_gives_the_s
 
     with pytest.raises(Interrupted):
         _run(tmp_path, "cut", chunk_size=2, progress=stop)
-    saved = len(list((tmp_path / "cut" / "runs").glob("*.parquet")))
+    saved = len(Store(tmp_path / "cut").chunk_files())
     assert 1 <= saved < 3 and not (tmp_path / "cut" / "results.parquet").exists()
     with pytest.raises(SpecError, match="holds runs of a campaign already; pass --resume"):
         _run(tmp_path, "cut")

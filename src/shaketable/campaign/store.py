@@ -40,9 +40,13 @@ class Store:
         self.runs = self.folder / "runs"
         self.histories = self.folder / "histories"
 
+    def chunk_files(self) -> list[Path]:
+        """The saved chunks (not the temporary file of one being written, nor one left by a killed run)."""
+        return sorted(p for p in self.runs.glob("*.parquet") if not p.name.startswith(".")) if self.runs.is_dir() else []
+
     def has_runs(self) -> bool:
         """Whether the folder already holds finished runs."""
-        return self.runs.is_dir() and any(self.runs.glob("*.parquet"))
+        return bool(self.chunk_files())
 
     def write_chunk(self, outputs: list[dict]) -> None:
         """Save a finished chunk: its histories, then its rows (atomically, each file whole or absent)."""
@@ -60,7 +64,7 @@ class Store:
         """Every saved row (a DataFrame, timings included; empty when none)."""
         import pandas as pd
 
-        frames = [pd.read_parquet(p) for p in sorted(self.runs.glob("*.parquet"))] if self.runs.is_dir() else []
+        frames = [pd.read_parquet(p) for p in self.chunk_files()]
         if not frames:
             return pd.DataFrame(columns=["run_id"])
         return pd.concat(frames, ignore_index=True).drop_duplicates("run_id", keep="last")
