@@ -1,4 +1,4 @@
-"""Campaign draws: each distribution's moments and law against scipy.stats, and draws that depend on their index only."""
+"""Campaign draws: each distribution's moments and law against scipy.stats; a draw depends on its index only."""
 
 from __future__ import annotations
 

@@ -164,7 +164,8 @@ def run_campaign(spec: CampaignSpec, out_dir: str | Path, *, executor: Executor 
     spec : CampaignSpec
         From :func:`shaketable.campaign.spec.load_campaign_spec`.
     out_dir : path
-        The campaign folder (:mod:`shaketable.campaign.store`); the caller holds its lock (:func:`shaketable.output.claim_folder`).
+        The campaign folder (:mod:`shaketable.campaign.store`); the caller holds its lock
+        (:func:`shaketable.output.claim_folder`).
     executor : Executor, optional
         Where the designs and runs go (a Dask client's ``get_executor()``,
         ...); default a pool of ``workers`` prepared processes.

@@ -261,7 +261,8 @@ def parse_campaign_spec(text: str, origin: str = "<string>", base: Path = Path("
         drive=_choice(camp.get("drive", "none"), DRIVES, "campaign.drive", origin),
         iterations=_count(camp.get("iterations", 3), "campaign.iterations", origin, 1),
         dither=dither, friction=friction, metrics=metrics,
-        histories=tuple(_choice(h, HISTORIES, "campaign.histories", origin) for h in _list(camp, "histories", origin, [])),
+        histories=tuple(_choice(h, HISTORIES, "campaign.histories", origin)
+                        for h in _list(camp, "histories", origin, [])),
         criteria=criteria,
     )
     return spec

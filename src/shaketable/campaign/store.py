@@ -42,7 +42,9 @@ class Store:
 
     def chunk_files(self) -> list[Path]:
         """The saved chunks (not the temporary file of one being written, nor one left by a killed run)."""
-        return sorted(p for p in self.runs.glob("*.parquet") if not p.name.startswith(".")) if self.runs.is_dir() else []
+        if not self.runs.is_dir():
+            return []
+        return sorted(p for p in self.runs.glob("*.parquet") if not p.name.startswith("."))
 
     def has_runs(self) -> bool:
         """Whether the folder already holds finished runs."""
