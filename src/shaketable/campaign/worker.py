@@ -261,16 +261,14 @@ def _prepare() -> None:
 
 def warm() -> None:
     """Compile (or load from numba's cache) the rigid closed loop with a short run."""
-    from ..controllers.interop import from_control  # noqa: F401  (loads python-control once)
-    from ..plants import build_plant
-    from ..params import default_parameters
-    from ..simulate import simulate
     import control
 
-    params = default_parameters()
-    plant = build_plant(params, "rigid")
-    gain = control.ss([], [], [], [[0.5]], dt=1e-3)
-    simulate(plant, gain, np.zeros(20), sample_time_s=1e-3)
+    from ..params import default_parameters
+    from ..plants import build_plant
+    from ..simulate import simulate
+
+    gain = control.ss([], [], [], [[0.5]], dt=1e-3)  # a proportional loop, 0.5 A/m
+    simulate(build_plant(default_parameters(), "rigid"), gain, np.zeros(20), sample_time_s=1e-3)
 
 
 def prepare_worker() -> None:
