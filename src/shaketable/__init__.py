@@ -17,6 +17,7 @@ reference → controller ↔ plant → metrics → tables/figures):
 - metrics: :func:`index_eq17`, :func:`run_metrics`, :func:`acceleration_scores`, :func:`prepare_target`
   (the reference's side once, for many runs);
 - the paper's study: :func:`run_paper_study`, :func:`write_study`;
+- campaigns (Monte Carlo, sweeps): :func:`load_campaign_spec`, :func:`run_campaign`, :func:`robustness_tables`;
 - HTML reports: :func:`write_paper_report`, :func:`write_campaign_report`.
 
 Importing the package is cheap: each name is loaded from its module when
@@ -65,6 +66,7 @@ _API = {
     **dict.fromkeys(("angular_velocity", "centrifugal_acceleration", "scale_factor"), "similitude"),
     **dict.fromkeys(("SimulationResult", "simulate", "simulate_ode"), "simulate"),
     **dict.fromkeys(("StudyResult", "StudySettings", "load_motions", "run_paper_study"), "study"),
+    **dict.fromkeys(("CampaignSpec", "load_campaign_spec", "robustness_tables", "run_campaign"), "campaign"),
 }
 
 __all__ = sorted(_API)
