@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import os
+import socket
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -23,11 +26,28 @@ def test_an_interrupted_write_leaves_the_old_file_and_no_partial_one(tmp_path):
 
 def test_a_folder_in_use_is_refused_and_freed_afterwards(tmp_path):
     with claim_folder(tmp_path / "out") as folder:
-        assert (folder / LOCK_NAME).read_text() == str(os.getpid())
+        assert (folder / LOCK_NAME).read_text() == f"{socket.gethostname()} pid {os.getpid()}"
         with pytest.raises(OutputError, match="another shaketable run"):
             with claim_folder(folder):
                 pass
     assert not (tmp_path / "out" / LOCK_NAME).exists()
+
+
+def test_a_lock_left_by_a_killed_run_is_taken_over(tmp_path):
+    """SIGKILL (a batch system's time limit) leaves the lock; its process is gone, so a resume may go on."""
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    folder = tmp_path / "out"
+    folder.mkdir()
+    (folder / LOCK_NAME).write_text(f"{socket.gethostname()} pid {gone.pid}")
+    with claim_folder(folder):
+        assert (folder / LOCK_NAME).read_text() == f"{socket.gethostname()} pid {os.getpid()}"
+    # a lock of another host, or of a live process, still refuses
+    for owner in (f"elsewhere.example pid {gone.pid}", f"{socket.gethostname()} pid {os.getpid()}"):
+        (folder / LOCK_NAME).write_text(owner)
+        with pytest.raises(OutputError, match="another shaketable run"):
+            with claim_folder(folder):
+                pass
 
 
 def test_a_folder_that_cannot_be_made_is_refused_before_computing(tmp_path):
@@ -40,7 +60,7 @@ def test_a_folder_that_cannot_be_made_is_refused_before_computing(tmp_path):
 
 
 def test_simulate_refuses_a_folder_in_use_at_once_and_writes_mat(tmp_path):
-    (tmp_path / LOCK_NAME).write_text("12345")
+    (tmp_path / LOCK_NAME).write_text("elsewhere.example pid 12345")
     res = CliRunner().invoke(main, ["simulate", "synthetic", "--g", "1", "--peak-mm", "3", "--out", str(tmp_path)])
     assert res.exit_code == 1 and "pid 12345" in res.output and not (tmp_path / "simulation.csv").exists()
     (tmp_path / LOCK_NAME).unlink()

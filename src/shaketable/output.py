@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import socket
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -48,6 +49,20 @@ def write_text(path: Path, text: str) -> Path:
     return Path(path)
 
 
+def _dead_owner(owner: str) -> bool:
+    """Whether a lock's ``"<host> pid <pid>"`` names a process of this host that no longer runs."""
+    host, _, pid = owner.rpartition(" pid ")
+    if host != socket.gethostname() or not pid.isdigit():
+        return False  # another machine's run (a shared folder), or a lock this version did not write
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:  # alive, another user's
+        return False
+    return False
+
+
 @contextlib.contextmanager
 def claim_folder(folder: Path) -> Iterator[Path]:
     """Create ``folder`` if needed, check it is writable, and hold its lock file while the block runs.
@@ -55,7 +70,8 @@ def claim_folder(folder: Path) -> Iterator[Path]:
     Raises
     ------
     OutputError
-        If the folder cannot be created or written, or another run holds its lock.
+        If the folder cannot be created or written, or another run holds its lock (a lock
+        left by a process of this host that no longer runs is taken over).
     """
     folder = Path(folder)
     try:
@@ -69,10 +85,17 @@ def claim_folder(folder: Path) -> Iterator[Path]:
         fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
     except FileExistsError:
         owner = lock.read_text(errors="replace").strip() or "?"
-        raise OutputError(f"{folder}: another shaketable run (pid {owner}) is writing there; wait for it, or "
-                          f"remove {lock} if no run is going on") from None
+        if not _dead_owner(owner):
+            raise OutputError(f"{folder}: another shaketable run ({owner}) is writing there; wait for it, or "
+                              f"remove {lock} if no run is going on") from None
+        # a run killed outright (SIGKILL, a batch system's time limit) left its lock: its process is gone
+        lock.unlink(missing_ok=True)
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            raise OutputError(f"{folder}: another shaketable run is writing there") from None
     try:
-        os.write(fd, str(os.getpid()).encode())
+        os.write(fd, f"{socket.gethostname()} pid {os.getpid()}".encode())
         os.close(fd)
         yield folder
     finally:
