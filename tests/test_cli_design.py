@@ -8,6 +8,8 @@ import pytest
 from click.testing import CliRunner
 
 from shaketable.cli import main
+from shaketable.controllers.gpc import GpcSettings
+from shaketable.controllers.three_variable import TvcSettings
 
 
 def _run(*args):
@@ -43,6 +45,20 @@ def test_human_summary():
     assert res.exit_code == 0 and "phase margin" in res.output and "S(z^-1)" in res.output
     res = _run("lqg-ltr", "--target-bandwidth-hz", "16")
     assert res.exit_code == 0 and "target 16 Hz" in res.output
+
+
+def test_summary_groups_the_preview_channels_and_names_the_nonlinear_steps():
+    gpc = _run("gpc-rst", "--g", "10")
+    n2 = GpcSettings().n2
+    assert gpc.exit_code == 0 and f"reference_displacement_m[+2..+{n2}]" in gpc.output
+    tvc = _run("three-variable", "--g", "10")
+    ahead = round(TvcSettings().preview_s * TvcSettings().sample_rate_hz)
+    assert tvc.exit_code == 0 and f"reference_velocity_m_s[+0..+{ahead}]" in tvc.output
+    assert "flow linearisation: on" in tvc.output and "adaptive feedforward gain: on" in tvc.output
+    off = _run("three-variable", "--g", "10", "--feedforward", "first-order", "--no-flow-linearisation")
+    assert off.exit_code == 0, off.output
+    assert "first-order feedforward" in off.output and "flow linearisation: off" in off.output
+    assert "adaptive feedforward gain: off" in off.output
 
 
 @pytest.mark.parametrize("args,word", [

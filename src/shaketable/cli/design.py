@@ -21,12 +21,32 @@ def _fmt(v) -> str:
     return f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
+def _channels(ctrl) -> str:
+    """The controller's inputs, the preview samples of one channel grouped (``reference_velocity_m_s[+0..+40]``)."""
+    from ..controllers.base import preview_channel
+
+    ahead: dict[str, list[int]] = {}
+    for name in ctrl.references:
+        base, k = preview_channel(name)
+        ahead.setdefault(base, []).append(k)
+    refs = []
+    for base, ks in ahead.items():
+        ks = sorted(ks)
+        if ks == [0]:
+            refs.append(f"reference_{base}")
+        elif ks == list(range(ks[0], ks[-1] + 1)):
+            refs.append(f"reference_{base}[+{ks[0]}..+{ks[-1]}]")
+        else:
+            refs.append(f"reference_{base}[{', '.join(f'+{k}' for k in ks)}]")
+    return ", ".join(refs + [f"measured_{m}" for m in ctrl.measurements])
+
+
 def _print_summary(ctrl, entry) -> None:
     d = ctrl.design
     a = d["analysis"]
     click.echo(f"{ctrl.name} at {d['g_level']:g} g, Ts = {ctrl.Ts_s * 1e3:.4g} ms "
                f"({ctrl.sample_rate_hz:g} Hz), {ctrl.n_states} controller states, "
-               f"current limit {ctrl.current_limit_a * 1e3:g} mA, reads {', '.join(ctrl.input_names)}")
+               f"current limit {ctrl.current_limit_a * 1e3:g} mA, reads {_channels(ctrl)}")
     for line in entry.describe(ctrl):
         click.echo("  " + line)
     click.echo(f"  stable: {a['stable']}, gain margin {_fmt(a['gain_margin_db'])} dB "

@@ -156,7 +156,7 @@ class TvcSettings:
     notch_width : float
         Damping ratio of the notch's poles (its zeros are undamped). Default 0.3.
     feedforward : str
-        ``"inverse"`` (default): the preview FIR inverse of the inner loop
+        ``"inverse"`` (default): the preview FIR inverse of the loop on the design model
         (step 3 of the module docstring); ``"first-order"``: ``K_vf ṙ + K_af r̈``.
     preview_s : float
         Span of the inverse's preview, s. Default 0.008 (40 samples at 5 kHz).
@@ -443,12 +443,25 @@ def describe(ctrl: DiscreteController) -> list[str]:
     """The design's gains as text."""
     d = ctrl.design
     z = d["oil_column_damping"]
-    return [
-        f"Kp = {d['kp_a_per_m']:.4g} A/m, Kvf = {d['kvf_a_s_per_m']:.4g} A s/m, Kaf = {d['kaf_a_s2_per_m']:.4g} A s^2/m, "
+    lines = [
+        f"Kp = {d['kp_a_per_m']:.4g} A/m, integral corner {d['integral_corner_rad_s'] / (2 * math.pi):.3g} Hz, "
         f"Ka = {d['ka_a_s2_per_m']:.4g} A s^2/m",
         f"K_dP = {d['kdp_a_per_pa']:.4g} A/Pa (high-pass {d['pressure_highpass_rad_s'] / (2 * math.pi):g} Hz): "
         f"oil-column damping {z['open_loop']:.3g} -> {z['with_feedback']:.3g}",
     ]
+    ff = d.get("feedforward")
+    if ff is None:
+        lines.append(f"first-order feedforward: Kvf = {d['kvf_a_s_per_m']:.4g} A s/m, Kaf = {d['kaf_a_s2_per_m']:.4g} A s^2/m")
+    else:
+        lines.append(f"inverse feedforward: {ff['preview_samples']} samples of preview, flat to {ff['band_hz']:.3g} Hz "
+                     f"(largest in-band tracking error {ff['max_tracking_error_in_band']:.3g} on the design model)")
+    fl, ad = ctrl.flow_linearisation, ctrl.feedforward_adaptation
+    lines.append("flow linearisation: " + ("off" if fl is None else
+                                           f"on (design rest pressure {fl.rest_pressure_pa / 1e6:.3g} MPa)"))
+    lines.append("adaptive feedforward gain: " + ("off" if ad is None else
+                                                  f"on (time constant {ad.time_constant_s:g} s, theta in "
+                                                  f"[{ad.theta_min:g}, {ad.theta_max:g}])"))
+    return lines
 
 
 CONTROLLER = ControllerType(
