@@ -386,13 +386,15 @@ def inverse_feedforward(ctrl: DiscreteController, params: ShakerParameters, prev
     rolloff = np.clip((f - band_hz) / band_hz, 0.0, 1.0)
     desired = 0.5 * (1.0 + np.cos(np.pi * rolloff))
     weight = np.sqrt(np.where(f <= band_hz, 1.0, INVERSE_STOP_WEIGHT))
-    basis = (loops.T_uy(w) * 1j * w)[:, None] * np.exp(1j * np.outer(w * ts, np.arange(n_taps)))
+    t_uy = loops.T_uy(w)
+    feedback = t_uy * loops.K_r(w)  # T_ry of the feedback alone
+    basis = (t_uy * 1j * w)[:, None] * np.exp(1j * np.outer(w * ts, np.arange(n_taps)))
     a = weight[:, None] * basis
-    b = weight * (desired - loops.T_ry(w))
+    b = weight * (desired - feedback)
     a, b = np.vstack([a.real, a.imag]), np.concatenate([b.real, b.imag])
     lam = INVERSE_REGULARISATION * np.linalg.norm(a) / math.sqrt(n_taps)
     taps = np.linalg.lstsq(np.vstack([a, lam * np.eye(n_taps)]), np.concatenate([b, np.zeros(n_taps)]), rcond=None)[0]
-    achieved = loops.T_ry(w) + basis @ taps
+    achieved = feedback + basis @ taps
     inband = f <= band_hz
     refs = ("displacement_m", "velocity_m_s") + tuple(f"velocity_m_s+{j}" for j in range(1, n_taps))
     n_c = ctrl.n_states
