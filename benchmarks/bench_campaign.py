@@ -3,12 +3,14 @@
 
 The campaign: rigid plant (the ideal bench, its bulk modulus, moving mass, valve friction and displacement noise
 drawn), one synthetic 20 s motion at Table 1 similitude, LQG-LTR and GPC-RST at 10 and 20 g, ``--samples`` draws
-(default 250: 2 x 2 x 250 = 1,000 runs). Prints, per run, the kernel's time (the compiled closed loop), the
+(default 250: 2 x 2 x 250 = 1,000 runs), keeping the metrics a lab accepts a shake on (:data:`ACCEPTANCE_METRICS`),
+then the same keeping every metric. Prints, per run, the kernel's time (the compiled closed loop), the
 scoring's (the metrics), and the rest (scheduling, transfers, parameter checks, plant set-up, writing), each as a
 ratio to the kernel's (worker-seconds of the run stage per run), the run stage's throughput, the design stage's
 and the cluster start's times, and whether the two clusters gave identical results.
 
-Usage: ``python benchmarks/bench_campaign.py [--samples 250] [--workers 2] [--out DIR] [--skip-scheduler]``
+Usage: ``python benchmarks/bench_campaign.py [--samples 250] [--workers 2] [--out DIR] [--skip-scheduler]
+[--skip-all-metrics]``
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ samples = 250
 seed = 1
 g_levels = [10, 20]
 dither = "auto"
+metrics = METRICS
 
 [records]
 synthetic_seeds = [0]
@@ -63,6 +66,19 @@ dist = "uniform"
 low = 0.0
 high = 5e-6
 """
+
+
+#: What a lab accepts a shake on (the spec's ``campaign.metrics``): displacement NRMSE, the acceleration scores
+#: (band-limited NRMSE, PGA and 5 %-damped PSA ratios), the command and the limits. ``--all-metrics`` keeps
+#: every metric (eq. 17, the delay, the Fourier and displacement-side spectral ratios as well).
+ACCEPTANCE_METRICS = ["nrmse", "acc_nrmse", "pga_ratio", "psa_ratio_min", "psa_ratio_max", "psa_within_10pct",
+                      "command_rms_a", "saturated_fraction", "stroke_exceeded"]
+
+
+def bench_spec(samples: int, metrics: list[str] | None):
+    """The benchmark's campaign, keeping ``metrics`` (None: every metric)."""
+    text = SPEC.replace("metrics = METRICS\n", "" if metrics is None else f"metrics = {metrics!r}\n")
+    return parse_campaign_spec(text, "bench_campaign.py").with_samples(samples)
 
 
 def measure(label: str, spec, out: Path, workers: int, scheduler: str | None = None) -> dict:
@@ -110,12 +126,17 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None, help="folder of the campaigns (default: a temporary one)")
     ap.add_argument("--skip-scheduler", action="store_true", help="only the local cluster")
+    ap.add_argument("--skip-all-metrics", action="store_true",
+                    help="not the second local campaign keeping every metric")
     args = ap.parse_args()
-    spec = parse_campaign_spec(SPEC, "bench_campaign.py").with_samples(args.samples)
+    spec = bench_spec(args.samples, ACCEPTANCE_METRICS)
     folder = Path(tempfile.mkdtemp(prefix="bench-campaign-")) if args.out is None else args.out
     rows = []
     local, local_results = measure("LocalCluster", spec, folder / "local", args.workers)
     rows.append(local)
+    if not args.skip_all_metrics:
+        rows.append(measure("LocalCluster, every metric", bench_spec(args.samples, None), folder / "every",
+                            args.workers)[0])
     if not args.skip_scheduler:
         address, procs = scheduler_with_workers(folder, args.workers)
         try:

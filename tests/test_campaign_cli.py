@@ -63,7 +63,7 @@ def test_interrupted_half_way_then_resumed_finishes_only_the_rest_with_the_same_
     deadline = time.monotonic() + 300
     store = Store(out)
     while not store.chunk_files() and first.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)
+        time.sleep(0.01)
     assert first.poll() is None, first.communicate()
     first.send_signal(signal.SIGINT)  # Ctrl-C, half way
     first.communicate(timeout=120)

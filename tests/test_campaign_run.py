@@ -187,3 +187,14 @@ design = true
     assert set(rows.loc[bad, "status"]) == {"error"} and set(rows.loc[~bad, "status"]) == {"ok"}
     assert all(m.startswith("design model of gpc-rst at 20 g:") and "table.table_mass" in m
                for m in rows.loc[bad, "message"])
+
+
+def test_default_chunks_shrink_towards_the_end_and_hold_every_run_once():
+    from shaketable.campaign.run import _chunks
+
+    runs = list(range(1000))
+    chunks = _chunks(runs, None, 2)
+    sizes = [len(c) for c in chunks]
+    assert [r for c in chunks for r in c] == runs
+    assert sizes[0] == 50 and sizes == sorted(sizes, reverse=True) and sizes[-1] <= 4
+    assert [len(c) for c in _chunks(runs[:10], 3, 2)] == [3, 3, 3, 1]

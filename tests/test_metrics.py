@@ -10,7 +10,7 @@ from scipy import signal
 from test_processing import wavelet
 
 from shaketable.errors import ParameterError
-from shaketable.metrics import (acceleration_from_displacement, acceleration_scores, band_limited, index_eq17,
+from shaketable.metrics import (METRIC_NAMES, acceleration_from_displacement, acceleration_scores, band_limited, index_eq17,
                                 prepare_target, run_metrics, time_delay)
 from shaketable.motion.processing import integrate
 from shaketable.motion.spectra import response_spectrum
@@ -241,3 +241,17 @@ def test_a_prepared_target_scores_every_run_as_if_alone(accel):
         target.metrics(w[:-1], a[:-1])
     with pytest.raises(ParameterError, match="acceleration"):
         target.metrics(w)
+
+
+@pytest.mark.parametrize("keys", [{"nrmse"}, {"psa_within_10pct", "acc_nrmse"}, {"delay_s", "rs_ratio_max"},
+                                  {"index_eq17", "fourier_ratio", "pga_ratio"}])
+def test_asking_for_some_metrics_gives_those_of_the_whole_set(accel, keys):
+    # computing only what a campaign keeps: the values asked for are those of the full scoring, in its order
+    t, a = accel
+    w = integrate(a, t[1])[1]
+    target = prepare_target(t, w, target_acceleration_m_s2=a, psa_band_hz=(0.5, 3.0))
+    y, acc = np.roll(w, 3) * 0.9, np.roll(a, 3) * 0.9
+    whole, some = target.metrics(y, acc), target.metrics(y, acc, frozenset(keys))
+    assert keys <= set(some) and all(some[k] == whole[k] for k in some)
+    assert list(some) == [k for k in METRIC_NAMES if k in some] == [k for k in whole if k in some]
+    assert not {"rs_ratio", "psa_within_10pct"} <= set(some)  # a costly group not asked for is not computed

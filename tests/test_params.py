@@ -400,3 +400,25 @@ def test_an_integer_beyond_any_float_is_refused(default_data, to_toml):
     default_data["table"]["table_mass"]["value"] = 10**400
     with pytest.raises(ParameterError, match="table.table_mass: value .* is too large for a number"):
         parse_parameters(to_toml(default_data))
+
+
+def test_replaced_values_are_checked_as_a_file_entry_is(default):
+    from shaketable.params import replace_parameters
+
+    p = replace_parameters(default, {"table.table_mass": 20.0, "actuator.bulk_modulus": 5e8}, "draw 3")
+    assert p == dataclasses.replace(default, table=dataclasses.replace(default.table, table_mass=20.0),
+                                    actuator=dataclasses.replace(default.actuator, bulk_modulus=5e8))
+    with pytest.raises(ParameterError, match="draw 3: table.table_mass: -1 kg "):
+        replace_parameters(default, {"table.table_mass": -1.0}, "draw 3")
+    lo, hi = parameters_as_dict(default)["actuator"]["bulk_modulus"]["range"]
+    with pytest.raises(ParameterError, match="draw 4: actuator.bulk_modulus: .* is outside its range"):
+        replace_parameters(default, {"actuator.bulk_modulus": 2.0 * hi}, "draw 4")
+    widened = replace_parameters(default, {"actuator.bulk_modulus": 2.0 * hi}, "draw 4",
+                                 {"actuator.bulk_modulus": (lo, 3.0 * hi)})
+    assert widened.actuator.bulk_modulus == 2.0 * hi
+    with pytest.raises(ParameterError, match="draw 5: table.no_such_key: unknown key"):
+        replace_parameters(default, {"table.no_such_key": 1.0}, "draw 5")
+    with pytest.raises(ParameterError, match="draw 6: supply.tank_pressure: must be below supply.supply_pressure"):
+        replace_parameters(default, {"supply.tank_pressure": default.supply.supply_pressure * 1.01,
+                                     "supply.supply_pressure": default.supply.supply_pressure}, "draw 6",
+                           {"supply.tank_pressure": (0.0, 1e9)})

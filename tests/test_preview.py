@@ -27,6 +27,14 @@ def test_preview_channel_reads_k_controller_samples_ahead_held_at_the_end():
     np.testing.assert_array_equal(refs[:, 1], np.concatenate([d[6:], [9.0] * 6]))
     np.testing.assert_allclose(refs[:, 2], np.concatenate([np.gradient(d, 0.1)[3:], [10.0] * 3]))
     assert preview_channel("acceleration_m_s2+12") == ("acceleration_m_s2", 12)
+    # channels in any order, runs of consecutive previews and gaps, a preview beyond the record
+    names = ("displacement_m+3", "displacement_m+4", "velocity_m_s", "displacement_m+1", "displacement_m+2",
+             "displacement_m+12", "displacement_m")
+    refs, _ = reference_channels({"displacement_m": d, "velocity_m_s": d**2}, names, 0.1)
+    for j, name in enumerate(names):
+        base, ahead = preview_channel(name) if "+" in name else (name, 0)
+        col = d if base == "displacement_m" else d**2
+        np.testing.assert_array_equal(refs[:, j], [col[min(k + ahead, 9)] for k in range(10)])
     for bad in ("displacement_m+0", "displacement_m+x", "force_n+1", "velocity_m_s-1"):
         with pytest.raises(DesignError, match="reference channel"):
             preview_channel(bad)

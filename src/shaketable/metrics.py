@@ -37,6 +37,18 @@ from .motion.spectra import fourier_amplitude, response_spectrum, spectral_band
 #: Tolerance of ``psa_within_10pct``: a period counts when PSA_y / PSA_w is within 1 ± this.
 PSA_TOLERANCE = 0.10
 
+#: The metrics of :func:`run_metrics`, in the order it gives them (the last seven with the accelerations only).
+METRIC_NAMES = ("index_eq17", "nrmse", "rms_error_m", "peak_error_m", "peak_error_rel", "peak_reference_m",
+                "peak_output_m", "delay_s", "fourier_ratio", "rs_ratio", "rs_ratio_min", "rs_ratio_max", "band_lo_hz",
+                "band_hi_hz", "eq17_horizon_hz", "acc_nrmse", "pga_ratio", "psa_ratio_min", "psa_ratio_max",
+                "psa_within_10pct", "psa_band_lo_hz", "psa_band_hi_hz")
+
+#: The scores of :meth:`AccelerationTarget.scores` that need the table's response spectrum.
+PSA_SCORES = frozenset({"psa_ratio_min", "psa_ratio_max", "psa_within_10pct"})
+
+#: The metrics of :meth:`TrackingTarget.metrics` that need the output's response spectrum.
+RS_METRICS = frozenset({"rs_ratio", "rs_ratio_min", "rs_ratio_max"})
+
 
 def _history(x: np.ndarray, role: str) -> np.ndarray:
     x = np.asarray(x, dtype=float).ravel()
@@ -204,9 +216,9 @@ def band_limited(x: np.ndarray, dt_s: float, band_hz: tuple[float, float]) -> np
     """``x`` with every Fourier component outside ``band_hz`` removed (zero-phase, zero-padded to twice its length)."""
     n = next_fast_len(2 * x.size, real=True)
     f = np.fft.rfftfreq(n, dt_s)
-    spec = np.fft.rfft(x, n)
+    spec = rfft(x, n)
     spec[(f < band_hz[0]) | (f > band_hz[1])] = 0.0
-    return np.fft.irfft(spec, n)[: x.size]
+    return irfft(spec, n)[: x.size]
 
 
 def _band(band_hz: tuple[float, float], dt_s: float, n_samples: int) -> tuple[float, float]:
@@ -267,23 +279,28 @@ class AccelerationTarget:
     band_rms_m_s2: float
     peak_m_s2: float
 
-    def scores(self, output_m_s2: np.ndarray) -> dict[str, Any]:
-        """The scores of :func:`acceleration_scores` of the table acceleration ``output_m_s2`` (m/s²)."""
+    def scores(self, output_m_s2: np.ndarray, keys: frozenset[str] | None = None) -> dict[str, Any]:
+        """The scores of :func:`acceleration_scores` of the table acceleration ``output_m_s2`` (m/s²).
+
+        With ``keys``, only the scores among them are computed (the response
+        spectrum only for a ``psa_*`` ratio, the band-limited error only for
+        ``acc_nrmse``); the band's ends are always given.
+        """
         w = self.acceleration_m_s2
         y = _output(w, output_m_s2)
-        err_band = band_limited(y - w, self.dt_s, self.band_hz)
-        psa_y = response_spectrum(y, self.dt_s, self.periods_s, self.damping).psa_m_s2
-        ratio = psa_y / np.where(self.psa_m_s2 > 0.0, self.psa_m_s2, np.nan)
+        out: dict[str, Any] = {"psa_band_lo_hz": self.band_hz[0], "psa_band_hi_hz": self.band_hz[1]}
         rms_w, peak_w = self.band_rms_m_s2, self.peak_m_s2
-        return {
-            "acc_nrmse": float(np.sqrt(np.mean(err_band**2))) / rms_w if rms_w > 0 else float("nan"),
-            "pga_ratio": float(np.max(np.abs(y))) / peak_w if peak_w > 0 else float("nan"),
-            "psa_ratio_min": float(np.nanmin(ratio)),
-            "psa_ratio_max": float(np.nanmax(ratio)),
-            "psa_within_10pct": float(np.mean(np.abs(ratio - 1.0) <= PSA_TOLERANCE)),
-            "psa_band_lo_hz": self.band_hz[0],
-            "psa_band_hi_hz": self.band_hz[1],
-        }
+        if keys is None or "acc_nrmse" in keys:
+            err_band = band_limited(y - w, self.dt_s, self.band_hz)
+            out["acc_nrmse"] = float(np.sqrt(np.mean(err_band**2))) / rms_w if rms_w > 0 else float("nan")
+        if keys is None or "pga_ratio" in keys:
+            out["pga_ratio"] = float(np.max(np.abs(y))) / peak_w if peak_w > 0 else float("nan")
+        if keys is None or not keys.isdisjoint(PSA_SCORES):
+            psa_y = response_spectrum(y, self.dt_s, self.periods_s, self.damping).psa_m_s2
+            ratio = psa_y / np.where(self.psa_m_s2 > 0.0, self.psa_m_s2, np.nan)
+            out.update(psa_ratio_min=float(np.nanmin(ratio)), psa_ratio_max=float(np.nanmax(ratio)),
+                       psa_within_10pct=float(np.mean(np.abs(ratio - 1.0) <= PSA_TOLERANCE)))
+        return {k: out[k] for k in METRIC_NAMES if k in out}
 
 
 def prepare_acceleration_target(target_m_s2: np.ndarray, dt_s: float, band_hz: tuple[float, float], *,
@@ -375,46 +392,56 @@ class TrackingTarget:
     _eq17: _Eq17Reference
     _delay: _DelayReference
 
-    def metrics(self, y_m: np.ndarray, output_acceleration_m_s2: np.ndarray | None = None) -> dict[str, Any]:
+    def metrics(self, y_m: np.ndarray, output_acceleration_m_s2: np.ndarray | None = None,
+                keys: frozenset[str] | None = None) -> dict[str, Any]:
         """The metrics of :func:`run_metrics` of the output displacement ``y_m`` (m).
 
         With a target acceleration (:attr:`acceleration_target`), the table
         acceleration ``output_acceleration_m_s2`` (m/s²) is scored against it too.
+        With ``keys`` (metric names), only the costly metrics among them are
+        computed (eq. 17, the delay, the Fourier and the response-spectrum
+        ratios, and the acceleration scores, :meth:`AccelerationTarget.scores`);
+        the others are given anyway.
         """
         w, dt = self.displacement_m, self.dt_s
         y = _output(w, y_m)
         if (self.acceleration_target is None) != (output_acceleration_m_s2 is None):
             raise ParameterError("the acceleration scores need both the target and the output acceleration")
-        acc_y = acceleration_from_displacement(y, dt)
         err = y - w
         rms_e = float(np.sqrt(np.mean(err**2)))
-        _, amp_y = fourier_amplitude(acc_y, dt, self._n_fft)
-        energy_w = self._energy
-        fourier_ratio = (math.sqrt(float(np.sum(amp_y[self._in_band] ** 2)) / energy_w) if energy_w > 0
-                         else float("nan"))
-        psa_w = self._psa_m_s2
-        psa_y = response_spectrum(acc_y, dt, self._periods_s, self.damping).psa_m_s2
-        ratio = np.where(psa_w > 0.0, psa_y / np.where(psa_w > 0.0, psa_w, 1.0), np.nan)
-        scores = {} if self.acceleration_target is None else self.acceleration_target.scores(output_acceleration_m_s2)
         rms_w, peak_w = self._rms_m, self._peak_m
-        return {
-            "index_eq17": self._eq17.index(y),
+        out: dict[str, Any] = {
             "nrmse": rms_e / rms_w if rms_w > 0 else float("nan"),
             "rms_error_m": rms_e,
             "peak_error_m": float(np.max(np.abs(err))),
             "peak_error_rel": float(np.max(np.abs(err))) / peak_w if peak_w > 0 else float("nan"),
             "peak_reference_m": peak_w,
             "peak_output_m": float(np.max(np.abs(y))),
-            "delay_s": self._delay.delay(y),
-            "fourier_ratio": fourier_ratio,
-            "rs_ratio": float(np.nanmean(ratio)),
-            "rs_ratio_min": float(np.nanmin(ratio)),
-            "rs_ratio_max": float(np.nanmax(ratio)),
             "band_lo_hz": self.band_hz[0],
             "band_hi_hz": self.band_hz[1],
             "eq17_horizon_hz": self.horizon_hz,
-            **scores,
         }
+        if keys is None or "index_eq17" in keys:
+            out["index_eq17"] = self._eq17.index(y)
+        if keys is None or "delay_s" in keys:
+            out["delay_s"] = self._delay.delay(y)
+        want_fourier, want_rs = keys is None or "fourier_ratio" in keys, keys is None or not keys.isdisjoint(RS_METRICS)
+        if want_fourier or want_rs:
+            acc_y = acceleration_from_displacement(y, dt)
+        if want_fourier:
+            _, amp_y = fourier_amplitude(acc_y, dt, self._n_fft)
+            energy_w = self._energy
+            out["fourier_ratio"] = (math.sqrt(float(np.sum(amp_y[self._in_band] ** 2)) / energy_w) if energy_w > 0
+                                    else float("nan"))
+        if want_rs:
+            psa_w = self._psa_m_s2
+            psa_y = response_spectrum(acc_y, dt, self._periods_s, self.damping).psa_m_s2
+            ratio = np.where(psa_w > 0.0, psa_y / np.where(psa_w > 0.0, psa_w, 1.0), np.nan)
+            out.update(rs_ratio=float(np.nanmean(ratio)), rs_ratio_min=float(np.nanmin(ratio)),
+                       rs_ratio_max=float(np.nanmax(ratio)))
+        if self.acceleration_target is not None:
+            out.update(self.acceleration_target.scores(output_acceleration_m_s2, keys))
+        return {k: out[k] for k in METRIC_NAMES if k in out}
 
 
 def prepare_target(t_s: np.ndarray, w_m: np.ndarray, *, band_hz: tuple[float, float] | None = None,
@@ -451,6 +478,16 @@ def prepare_target(t_s: np.ndarray, w_m: np.ndarray, *, band_hz: tuple[float, fl
         w, dt, band, horizon, float(damping), accel, float(np.sqrt(np.mean(w**2))), float(np.max(np.abs(w))), n_fast,
         in_band, float(np.sum(amp_w[in_band] ** 2)), periods, response_spectrum(acc_w, dt, periods, damping).psa_m_s2,
         _Eq17Reference.of(w, dt, horizon, None), _DelayReference.of(w, dt, max_delay_s))
+
+
+def reference_target(reference, psa_band_hz: tuple[float, float] | None = None) -> TrackingTarget:
+    """The scoring target of a :class:`~shaketable.motion.Reference`: over its band, its target acceleration included.
+
+    ``psa_band_hz`` (Hz) is the band of the acceleration scores, default the
+    reference's band (:func:`prepare_target`).
+    """
+    return prepare_target(reference.t_s, reference.displacement_m, band_hz=reference.band_hz,
+                          target_acceleration_m_s2=reference.acceleration_m_s2, psa_band_hz=psa_band_hz)
 
 
 def run_metrics(t_s: np.ndarray, w_m: np.ndarray, y_m: np.ndarray, *, band_hz: tuple[float, float] | None = None,

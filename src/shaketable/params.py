@@ -232,6 +232,39 @@ def parameter_ranges() -> dict[str, tuple[float, float, str]]:
             if f.metadata["range"][0] is not None}
 
 
+def parameter_fields() -> dict[str, dict[str, dict]]:
+    """Every key of a parameter file, ``{section: {key: metadata}}``; the metadata holds its ``dimension``
+    (:mod:`shaketable.units`), ``rule``, physical ``range`` (SI) and the reason ``why``."""
+    return {section: {f.name: dict(f.metadata) for f in dataclasses.fields(cls)} for section, cls in _SECTIONS.items()}
+
+
+def replace_parameters(params: ShakerParameters, values: dict[str, float], origin: str,
+                       ranges: dict[str, tuple[float, float]] | None = None) -> ShakerParameters:
+    """``params`` with the numeric entries of dotted keys ``values`` (SI) replaced, checked as a parameter file is.
+
+    Each value must meet its key's rule and lie in its physical range, or in
+    ``ranges[key]`` (SI) when given (a parameter file's ``range = [lo, hi]``);
+    the keys not replaced keep their values as accepted; the checks that
+    involve several keys run on the result. Errors name ``origin`` and the key.
+    """
+    fields, changed = parameter_fields(), {}
+    for key, value in values.items():
+        section, _, name = key.partition(".")
+        meta = fields.get(section, {}).get(name)
+        if meta is None:
+            raise ParameterError(f"{origin}: {key}: unknown key")
+        if meta["dimension"] == "choice":
+            raise ParameterError(f"{origin}: {key}: a choice is not a number")
+        bounds = (ranges or {}).get(key)
+        checked = _checked(key, float(value), f"{float(value):.6g} {si_unit(meta['dimension'])}", meta,
+                           meta["range"] if bounds is None else bounds, bounds is not None, origin)
+        changed.setdefault(section, {})[name] = checked
+    new = dataclasses.replace(params, **{section: dataclasses.replace(getattr(params, section), **entries)
+                                         for section, entries in changed.items()})
+    _check_consistency(new, origin)
+    return new
+
+
 def default_parameters_toml() -> str:
     """Text of the shipped default parameter file (what ``shaketable params --toml`` prints)."""
     return resources.files("shaketable").joinpath("data/default.toml").read_text(encoding="utf-8")
@@ -333,16 +366,25 @@ def _parse_entry(key: str, entry: Any, meta: dict, origin: str):
         raise ParameterError(f"{origin}: {key}: {exc}") from exc
     except OverflowError as exc:  # an integer beyond any float
         raise ParameterError(f"{origin}: {key}: value {_short(value)} is too large for a number") from exc
+    return _checked(key, si, f"{value:.6g} {unit}", meta, _range(key, entry, meta, str(unit), dimension, origin),
+                     "range" in entry, origin)
+
+
+def _checked(key: str, si: float, shown: str, meta: dict, bounds: tuple[float, float], widened: bool,
+             origin: str) -> float:
+    """A numeric value in SI checked against its key's rule and its range ``bounds`` (widened or physical);
+    ``shown`` is the value as the user gave it."""
+    test, reason = _RULES[meta["rule"]]
     if not math.isfinite(si):
-        raise ParameterError(f"{origin}: {key}: {value:.6g} {unit} is not a finite number in SI; it {reason}")
+        raise ParameterError(f"{origin}: {key}: {shown} is not a finite number in SI; it {reason}")
     if not test(si):
-        raise ParameterError(f"{origin}: {key}: {value:.6g} {unit} {reason}")
-    lo, hi = _range(key, entry, meta, str(unit), dimension, origin)
+        raise ParameterError(f"{origin}: {key}: {shown} {reason}")
+    lo, hi = bounds
     if not lo <= si <= hi:
-        widened = "the range given" if "range" in entry else f"its range ({meta['why']})"
-        raise ParameterError(f"{origin}: {key}: {value:.6g} {unit} is outside {widened}, {lo:.4g} to {hi:.4g} "
-                             f"{si_unit(dimension)}; widen it with range = [lo, hi] in the entry")
-    return int(si) if dimension == "count" else si
+        where = "the range given" if widened else f"its range ({meta['why']})"
+        raise ParameterError(f"{origin}: {key}: {shown} is outside {where}, {lo:.4g} to {hi:.4g} "
+                             f"{si_unit(meta['dimension'])}; widen it with range = [lo, hi] in the entry")
+    return int(si) if meta["dimension"] == "count" else si
 
 
 def _short(value: Any) -> str:

@@ -222,20 +222,30 @@ def reference_channels(reference, channels: tuple[str, ...], dt_s: float,
     d = np.ascontiguousarray(given["displacement_m"], dtype=float)
     if d.ndim != 1 or d.size < 2:
         raise SimulationError("reference must be a 1-D array of at least 2 samples")
+    if not np.all(np.isfinite(d)):
+        raise SimulationError("reference contains non-finite samples")
     derived = {"velocity_m_s": lambda: np.gradient(d, dt_s),
                "acceleration_m_s2": lambda: acceleration_from_displacement(d, dt_s)}
-    cols = []
-    for name in channels:
+    out = np.empty((d.size, len(channels)))
+    wanted: dict[str, list[tuple[int, int]]] = {}  # base channel: (column, samples ahead)
+    for j, name in enumerate(channels):
         base, ahead = preview_channel(name)
+        wanted.setdefault(base, []).append((j, ahead * preview_step))
+    for base, columns in wanted.items():
         col = np.asarray(given[base], dtype=float) if base in given else derived[base]()
         if col.shape != d.shape:
             raise SimulationError(f"reference channel {base}: {col.shape[0]} samples, displacement has {d.size}")
-        shift = ahead * preview_step
-        cols.append(np.concatenate([col[shift:], np.full(min(shift, col.size), col[-1])]) if shift else col)
-    out = np.column_stack([d] + cols)
-    if not np.all(np.isfinite(out)):
-        raise SimulationError("reference contains non-finite samples")
-    return np.ascontiguousarray(out[:, 1:]) if channels else np.zeros((d.size, 0)), d
+        if not np.all(np.isfinite(col)):
+            raise SimulationError(f"reference contains non-finite samples (channel {base})")
+        held = np.concatenate([col, np.full(max(s for _, s in columns), col[-1])])  # held at the last value
+        windows = np.lib.stride_tricks.sliding_window_view(held, held.size - d.size + 1)  # row k: k, k + 1, ...
+        start = 0
+        for i in range(1, len(columns) + 1):  # runs of consecutive columns and shifts: a block copy each
+            if i == len(columns) or columns[i] != (columns[i - 1][0] + 1, columns[i - 1][1] + 1):
+                (j0, s0), (j1, s1) = columns[start], columns[i - 1]
+                out[:, j0:j1 + 1] = windows[:, s0:s1 + 1]
+                start = i
+    return out, d
 
 
 def _loop_inputs(plant, controller: DiscreteController, reference, sample_time_s, sensors: Sensors, dither):

@@ -30,6 +30,7 @@ from pathlib import Path
 
 from ..bench import bench_preset
 from ..errors import ShaketableError
+from ..metrics import reference_target
 from ..motion import ProcessedMotion, load_record, paper_record, prepare_reference, process, synthetic_record
 from ..params import ShakerParameters, load_parameters, parameters_as_dict
 from ..study.runner import run_all
@@ -175,7 +176,7 @@ def run_campaign(spec: CampaignSpec, out_dir: str | Path, *, executor: Executor 
         Make only the runs the folder does not hold yet. Without it, a folder
         holding runs is refused.
     chunk_size : int, optional
-        Runs per chunk (default: about four chunks per worker, at most 50 runs).
+        Runs per chunk (default: shrinking chunks, a quarter of the remaining runs per worker, 4 to 50 runs).
     progress : callable, optional
         ``progress(done, total)`` in runs, as chunks complete.
     spectra : bool
@@ -193,26 +194,27 @@ def run_campaign(spec: CampaignSpec, out_dir: str | Path, *, executor: Executor 
     needed = sorted({r.design_key for r in todo})
     stages, designs = {"designs": 0.0, "runs": 0.0}, {}
     refs = references(spec, motions)
+    targets = {key: reference_target(ref) for key, ref in refs.items()}
     if todo:
         if executor is None:
             with process_executor(workers) as pool:
-                stages, designs = _execute(spec, base, refs, the_plan, todo, needed, store, pool, workers,
+                stages, designs = _execute(spec, base, refs, targets, the_plan, todo, needed, store, pool, workers,
                                            chunk_size, progress)
         else:
-            stages, designs = _execute(spec, base, refs, the_plan, todo, needed, store, executor, workers,
+            stages, designs = _execute(spec, base, refs, targets, the_plan, todo, needed, store, executor, workers,
                                        chunk_size, progress)
     results, timing = store.collect([r.run_id for r in the_plan.runs])
     tables = robustness_tables(results, list(spec.criteria), list(spec.metrics))
     files = store.write_results(results, timing, tables)
     curves = []
     if spectra:
-        shared = Shared(spec, base, refs, designs)
+        shared = Shared(spec, base, refs, targets, designs)
         curves = report_spectra(shared, {r.run_id: r for r in the_plan.runs}, the_plan.designs, results)
     return CampaignResult(results, timing, tables, files, len(todo), len(the_plan.runs) - len(todo), len(needed),
                           stages, curves)
 
 
-def _execute(spec, base, refs, the_plan: Plan, todo: list[RunTask], needed: list[str], store: Store,
+def _execute(spec, base, refs, targets, the_plan: Plan, todo: list[RunTask], needed: list[str], store: Store,
              executor: Executor, workers: int | None, chunk_size: int | None, progress) -> tuple[dict, dict]:
     """Stage 1, the designs; stage 2, the runs in chunks, each saved as it completes.
 
@@ -222,12 +224,12 @@ def _execute(spec, base, refs, the_plan: Plan, todo: list[RunTask], needed: list
     made = run_all(design, [the_plan.designs[k] for k in needed], executor=executor)
     designed = time.perf_counter()
     designs = dict(zip(needed, made))
-    size = chunk_size or max(1, min(50, math.ceil(len(todo) / (4 * (workers or _workers(executor))))))
-    chunks = [todo[i:i + size] for i in range(0, len(todo), size)]
-    whole = Shared(spec, base, refs, designs)
+    chunks = _chunks(todo, chunk_size, workers or _workers(executor))
+    whole = Shared(spec, base, refs, targets, designs)
     shared = share(executor, whole)
     if shared is whole:  # not scattered: send each chunk only what it reads
         items = [(Shared(spec, base, {(r.record, r.g_level): refs[(r.record, r.g_level)] for r in chunk},
+                         {(r.record, r.g_level): targets[(r.record, r.g_level)] for r in chunk},
                          {r.design_key: designs[r.design_key] for r in chunk}), chunk) for chunk in chunks]
     else:
         items = [(shared, chunk) for chunk in chunks]
@@ -241,6 +243,18 @@ def _execute(spec, base, refs, the_plan: Plan, todo: list[RunTask], needed: list
 
     run_all(run_chunk, items, executor=executor, on_result=save)
     return {"designs": designed - start, "runs": time.perf_counter() - designed}, designs
+
+
+def _chunks(todo: list[RunTask], size: int | None, workers: int) -> list[list[RunTask]]:
+    """The runs in chunks of ``size``, or by default in shrinking chunks (guided scheduling): each a quarter of
+    the remaining runs per worker, at most 50 and at least 4, so that the last chunks are short and no worker
+    waits long for the others at the end."""
+    chunks, i = [], 0
+    while i < len(todo):
+        step = size or max(4, min(50, math.ceil((len(todo) - i) / (4 * workers))))
+        chunks.append(todo[i:i + step])
+        i += step
+    return chunks
 
 
 def _workers(executor: Executor) -> int:

@@ -65,9 +65,9 @@ from typing import Any
 from ..bench import BENCHES
 from ..controllers.registry import CONTROLLERS, settings_fields
 from ..errors import ShaketableError
-from ..metrics import PSA_TOLERANCE
+from ..metrics import METRIC_NAMES, PSA_TOLERANCE
 from ..motion import PAPER_EARTHQUAKES
-from ..params import _SECTIONS, parameter_ranges
+from ..params import parameter_fields, parameter_ranges
 from ..sensors import Sensors
 from ..units import UnitError, si_unit, to_si
 
@@ -79,11 +79,8 @@ SENSOR_DIMENSIONS = {"displacement_m": "length", "velocity_m_s": "velocity", "ac
 
 #: Every metric a run reports (:func:`shaketable.metrics.run_metrics` with the acceleration scores,
 #: :func:`shaketable.metrics.control_effort`, and what the simulation says of its limits).
-METRICS = ("index_eq17", "nrmse", "rms_error_m", "peak_error_m", "peak_error_rel", "peak_reference_m",
-           "peak_output_m", "delay_s", "fourier_ratio", "rs_ratio", "rs_ratio_min", "rs_ratio_max", "band_lo_hz",
-           "band_hi_hz", "eq17_horizon_hz", "acc_nrmse", "pga_ratio", "psa_ratio_min", "psa_ratio_max",
-           "psa_within_10pct", "psa_band_lo_hz", "psa_band_hi_hz", "command_rms_a", "command_tv_a",
-           "command_slew_a_s", "saturated_fraction", "stroke_exceeded", "pressure_exceeded_fraction")
+METRICS = (*METRIC_NAMES, "command_rms_a", "command_tv_a", "command_slew_a_s", "saturated_fraction", "stroke_exceeded",
+           "pressure_exceeded_fraction")
 
 #: Histories a run may keep (:meth:`shaketable.simulate.SimulationResult.columns` and the desired motion).
 HISTORIES = ("t_s", "reference_m", "displacement_m", "velocity_m_s", "acceleration_m_s2", "load_pressure_pa",
@@ -322,13 +319,14 @@ def _dimension(key: str, origin: str) -> str:
         if name not in SENSOR_DIMENSIONS:
             raise SpecError(f"{origin}: parameters.{key}: unknown sensor (known: {', '.join(SENSOR_DIMENSIONS)})")
         return SENSOR_DIMENSIONS[name]
-    if section not in _SECTIONS:
+    sections = parameter_fields()
+    if section not in sections:
         raise SpecError(f"{origin}: parameters.{key}: unknown section {section!r} (known: "
-                        f"{', '.join([*_SECTIONS, 'sensors'])})")
-    fields = {f.name: f for f in dataclasses.fields(_SECTIONS[section])}
+                        f"{', '.join([*sections, 'sensors'])})")
+    fields = sections[section]
     if name not in fields:
         raise SpecError(f"{origin}: parameters.{key}: unknown key (known: {', '.join(fields)})")
-    dimension = fields[name].metadata["dimension"]
+    dimension = fields[name]["dimension"]
     if dimension == "choice":
         raise SpecError(f"{origin}: parameters.{key}: a choice cannot be drawn; set it in campaign.parameters_file")
     return dimension

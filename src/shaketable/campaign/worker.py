@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ShaketableError, SimulationError
-from ..params import ShakerParameters, parameters_as_dict, parse_parameters
+from ..params import ShakerParameters, replace_parameters
 from ..sensors import Sensors
 from .spec import CampaignSpec, Distribution
 
@@ -62,17 +62,20 @@ class RunTask:
 
 @dataclass(frozen=True)
 class Shared:
-    """What every run of a chunk reads: the spec, the base parameter set, the references and the designs."""
+    """What every run of a chunk reads: the spec, the base parameter set, the references, their scoring targets
+    (:func:`shaketable.metrics.reference_target`, by the same keys) and the designs."""
 
     spec: CampaignSpec
     base: ShakerParameters
     references: dict
+    targets: dict
     designs: dict
 
 
 def with_values(base: ShakerParameters, values: dict[str, float], distributions: tuple[Distribution, ...],
                 origin: str) -> ShakerParameters:
-    """``base`` with the dotted keys of ``values`` (SI) replaced, checked as a parameter file is.
+    """``base`` with the dotted keys of ``values`` (SI) replaced, checked as a parameter file is
+    (:func:`shaketable.params.replace_parameters`).
 
     A drawn value must lie in its key's physical range (or the range its
     distribution widens); the base set's own values are kept as accepted.
@@ -80,20 +83,7 @@ def with_values(base: ShakerParameters, values: dict[str, float], distributions:
     if not values:
         return base
     widened = {d.key: d.range for d in distributions if d.range is not None}
-    lines = []
-    for section, entries in parameters_as_dict(base).items():
-        lines.append(f"[{section}]")
-        for name, entry in entries.items():
-            key = f"{section}.{name}"
-            value = values.get(key, entry["value"])
-            text = f"{name} = {{ value = {value!r}, unit = \"{entry['unit']}\""
-            if "range" in entry:
-                lo, hi = widened.get(key) or entry["range"]
-                if key not in values:
-                    lo, hi = min(lo, value), max(hi, value)
-                text += f", range = [{float(lo)!r}, {float(hi)!r}]"
-            lines.append(text + " }")
-    return parse_parameters("\n".join(lines), origin)
+    return replace_parameters(base, values, origin, {k: widened[k] for k in values if k in widened})
 
 
 def design_params(task_values: dict[str, float], spec: CampaignSpec, base: ShakerParameters,
@@ -216,8 +206,8 @@ def _play(shared: Shared, task: RunTask, values: dict[str, float], controller):
     spec = shared.spec
     res = results[-1]
     start = time.perf_counter()
-    metrics = {**res.metrics(ref.band_hz, desired_m=ref.displacement_m,
-                             desired_acceleration_m_s2=ref.acceleration_m_s2),
+    target = shared.targets[(task.record, task.g_level)]
+    metrics = {**target.metrics(res.displacement_m, res.acceleration_m_s2, frozenset(spec.metrics)),
                **control_effort(res.command_a, dt), "saturated_fraction": res.saturated_fraction,
                "stroke_exceeded": float(res.stroke_exceeded),
                "pressure_exceeded_fraction": res.pressure_exceeded_fraction}

@@ -217,9 +217,14 @@ def _peak_responses(acc, coefficients, sub_a, sub_b, frac, cos_step, out):
     step from the state at the step's start, by the first rows ``sub_a``,
     ``sub_b`` (shape (P, S, 2)) of the recursion over those fractions. The
     peak of period p goes to ``out[p]``.
+
+    Both passes update all periods in one branch-free inner loop (it
+    vectorises); the second only flags the samples where some period has a
+    candidate, which are then refined outside it.
     """
     n, n_p = acc.size, coefficients.shape[1]
-    a11, a12, a21, a22, b11, b12, b21, b22 = coefficients  # contiguous per period: the loops over p vectorise
+    a11, a12, a21, a22 = coefficients[0].copy(), coefficients[1].copy(), coefficients[2].copy(), coefficients[3].copy()
+    b11, b12, b21, b22 = coefficients[4].copy(), coefficients[5].copy(), coefficients[6].copy(), coefficients[7].copy()
     u1, v1 = b12 * acc[0], b22 * acc[0]
     top = np.abs(u1)
     for k in range(n - 1):  # pass 1: the sampled peak
@@ -230,29 +235,32 @@ def _peak_responses(acc, coefficients, sub_a, sub_b, frac, cos_step, out):
             u1[p] = u
             top[p] = max(top[p], abs(u))
     out[:] = top
-    if n < 2:
-        return
-    threshold = cos_step * top
-    u0, v0 = np.zeros(n_p), np.zeros(n_p)  # pass 2: the states at k - 1, k and k + 1
-    u1, v1 = b12 * acc[0], b22 * acc[0]
-    u2, v2 = np.empty(n_p), np.empty(n_p)
+    threshold = np.where(top > 0.0, cos_step * top, np.inf)
+    um, vm = np.zeros(n_p), np.zeros(n_p)  # pass 2: the states at k - 1, k and k + 1
+    u0, v0 = b12 * acc[0], b22 * acc[0]
+    u1, v1 = np.empty(n_p), np.empty(n_p)
     for k in range(n):
-        if k + 1 < n:
-            x0, x1 = acc[k], acc[k + 1]
-            for p in range(n_p):
-                u2[p] = a11[p] * u1[p] + a12[p] * v1[p] + b11[p] * x0 + b12[p] * x1
-                v2[p] = a21[p] * u1[p] + a22[p] * v1[p] + b21[p] * x0 + b22[p] * x1
+        last = k + 1 == n
+        x0, x1 = acc[k], acc[min(k + 1, n - 1)]
+        hit = 0
         for p in range(n_p):
-            mag = abs(u1[p])
-            if (top[p] > 0.0 and mag >= threshold[p] and (k == 0 or mag >= abs(u0[p]))
-                    and (k + 1 == n or mag >= abs(u2[p]))):
-                for j in range(max(k - 1, 0), min(k + 1, n - 1)):  # the steps [j, j + 1] either side of k
-                    uj, vj = (u0[p], v0[p]) if j < k else (u1[p], v1[p])
-                    for s in range(frac.size):
-                        inside = (uj * sub_a[p, s, 0] + vj * sub_a[p, s, 1] + acc[j] * sub_b[p, s, 0]
-                                  + (acc[j] + (acc[j + 1] - acc[j]) * frac[s]) * sub_b[p, s, 1])
-                        out[p] = max(out[p], abs(inside))
-        u0, v0, u1, v1, u2, v2 = u1, v1, u2, v2, u0, v0
+            uk, vk = u0[p], v0[p]
+            u = a11[p] * uk + a12[p] * vk + b11[p] * x0 + b12[p] * x1
+            v1[p] = a21[p] * uk + a22[p] * vk + b21[p] * x0 + b22[p] * x1
+            u1[p] = u
+            mag = abs(uk)
+            hit += (mag >= abs(um[p])) & ((mag >= abs(u)) | last) & (mag >= threshold[p])
+        if hit:
+            for p in range(n_p):
+                mag = abs(u0[p])
+                if mag >= abs(um[p]) and (last or mag >= abs(u1[p])) and mag >= threshold[p]:
+                    for j in range(max(k - 1, 0), min(k + 1, n - 1)):  # the steps [j, j + 1] either side of k
+                        uj, vj = (um[p], vm[p]) if j < k else (u0[p], v0[p])
+                        for s in range(frac.size):
+                            inside = (uj * sub_a[p, s, 0] + vj * sub_a[p, s, 1] + acc[j] * sub_b[p, s, 0]
+                                      + (acc[j] + (acc[j + 1] - acc[j]) * frac[s]) * sub_b[p, s, 1])
+                            out[p] = max(out[p], abs(inside))
+        um, vm, u0, v0, u1, v1 = u0, v0, u1, v1, um, vm
 
 
 @functools.cache

@@ -39,7 +39,7 @@ from ..capacity import check_capacity
 from ..controllers import DiscreteController, Dither, InverseDrive, InverseSettings, friction_dither
 from ..controllers.registry import CONTROLLERS, controller_type, scaled_settings
 from ..errors import RecordError, ShaketableError
-from ..metrics import TrackingTarget, control_effort, prepare_target
+from ..metrics import TrackingTarget, control_effort, reference_target
 from ..motion import (PAPER_EARTHQUAKES, ProcessedMotion, ProcessingSettings, Reference, paper_record, prepare_reference,
                       process)
 from ..motion import synthetic_record
@@ -140,8 +140,7 @@ def case_reference(case: StudyCase, motion: ProcessedMotion, settings: StudySett
     ref = prepare_reference(motion, g_level=case.g_level, time_scale=case.time_scale, length_scale=1.0,
                             amplitude_scale=settings.peak_displacement_m / motion.pgd_m,
                             sample_time_s=settings.sample_time_s, trim=settings.trim)
-    return ref, prepare_target(ref.t_s, ref.displacement_m, band_hz=ref.band_hz,
-                               target_acceleration_m_s2=ref.acceleration_m_s2)
+    return ref, reference_target(ref)
 
 
 @dataclass(frozen=True, eq=False)
