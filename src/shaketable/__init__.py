@@ -15,7 +15,7 @@ reference → controller ↔ plant → metrics → tables/figures):
 - the closed loop: :func:`simulate` (compiled), :func:`simulate_ode` (solve_ivp), :class:`Sensors`;
 - the simulated machine: :class:`Bench`, :data:`BENCHES` (ideal, realistic), :func:`bench_preset`;
 - metrics: :func:`index_eq17`, :func:`run_metrics`, :func:`acceleration_scores`, :func:`prepare_target`
-  (the reference's side once, for many runs);
+  and :func:`reference_target` (the reference's side once, for many runs);
 - the paper's study: :func:`run_paper_study`, :func:`write_study`;
 - campaigns (Monte Carlo, sweeps): :func:`load_campaign_spec`, :func:`run_campaign`, :func:`robustness_tables`;
 - HTML reports: :func:`write_paper_report`, :func:`write_campaign_report`.
@@ -42,12 +42,13 @@ _API = {
                      "InverseDrive", "InverseSettings", "LqgLtrSettings", "analyze", "compensate_reference",
                      "design_controller", "design_gpc_rst", "design_lqg_ltr", "friction_dither",
                      "register_controller"), "controllers"),
-    **dict.fromkeys(("DesignError", "ParameterError", "RecordError", "ShaketableError", "SimulationError"), "errors"),
+    **dict.fromkeys(("DesignError", "DivergedError", "ParameterError", "RecordError", "ShaketableError", "SimulationError"), "errors"),
     **dict.fromkeys(("DriveShaper", "NoShaping"), "drive"),
     **dict.fromkeys(("LinearModel", "derived_quantities", "linearize", "open_loop_bandwidth_hz"), "linearize"),
     **dict.fromkeys(("control_effort", "index_eq17", "run_metrics"), "metrics"),
     "acceleration_scores": "metrics",
     "prepare_target": "metrics",
+    "reference_target": "metrics",
     **dict.fromkeys(("BENCHES", "Bench", "bench_preset"), "bench"),
     **dict.fromkeys(("PAPER_EARTHQUAKES", "ProcessedMotion", "ProcessingSettings", "Record", "Reference",
                      "fourier_amplitude", "load_record", "paper_record", "prepare_reference", "process",

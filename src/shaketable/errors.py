@@ -29,6 +29,10 @@ class SimulationError(ShaketableError):
     """A closed-loop run that cannot be set up or that left the physical envelope."""
 
 
+class DivergedError(SimulationError):
+    """A closed loop whose state became non-finite: the design is unstable on that plant."""
+
+
 class NumericalFailure:
     """Context in which a numerical failure becomes a one-line :class:`ShaketableError`.
 

@@ -54,7 +54,7 @@ import numpy as np
 from .controllers.adaptation import POWER_FLOOR_M2
 from .controllers.base import DiscreteController, preview_channel
 from .controllers.interop import as_controller
-from .errors import SimulationError
+from .errors import DivergedError, SimulationError
 from .metrics import acceleration_from_displacement, run_metrics
 from .plants.base import FRICTION_REGULARIZATION, OUTPUTS, PlantModel, friction_magnitude_scale, state_kind
 from .plants.kernel import HISTORY_EXTRA
@@ -364,7 +364,7 @@ def _nonlinear_arrays(controller: DiscreteController, r: np.ndarray) -> tuple[np
 def _result(plant, setup: _LoopSetup, r, hist, wall, sensors: Sensors, info,
             controller_adapts: bool) -> SimulationResult:
     if not np.all(np.isfinite(hist)):
-        raise SimulationError("the closed loop diverged (non-finite state): the design is unstable on this plant")
+        raise DivergedError("the closed loop diverged (non-finite state): the design is unstable on this plant")
     col = {name: hist[:, j] for j, name in enumerate(OUTPUTS + HISTORY_EXTRA)}
     y = col["displacement_m"]
     limits = plant.limits

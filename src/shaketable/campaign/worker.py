@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ShaketableError, SimulationError
+from ..errors import DivergedError, ShaketableError, SimulationError
 from ..params import ShakerParameters, replace_parameters
 from ..sensors import Sensors
 from .spec import CampaignSpec, Distribution
@@ -133,7 +133,7 @@ def run_one(shared: Shared, task: RunTask) -> dict:
         metrics, histories, kernel, scoring, runaway = _play(shared, task, values, controller)
         if runaway:
             row.update(status="unstable", message=runaway)
-    except _Diverged as exc:
+    except DivergedError as exc:  # before ShaketableError, which it is
         row.update(status="unstable", message=str(exc))
     except (_Failed, ShaketableError, ArithmeticError, np.linalg.LinAlgError) as exc:
         row.update(status="error", message=str(exc))
@@ -144,10 +144,6 @@ def run_one(shared: Shared, task: RunTask) -> dict:
 
 class _Failed(Exception):
     """A run that cannot be made (its design failed)."""
-
-
-class _Diverged(Exception):
-    """A closed loop whose state became non-finite."""
 
 
 def replay(shared: Shared, task: RunTask, controller):
@@ -179,22 +175,17 @@ def _simulate(shared: Shared, task: RunTask, values: dict[str, float], controlle
         dither = friction_dither(design, dt)
     elif isinstance(spec.dither, float) and spec.dither > 0.0:
         dither = Dither("sine", spec.dither, Dither.frequency_hz)
-    try:
-        if spec.drive == "none":  # the reference's exact velocity and acceleration go with it
-            results = [simulate(plant, controller, ref.channels(), sample_time_s=dt, sensors=sensors, dither=dither)]
+    if spec.drive == "none":  # the reference's exact velocity and acceleration go with it
+        results = [simulate(plant, controller, ref.channels(), sample_time_s=dt, sensors=sensors, dither=dither)]
+    else:
+        frf = identify_for_reference(plant, controller, ref, sensors=sensors, dither=dither)
+        if spec.drive == "feedforward":
+            drive = FeedforwardDrive(frf, design, ref).next_drive(ref.displacement_m, None, None)
+            results = [simulate(plant, controller, drive, sample_time_s=dt, sensors=sensors, dither=dither)]
         else:
-            frf = identify_for_reference(plant, controller, ref, sensors=sensors, dither=dither)
-            if spec.drive == "feedforward":
-                drive = FeedforwardDrive(frf, design, ref).next_drive(ref.displacement_m, None, None)
-                results = [simulate(plant, controller, drive, sample_time_s=dt, sensors=sensors, dither=dither)]
-            else:
-                shaper = IterativeDrive(frf, design, ref, sensors=sensors)
-                results = iterate(plant, controller, ref, shaper, spec.iterations, sensors=sensors,
-                                  dither=dither).results
-    except SimulationError as exc:
-        if "diverged" in str(exc):
-            raise _Diverged(str(exc)) from None
-        raise
+            shaper = IterativeDrive(frf, design, ref, sensors=sensors)
+            results = iterate(plant, controller, ref, shaper, spec.iterations, sensors=sensors,
+                              dither=dither).results
     return ref, plant, results
 
 
