@@ -5,7 +5,8 @@ The campaign: rigid plant (the ideal bench, its bulk modulus, moving mass, valve
 drawn), one synthetic 20 s motion at Table 1 similitude, LQG-LTR and GPC-RST at 10 and 20 g, ``--samples`` draws
 (default 250: 2 x 2 x 250 = 1,000 runs), keeping the metrics a lab accepts a shake on (:data:`ACCEPTANCE_METRICS`),
 then the same keeping every metric. Prints, per run, the kernel's time (the compiled closed loop), the
-scoring's (the metrics), and the rest (scheduling, transfers, parameter checks, plant set-up, writing), each as a
+scoring's (the metrics), and the rest (scheduling, transfers, parameter checks, plant set-up, writing; split into
+what a run's own wall time holds besides its kernel and scoring, and what lies between runs), each as a
 ratio to the kernel's (worker-seconds of the run stage per run), the run stage's throughput, the design stage's
 and the cluster start's times, and whether the two clusters gave identical results.
 
@@ -91,11 +92,12 @@ def measure(label: str, spec, out: Path, workers: int, scheduler: str | None = N
     t = result.timing
     runs = len(t)
     per_run = result.stages_s["runs"] * workers / runs  # worker-seconds per run in the run stage
-    kernel, metrics = float(t["kernel_s"].mean()), float(t["metrics_s"].mean())
+    kernel, metrics, whole = float(t["kernel_s"].mean()), float(t["metrics_s"].mean()), float(t["run_s"].mean())
     row = {"cluster": label, "runs": runs, "workers": workers, "wall_s": wall, "cluster_start_s": ready - start,
            "design_stage_s": result.stages_s["designs"], "run_stage_s": result.stages_s["runs"],
            "throughput_runs_s": runs / result.stages_s["runs"], "kernel_ms": 1e3 * kernel,
            "metrics_ms": 1e3 * metrics, "rest_ms": 1e3 * (per_run - kernel - metrics),
+           "rest_in_run_ms": 1e3 * (whole - kernel - metrics), "rest_between_runs_ms": 1e3 * (per_run - whole),
            "overhead_over_kernel": (per_run - kernel) / kernel,
            "overhead_but_metrics_over_kernel": (per_run - kernel - metrics) / kernel,
            "status": result.results["status"].value_counts().to_dict()}
