@@ -14,7 +14,7 @@ Layout (every table optional but ``[campaign]``; units as in a parameter file,
     iterations = 3          # runs corrected, with drive = "iteration"
     dither = "auto"         # none | auto | a current in mA
     friction = true
-    metrics = ["nrmse", "psa_within_10pct"]   # default: every metric
+    metrics = ["nrmse", "psa_within_10pct"]   # kept, and the only ones computed (default: every metric)
     histories = ["displacement_m"]            # channels kept, one NPZ per run
 
     [reference]             # Table 1 scaling of each record
