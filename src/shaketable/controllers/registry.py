@@ -18,7 +18,7 @@ from collections.abc import Mapping
 
 from ..errors import DesignError
 from ..params import ShakerParameters
-from . import gpc, lqg_ltr, three_variable
+from . import feedback_linearisation, gpc, lqg_ltr, three_variable
 from .base import ControllerType, DiscreteController
 
 #: Registered controller designs by name, the paper's first.
@@ -26,6 +26,7 @@ CONTROLLERS: dict[str, ControllerType] = {
     lqg_ltr.CONTROLLER.name: lqg_ltr.CONTROLLER,
     gpc.CONTROLLER.name: gpc.CONTROLLER,
     three_variable.CONTROLLER.name: three_variable.CONTROLLER,
+    feedback_linearisation.CONTROLLER.name: feedback_linearisation.CONTROLLER,
 }
 
 
