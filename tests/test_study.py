@@ -13,6 +13,8 @@ from shaketable.motion import PAPER_EARTHQUAKES, process, synthetic_record
 from shaketable.params import default_parameters
 from shaketable.metrics import control_effort
 from shaketable.report import markdown_table, render_tables, verdicts, write_study
+from shaketable.errors import ShaketableError
+from shaketable.htmlreport import write_paper_report
 from shaketable.study import PAPER_INDEX, StudySettings, load_motions, paper_cases, run_case, run_paper_study
 from shaketable.study.paper_data import PAPER_CONTROLLERS as CONTROLLERS
 
@@ -155,7 +157,7 @@ def test_a_further_bench_adds_its_tables_and_leaves_the_paper_s_alone(tmp_path):
     alone = run_paper_study(default_parameters(), motions, notes, settings=settings, jobs=2).summary
     both = run_paper_study(default_parameters(), motions, notes, jobs=2, settings=StudySettings(
         synthetic_duration_s=4.0, controllers=("gpc-rst",), beyond_paper=False,
-        benches=(BENCHES["ideal"], BENCHES["realistic"]))).summary
+        benches=(BENCHES["ideal"], BENCHES["realistic"]), iterations=1, iteration_g_levels=(10.0,))).summary
     skip = {"wall_time_s"}
     for table in PAPER_INDEX:
         assert [{k: v for k, v in r.items() if k not in skip} for r in both[table]] == [
@@ -171,6 +173,39 @@ def test_a_further_bench_adds_its_tables_and_leaves_the_paper_s_alone(tmp_path):
     assert md.count("Orderings:") == 6
     files = write_study(type("R", (), {"summary": both, "histories": {}})(), tmp_path)
     assert (tmp_path / "table3_realistic.csv") in files
+    # beyond the paper: the drive iteration on the further bench, run 0 and one correction
+    assert not alone["iterated"] and alone["settings"]["iterations"] == 0
+    runs = both["iterated"]
+    assert [(r["record"], r["g_level"], r["iteration"]) for r in runs] == [("mexico", 10.0, 0), ("mexico", 10.0, 1)]
+    assert all(r["bench"] == "realistic" and r["controller"] == "three-variable" for r in runs)
+    assert all(np.isfinite(r[k]) for r in runs for k in ("nrmse", "acc_nrmse", "psa_within_10pct"))
+    assert runs[1]["nrmse"] < runs[0]["nrmse"]  # the correction helps
+    assert isinstance(runs[0]["capacity_feasible"], bool) and runs[0]["capacity_binding"]
+    assert "## Beyond the paper: drive iteration on the realistic bench" in md
+    assert md.count(f"| {PAPER_EARTHQUAKES['mexico'].label} | 10 | ") == 2 and (tmp_path / "iterated.csv") in files
+    assert json.loads((tmp_path / "summary.json").read_text())["iterated"] == json.loads(json.dumps(runs))
+    page = write_paper_report(tmp_path / "report.html", type("R", (), {"summary": both, "histories": {}})())
+    assert "Beyond the paper: drive iteration on the realistic bench" in page.read_text(encoding="utf-8")
+
+
+def test_iterated_rows_say_which_limit_binds_where_infeasible():
+    from shaketable.report import markdown_iterated
+
+    row = {"record": "mexico", "record_label": "Mexico City", "g_level": 40.0, "controller": "three-variable",
+           "bench": "realistic", "iteration": None, "capacity_feasible": False, "capacity_binding": "force",
+           "capacity_utilisation": 1.7, "note": "no rest state at 40 g"}
+    md = markdown_iterated({"iterated": [row], "settings": {"iterations": 3}})
+    assert "OUTSIDE: force binds (1.70)" in md and "Mexico City, 40 g: no rest state at 40 g" in md
+    assert markdown_iterated({"iterated": []}) == ""
+
+
+def test_bad_iteration_settings_are_refused():
+    with pytest.raises(ShaketableError, match="iterations"):
+        StudySettings(iterations=-1)
+    with pytest.raises(ShaketableError, match="unknown controller"):
+        StudySettings(iteration_controller="nope")
+    with pytest.raises(ShaketableError, match="iteration_g_levels"):
+        StudySettings(iteration_g_levels=(0.0,))
 
 
 def test_controllers_beyond_the_paper_are_marked():

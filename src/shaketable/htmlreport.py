@@ -31,7 +31,7 @@ from .figures.capacity import CURVE_FREQUENCIES_HZ
 from .metrics import PSA_TOLERANCE, acceleration_from_displacement, psa_pair
 from .output import write_text
 from .params import ShakerParameters
-from .report import EXTRA, _SCALE, _fmt, _name, capacity_text, verdicts
+from .report import EXTRA, ITERATED, _SCALE, _fmt, _name, capacity_text, iterated_capacity_text, verdicts
 from .study.paper import StudyResult
 from .study.paper_data import PAPER_INDEX, TABLES, TITLES
 
@@ -277,6 +277,19 @@ def _study_tables(doc: HtmlDocument, tables: dict, bench: str = "") -> None:
         doc.items(sorted({r["note"] for r in rows if r.get("note")}))
 
 
+def _iterated_table(doc: HtmlDocument, rows: list[dict]) -> None:
+    """The "beyond the paper" drive-iteration table (:func:`shaketable.report.markdown_iterated`)."""
+    doc.heading(f"Beyond the paper: drive iteration on the {rows[0]['bench']} bench")
+    doc.paragraph(f"Each of the paper's records at Table 1 similitude, {rows[0]['controller'].upper()}, friction on: run "
+                  "0 plays the record, each further run the drive corrected by the inverse of the machine's "
+                  "identified closed loop (shaketable.iteration); capacity: the reference's binding limit.")
+    doc.table(["Record", "g", "run"] + [h for _, h, _ in ITERATED] + ["capacity"],
+              [[r["record_label"], r["g_level"], r.get("iteration"),
+                *[(_fmt(r.get(key), spec), r.get(key)) for key, _, spec in ITERATED],
+                (iterated_capacity_text(r), r.get("capacity_utilisation"))] for r in rows])
+    doc.items([f"{r['record_label']}, {r['g_level']:g} g: {r['note']}" for r in rows if r.get("note")])
+
+
 def _psa_spectra(result: StudyResult) -> list[dict]:
     """PSA of the target and of the achieved motion of each cell whose histories the study kept."""
     rows = {(t, r["column"], r["controller"]): r for t in TABLES for r in result.summary[t]}
@@ -397,6 +410,8 @@ def write_paper_report(path: Path, result: StudyResult, *, params: ShakerParamet
             rows = [r for r in summary["beyond_paper"] if r["table"] == table]
             if rows:
                 doc.table(_study_columns(), [_study_row(table, r) for r in rows], caption=TITLES[table])
+    if summary.get("iterated"):
+        _iterated_table(doc, summary["iterated"])
     for name, tables in summary.get("benches", {}).items():
         doc.heading(f"The same tables on the {name} bench")
         _study_tables(doc, tables, bench=name)

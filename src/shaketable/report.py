@@ -193,6 +193,47 @@ def markdown_beyond(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: Columns of the iterated table: key, heading, format.
+ITERATED = (("nrmse", "NRMSE", "{:.3g}"), ("acc_nrmse", "acc NRMSE", "{:.3g}"),
+            ("psa_within_10pct", "PSA within ±10 %", "{:.0%}"), ("psa_ratio_min", "PSA min", "{:.3f}"),
+            ("psa_ratio_max", "PSA max", "{:.3f}"))
+
+
+def iterated_capacity_text(row: dict) -> str:
+    """Capacity verdict of an iterated row: the binding limit where the reference is infeasible."""
+    if row.get("capacity_binding") is None:
+        return "n/a"
+    if row["capacity_feasible"]:
+        return f"fits ({row['capacity_binding']} {row['capacity_utilisation']:.2f})"
+    return f"OUTSIDE: {row['capacity_binding']} binds ({row['capacity_utilisation']:.2f})"
+
+
+def markdown_iterated(summary: dict) -> str:
+    """The "beyond the paper" table: drive iteration on a further bench, run by run (:func:`~shaketable.study.paper.run_iterated`)."""
+    rows = summary.get("iterated", [])
+    if not rows:
+        return ""
+    first = rows[0]
+    n = summary.get("settings", {}).get("iterations")
+    lines = [f"## Beyond the paper: drive iteration on the {first['bench']} bench", "",
+             f"Each of the paper's records at Table 1 similitude (time and displacement ÷ N, not normalised), "
+             f"{first['controller'].upper()}, friction on with the study's dither: run 0 plays the record, runs 1-{n} "
+             "the drive corrected by the inverse of the machine's identified closed loop (`shaketable.iteration`). "
+             "Scored over the record's band up to 50 Hz; the capacity column gives the reference's binding limit "
+             "(`shaketable.capacity`).", "",
+             "| Record | g | run | " + " | ".join(h for _, h, _ in ITERATED) + " | capacity |",
+             "|" + "---|" * (4 + len(ITERATED))]
+    for r in rows:
+        run = "n/a" if r.get("iteration") is None else str(r["iteration"]) + (" (back to best)" if r.get("reverted") else "")
+        vals = [_fmt(r.get(key), spec) for key, _, spec in ITERATED]
+        lines.append(f"| {r['record_label']} | {r['g_level']:g} | {run} | " + " | ".join(vals)
+                     + f" | {iterated_capacity_text(r)} |")
+    notes = [f"{r['record_label']}, {r['g_level']:g} g: {r['note']}" for r in rows if r.get("note")]
+    if notes:
+        lines += [""] + [f"- {note}" for note in notes]
+    return "\n".join(lines) + "\n"
+
+
 def _label(rows, column):
     r = next((r for r in rows if r["column"] == column), None)
     return PAPER_EARTHQUAKES[column].label if r and r["table"] == "table2" else column
@@ -210,6 +251,7 @@ def render_tables(summary: dict) -> str:
     parts.append("")
     parts += [markdown_table(table, summary[table]) for table in TABLES]
     parts.append(markdown_beyond(summary))
+    parts.append(markdown_iterated(summary))
     benches = {b["name"]: b for b in settings.get("benches", [])}
     for name, tables in summary.get("benches", {}).items():
         parts.append(f"# The same tables on the {name} bench\n\n{_bench_text(benches.get(name))}\n")
@@ -239,7 +281,7 @@ def _csv_text(rows: list[dict]) -> str:
 
 
 def write_study(result: StudyResult, out_dir: Path) -> list[Path]:
-    """Write ``tables.md``, one CSV per table, figures 5-6 with their CSV, and ``summary.json`` (last).
+    """Write ``tables.md``, one CSV per table (and ``iterated.csv``), figures 5-6 with their CSV, and ``summary.json`` (last).
 
     Returns the files written.
     """
@@ -256,6 +298,10 @@ def write_study(result: StudyResult, out_dir: Path) -> list[Path]:
             path = out_dir / f"{table}_{name}.csv"
             write_text(path, _csv_text(tables[table]))
             files.append(path)
+    if summary.get("iterated"):
+        path = out_dir / "iterated.csv"
+        write_text(path, _csv_text(summary["iterated"]))
+        files.append(path)
     files += draw_figure5(result.histories, out_dir)
     files += draw_figure6(result.histories, out_dir)
     path = out_dir / "summary.json"

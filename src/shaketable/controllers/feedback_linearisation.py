@@ -242,12 +242,19 @@ def _build(params: ShakerParameters, settings: FblSettings, w_d: float, ts: floa
     k_p = w_d
     c = law(model, k, k_p)
     inv = c["inverse"]
-    # The reference jerk by the central difference of the previewed acceleration.
-    refs = ("displacement_m", "velocity_m_s", "acceleration_m_s2",
-            f"displacement_m+{preview}", f"velocity_m_s+{preview}", f"acceleration_m_s2+{preview - 1}",
-            f"acceleration_m_s2+{preview}", f"acceleration_m_s2+{preview + 1}")
+    # Reference channels and their coefficients; the reference jerk by the central difference of the previewed
+    # acceleration (at k + P ± 1). A channel read twice (P = 1: the acceleration at k) gets the sum.
     jerk = inv[3] / (2.0 * ts)
-    d_ref = np.concatenate([c["feedback_reference"], [inv[0], inv[1], -jerk, inv[2], jerk]])
+    terms = [("displacement_m", 0, c["feedback_reference"][0]), ("velocity_m_s", 0, c["feedback_reference"][1]),
+             ("acceleration_m_s2", 0, c["feedback_reference"][2]), ("displacement_m", preview, inv[0]),
+             ("velocity_m_s", preview, inv[1]), ("acceleration_m_s2", preview - 1, -jerk),
+             ("acceleration_m_s2", preview, inv[2]), ("acceleration_m_s2", preview + 1, jerk)]
+    gains: dict[str, float] = {}
+    for base, ahead, gain in terms:
+        name = f"{base}+{ahead}" if ahead else base
+        gains[name] = gains.get(name, 0.0) + gain
+    refs = tuple(gains)
+    d_ref = np.array(list(gains.values()))
     meas = c["measured"]
     # z[k+1] = z[k] + T_s (r − y): the error's integral (Euler), the only state.
     b = np.zeros((1, len(refs) + len(MEASUREMENTS)))
@@ -299,8 +306,8 @@ def design_feedback_linearisation(params: ShakerParameters, settings: FblSetting
     design_plant(params)  # the rest state exists: a clear error otherwise
     lead = _valve_group_delay_s(params) + ts if settings.preview_s is None else settings.preview_s
     preview = int(round(lead / ts))
-    if preview < 2:
-        raise DesignError(f"preview_s: {lead:g} s is less than two samples ({2 * ts:g} s), which the reference "
+    if preview < 1:
+        raise DesignError(f"preview_s: {lead:g} s is less than one sample ({ts:g} s), which the reference "
                           "jerk's central difference needs")
     what = f"feedback-linearisation at {params.centrifuge.g_level:g} g"
     if settings.bandwidth_hz is None:

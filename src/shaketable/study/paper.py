@@ -16,6 +16,17 @@ design model, the sensors perfect (:data:`~shaketable.bench.BENCHES`
 machine that is not the model, noisy sensors, one sample of delay), whose
 tables stand beside the paper's.
 
+Beyond the paper, drive iteration (:func:`run_iterated`). For each of the
+paper's records at :attr:`StudySettings.iteration_g_levels` (Table 1
+similitude: time and displacement ÷ N, no normalisation), on the bench
+:attr:`StudySettings.iteration_bench` (``realistic``, when the study runs
+it), :attr:`StudySettings.iteration_controller` (the three-variable
+controller, the best of the study) identifies the machine's closed loop and
+plays the record :attr:`StudySettings.iterations` + 1 times, the drive
+corrected each time (:func:`shaketable.iteration.iterate`, friction on, the
+study's dither); every run is scored with the capacity verdict of the
+reference (summary key ``iterated``).
+
 Amplitude. The paper plays the record "at the same magnitude in all cases",
 compressing time only. Its prototype displacements (tens of cm) exceed any
 centrifuge shaker's stroke, so every reference here is normalised to the
@@ -39,6 +50,8 @@ from ..capacity import check_capacity
 from ..controllers import DiscreteController, Dither, InverseDrive, InverseSettings, friction_dither
 from ..controllers.registry import CONTROLLERS, controller_type, scaled_settings
 from ..errors import RecordError, ShaketableError
+from ..identification import identify_for_reference
+from ..iteration import IterativeDrive, iterate
 from ..metrics import TrackingTarget, control_effort, prepare_target
 from ..motion import (PAPER_EARTHQUAKES, ProcessedMotion, ProcessingSettings, Reference, paper_record, prepare_reference,
                       process)
@@ -87,6 +100,16 @@ class StudySettings:
         Offline inverse compensation of the ``beyond_paper`` runs.
     beyond_paper : bool
         Also run every cell with the compensated reference (summary key ``beyond_paper``).
+    iterations : int
+        Drive iterations of the iterated runs (module docstring; summary key
+        ``iterated``): run 0 and this many corrections. Default 3; 0 runs none.
+    iteration_bench : str
+        The bench of :attr:`benches` the iterated runs are made on; none are
+        made when the study does not run that bench. Default ``realistic``.
+    iteration_controller : str
+        Controller of the iterated runs. Default ``three-variable``.
+    iteration_g_levels : tuple of float
+        g-levels of the iterated runs. Default 10 and 20.
     """
 
     peak_displacement_m: float = 0.005
@@ -100,6 +123,22 @@ class StudySettings:
     trim: float | None = 1e-3
     inverse: InverseSettings = field(default_factory=InverseSettings)
     beyond_paper: bool = True
+    iterations: int = 3
+    iteration_bench: str = "realistic"
+    iteration_controller: str = "three-variable"
+    iteration_g_levels: tuple[float, ...] = (10.0, 20.0)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.iterations, bool) or not isinstance(self.iterations, int) or self.iterations < 0:
+            raise ShaketableError(f"study settings: iterations must be a whole number >= 0, got {self.iterations!r}")
+        controller_type(self.iteration_controller)
+        if not all(isinstance(g, (int, float)) and g > 0 for g in self.iteration_g_levels):
+            raise ShaketableError(f"study settings: iteration_g_levels must be g-levels > 0, got "
+                                  f"{self.iteration_g_levels!r}")
+
+    def iterates(self) -> bool:
+        """Whether the study makes the iterated runs: iterations asked for, on a bench it runs."""
+        return self.iterations > 0 and any(b.name == self.iteration_bench for b in self.benches)
 
     def controller_names(self) -> tuple[str, ...]:
         """The controllers the study runs."""
@@ -203,6 +242,49 @@ def run_case(case: StudyCase, params: ShakerParameters, motion: ProcessedMotion 
 
 #: Row keys of a cell's capacity verdict (:func:`shaketable.capacity.check_capacity`).
 CAPACITY_KEYS = ("capacity_feasible", "capacity_binding", "capacity_utilisation", "friction_limited")
+
+
+#: Score keys of an iterated run (:func:`shaketable.iteration.iteration_scores`).
+ITERATION_KEYS = ("nrmse", "acc_nrmse", "psa_ratio_min", "psa_ratio_max", "psa_within_10pct")
+
+
+def run_iterated(work: tuple) -> list[dict]:
+    """The iterated runs of one record at one g-level (module docstring): one row per run.
+
+    ``work = (record, g_level, params, motion, settings)``. Each row has the
+    record, g-level, controller, bench, ``iteration`` (0: the record itself),
+    the scores of :data:`ITERATION_KEYS`, whether the correction went back to
+    the best run (``reverted``), the run's and the correction's wall times,
+    and the reference's capacity verdict (:data:`CAPACITY_KEYS`). A case that
+    cannot be run (no rest state at that g-level, ...) is one row with its
+    ``note``.
+    """
+    record, g, params, motion, settings = work
+    p = params.at_g(g)
+    dt = settings.sample_time_s
+    bench = settings.bench_named(settings.iteration_bench)
+    base = {"record": record, "record_label": PAPER_EARTHQUAKES[record].label, "g_level": float(g),
+            "controller": settings.iteration_controller, "bench": bench.name}
+    try:
+        ref = prepare_reference(motion, g_level=g, sample_time_s=dt, trim=settings.trim)
+        cap = check_capacity(p, ref, controllers={}, search_g_level=False, search_amplitude=False)
+        verdict = dict(zip(CAPACITY_KEYS, (cap.feasible, cap.binding, cap.utilisation[cap.binding],
+                                           cap.friction_limited)))
+    except ShaketableError as exc:
+        return [{**base, "iteration": None, "note": str(exc)}]
+    try:
+        ctrl = controller_type(settings.iteration_controller).design(p, settings.settings_of(settings.iteration_controller))
+        plant = bench.plant(p, friction=True)
+        dither = friction_dither(p, dt) if settings.dither == "auto" else settings.dither
+        frf = identify_for_reference(plant, ctrl, ref, sensors=bench.sensors, dither=dither)
+        shaper = IterativeDrive(frf, p, ref, sensors=bench.sensors)
+        run = iterate(plant, ctrl, ref, shaper, settings.iterations, sensors=bench.sensors, dither=dither)
+    except ShaketableError as exc:
+        return [{**base, **verdict, "iteration": None, "note": str(exc)}]
+    return [{**base, **verdict, "iteration": k, **{key: scores[key] for key in ITERATION_KEYS},
+             "reverted": bool(shaper.reverted[k - 1]) if k else False, "run_wall_time_s": res.wall_time_s,
+             "correction_time_s": run.correction_time_s[k] if k else 0.0, "simulated_time_s": res.simulated_time_s}
+            for k, (scores, res) in enumerate(zip(run.scores, run.results))]
 
 
 @dataclass(frozen=True)
@@ -347,10 +429,15 @@ def run_paper_study(params: ShakerParameters, motions: dict[str, ProcessedMotion
     summary["benches"] = {b.name: {t: [r for r in rows if r["bench"] == b.name and r["table"] == t] for t in TABLES}
                           for b in settings.benches[1:]}
     summary["notes"] = notes
+    iterated = [(name, g, params, motions[name], settings) for name in PAPER_EARTHQUAKES if name in motions
+                for g in settings.iteration_g_levels] if settings.iterates() else []
+    summary["iterated"] = [row for rows in run_all(run_iterated, iterated, executor=executor, jobs=jobs)
+                           for row in rows]
     first = settings.benches[0]
     summary["settings"] = {"peak_displacement_m": settings.peak_displacement_m, "model": first.model,
                            "dither": ("friction_dither" if settings.dither == "auto"
                                       else dataclasses.asdict(settings.dither)),
                            "sensors": first.sensors.as_dict(), "benches": [b.as_dict() for b in settings.benches],
-                           "controllers": list(names), "records": str(records) if records else None}
+                           "controllers": list(names), "records": str(records) if records else None,
+                           "iterations": settings.iterations if settings.iterates() else 0}
     return StudyResult(summary, {r.case.key: r.histories for r in results if r.histories is not None})
