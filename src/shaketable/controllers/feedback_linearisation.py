@@ -45,22 +45,76 @@ be without derivatives, in the reference path: with ζ = 0.7 its phase is
 nearly linear, a group delay ``2ζ/ω_n`` (2.8 ms; 43° at 40 Hz against
 40° for the pure delay, gain 0.975), so the model inverse reads the
 reference that much (plus the one sample of computation delay the analysis
-assumes) ahead. In the feedback it is a lag the error poles must leave room
-for, which is what bounds them:
+assumes) ahead: 15 samples at 5 kHz. In the feedback it is a lag the poles
+must leave room for, which is what decides them.
 
-**Choosing the poles.** The error dynamics are ``(s² + 2ζ_e ω_e s + ω_e²)
-(s + ω_i)`` with ``ω_i`` = :attr:`FblSettings.integral_fraction` × ω_e,
-and the pressure pole at ``k_p`` = :attr:`FblSettings.pressure_ratio` ×
-ω_e. ``ω_e`` is, by default, the largest (bisection in log ω_e) for which
+**Choosing the poles.** The textbook choice, every pole slower than the
+plant (error dynamics ``(s + ω_e)``-like at 10 Hz, ``k_p`` at 30 Hz), makes
+the pressure law cancel the actuator's own velocity flow ``A ẏ`` exactly:
+the loop gain broken at the valve is then ≈ 1 over the whole band of the
+error dynamics (``|L|`` = 0.88-0.98 from 3 to 20 Hz, 6.9 at the oil column),
+so there is no gain margin whatever the poles (≈ 1 dB at best: measured on
+the default shaker at 10 g, one sample of delay, stable up to a valve
+delivering 1.12 × the model's flow and unstable beyond; 0.1-1 dB for error
+dynamics of 3-10 Hz). The cancellation needs a valve much faster than the
+oil column. The poles are therefore chosen from the model so that the law
+does not fight it: with the valve a flow source the model (eqs. 4-5, 7) has
+an integrator and the oil-column pair ``ω_h, ζ_h`` (:func:`oil_column_pair`,
+62.3 Hz, ζ = 0.057 at 10 g); the loop keeps that pair where it is
+(:attr:`FblSettings.oil_column_damping` can ask for more damping: 0.1
+already costs the margins at the soft, heavy corner of the box, as the
+three-variable controller's ΔP feedback found), and the integrator becomes
+the displacement pole ``ω_d`` with the integral pole ``ω_i`` =
+:attr:`FblSettings.integral_fraction` × ω_d. In the law's terms: error
+polynomial ``(s² + 2ζ_h ω_h s + ω_h²)(s + ω_i)`` and pressure pole ``k_p
+= ω_d`` (the four poles decide the law: a state feedback on ``y, ẏ, p_L,
+∫e`` is unique for given poles, however they are split between the two
+laws). ``ω_d`` is, by default, the largest (bisection in log ω_d) for which
 the sampled loop *with the valve* and one sample of computation delay keeps
 :attr:`FblSettings.gain_margin_db` and :attr:`FblSettings.phase_margin_deg`
 on the nominal model and at the four corners of the robustness box (bulk
 modulus × [0.5, 2], mass × [0.7, 1.5]), as the three-variable controller
-picks its K_p: the loop is then robust on the realistic bench by
-construction (``shaketable design feedback-linearisation --robustness``).
+picks its K_p: the loop is robust on the realistic bench by construction
+(``shaketable design feedback-linearisation --robustness``).
 
-Measured on the default shaker at 10 g, 5 kHz (:func:`describe` prints the
-same per design): see the README's issue-10 section for the runs.
+Measured on the default shaker, 5 kHz, one sample of delay:
+
+======  ======  =======  ======  =====  ======  ==============
+g       ω_d/2π  K_i,     GM, dB  PM, °  f_c,    box GM, PM
+        Hz      m³/(sA)                 Hz
+======  ======  =======  ======  =====  ======  ==============
+1       3.42    0.0270   27.9    81.1   3.8     8.0 dB, 80.7°
+10      3.44    0.0269   27.8    81.1   3.8     8.0 dB, 80.7°
+20      3.54    0.0264   27.5    80.9   3.9     8.0 dB, 80.5°
+======  ======  =======  ======  =====  ======  ==============
+
+(at 40 g the heavier corners of the box have no rest state and the interior
+keeps 5.2 dB.) With the real 80 Hz valve the loop's poles are within 7 % of
+the designed ones (the displacement pole 3.2 Hz instead of 3.0 Hz at
+``bandwidth_hz = 3``). Mexico City, Table 1 similitude, ``--dither auto``,
+scored up to 50 Hz (``shaketable simulate mexico --g 10 --bench realistic
+--controller feedback-linearisation --dither auto --psa-band-hz 0 50``),
+displacement NRMSE / share of the periods whose PSA is within ±10 %:
+
+=========================  ===============  ===============  ===============  ===============
+g, valve friction          FBL ideal        FBL realistic    TVC ideal        TVC realistic
+=========================  ===============  ===============  ===============  ===============
+10 g, friction             0.030 / 1.00     0.096 / 0.97     0.030 / 1.00     0.043 / 0.83
+10 g, no friction          0.0044 / 1.00    0.085 / 0.97     0.0083 / 1.00    0.020 / 0.80
+20 g, friction             0.077 / 0.97     0.17 / 0.77      0.073 / 0.97     0.14 / 0.60
+20 g, no friction          0.033 / 0.97     0.13 / 0.73      0.048 / 0.97     0.11 / 0.67
+=========================  ===============  ===============  ===============  ===============
+
+The fixed-step loop has no trouble with the friction term that stopped the
+paper's ODE45/ODE15s runs (:mod:`shaketable.simulate`: the friction applied
+exactly by splitting). On the design model the linearisation tracks as the
+three-variable controller does (better without friction: the exact model
+inverse); on the realistic bench its inverse is that of a model lighter (1/1.2), stiffer
+in oil (1/0.8) and with a stronger valve (1/0.9) than the machine, and
+nothing adapts it: its displacement NRMSE is twice the three-variable
+controller's (which learns the valve's gain during the run), while its PSA
+stays closer to the target's (97 % of the periods within ±10 % at 10 g,
+83 % for TVC: no inverse feedforward lifting the oil column's band).
 """
 
 from __future__ import annotations
@@ -70,21 +124,20 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from ..errors import DesignError, SimulationError
+from ..errors import DesignError
 from ..hydraulics import signed_sqrt
 from ..params import ShakerParameters
 from ..similitude import centrifugal_acceleration
-from .analysis import analyze, closed_loop, frequency_grid, loop_margins, loop_systems, require_margins
+from .analysis import analyze, require_margins
 from .base import ControllerType, DiscreteController
 from .flow_linearisation import flow_linearisation
 from .model import check_sample_rate, design_plant
 from .robustness import BULK_MODULUS_RANGE, MASS_RANGE, perturbed_parameters
+from .three_variable import _has_rest_state, _largest, _meets  # the same margin search as K_p's there
 
 MEASUREMENTS = ("displacement_m", "velocity_m_s", "acceleration_m_s2", "load_pressure_pa")
 #: Search range of the error-dynamics frequency ω_e, Hz.
 BANDWIDTH_RANGE_HZ = (0.05, 200.0)
-#: Frequency points of the margin checks while searching ω_e (the final analysis uses the full grid).
-TUNING_GRID = 1000
 
 
 @dataclass(frozen=True)
@@ -332,35 +385,6 @@ def design_feedback_linearisation(params: ShakerParameters, settings: FblSetting
         require_margins(result, what, "lower bandwidth_hz" + ("" if settings.bandwidth_hz is None
                                                              else f" (now {settings.bandwidth_hz:g})"))
     return ctrl
-
-
-def _meets(ctrl: DiscreteController, plants: list[ShakerParameters], settings: FblSettings) -> bool:
-    """With one sample of delay, the loop is stable with the settings' margins on every plant of ``plants``."""
-    for params in plants:
-        if np.max(np.abs(np.linalg.eigvals(closed_loop(ctrl, params, 1).A))) >= 1.0:
-            return False
-        m = loop_margins(loop_systems(ctrl, params, 1).L, frequency_grid(ctrl.Ts_s, n=TUNING_GRID))
-        if not (m.gain_margin_db >= settings.gain_margin_db and m.phase_margin_deg >= settings.phase_margin_deg):
-            return False
-    return True
-
-
-def _has_rest_state(params: ShakerParameters) -> bool:
-    try:
-        design_plant(params)
-    except SimulationError:
-        return False
-    return True
-
-
-def _largest(ok, lo: float, hi: float, steps: int = 12) -> float:
-    """Largest x in [lo, hi] with ``ok(x)`` by bisection (``ok(lo)`` assumed; ``hi`` if ``ok(hi)``)."""
-    if ok(hi):
-        return hi
-    for _ in range(steps):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-    return lo
 
 
 def describe(ctrl: DiscreteController) -> list[str]:
