@@ -1,7 +1,7 @@
 """Feedback linearisation of the 5-state model (eq. 8), the controller the paper tried: beyond the paper.
 
-The paper applied input-output feedback linearisation (section 4, after
-Isidori and Slotine & Li) and dropped it because its ODE45/ODE15s runs failed
+The paper applied input-output feedback linearisation (section "Controllers
+design", its refs. [12]-[13], as proposed in its ref. [4]) and dropped it because its ODE45/ODE15s runs failed
 on the friction term (eq. 2). With the fixed-step simulator it runs. The
 table displacement ``y`` is the output; from the actuator force, the model
 is linearised in three steps, each inverting one equation of the model (SI,
