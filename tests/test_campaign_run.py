@@ -11,6 +11,7 @@ import pytest
 from shaketable.campaign import SpecError, parse_campaign_spec, run_campaign
 from shaketable.campaign.sampling import draw
 from shaketable.campaign.store import Store
+from shaketable.campaign.run import load_motions, references
 
 SPEC = """
 [campaign]
@@ -70,6 +71,9 @@ def test_one_row_per_run_with_case_keys_drawn_values_and_metrics(reference_run):
         assert row["param.sensors.displacement_m"] == drawn["sensors.displacement_m"]
     assert np.all(np.isfinite(res[list(spec.metrics)].to_numpy(dtype=float)))
     assert res["nrmse"].nunique() == 6  # each draw is its own machine
+    motion = load_motions(spec)["synthetic-3"]  # what each run simulated: the reference's duration at 20 g
+    duration = references(spec, {"synthetic-3": motion})[("synthetic-3", 20.0)].t_s[-1]
+    assert np.allclose(res["simulated_time_s"], duration) and set(res["substeps"]) <= set(range(1, 201))
     assert reference_run.ran == 6 and reference_run.reused == 0 and reference_run.designs == 1
     timing = reference_run.timing
     assert np.all(timing["run_s"] >= timing["kernel_s"] + timing["metrics_s"]) and np.all(timing["kernel_s"] > 0)

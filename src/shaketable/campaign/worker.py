@@ -33,6 +33,11 @@ from .spec import CampaignSpec, Distribution
 #: valve's flow limit stays finite).
 RUNAWAY_HALF_STROKES = 2.0
 
+#: What every row says of its run besides the metrics: the model time simulated (s, every run of an iterated
+#: drive) and the RK4 substeps per sample of the run scored. Its wall times are the timing's (``kernel_s``: the
+#: compiled loop's, ``run_s``: the whole run's), kept apart so that the results do not depend on the machine.
+RUN_COLUMNS = ("simulated_time_s", "substeps")
+
 
 @dataclass(frozen=True)
 class DesignTask:
@@ -137,7 +142,7 @@ def run_one(shared: Shared, task: RunTask) -> dict:
         row.update(status="unstable", message=str(exc))
     except (_Failed, ShaketableError, ArithmeticError, np.linalg.LinAlgError) as exc:
         row.update(status="error", message=str(exc))
-    row.update({m: float(metrics.get(m, np.nan)) for m in spec.metrics})
+    row.update({m: float(metrics.get(m, np.nan)) for m in (*spec.metrics, *RUN_COLUMNS)})
     return {"row": row, "histories": histories, "kernel_s": kernel, "metrics_s": scoring,
             "run_s": time.perf_counter() - start}
 
@@ -210,6 +215,7 @@ def _play(shared: Shared, task: RunTask, values: dict[str, float], controller):
     if spec.histories:
         cols = {**res.columns(), "desired_m": ref.displacement_m, "desired_acceleration_m_s2": ref.acceleration_m_s2}
         histories = {h: np.asarray(cols[h]) for h in spec.histories}
+    metrics.update(simulated_time_s=sum(r.simulated_time_s for r in results), substeps=float(res.info["substeps"]))
     return metrics, histories, sum(r.wall_time_s for r in results), scoring, runaway
 
 

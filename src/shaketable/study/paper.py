@@ -253,7 +253,8 @@ def run_iterated(work: tuple) -> list[dict]:
     ``work = (record, g_level, params, motion, settings)``. Each row has the
     record, g-level, controller, bench, ``iteration`` (0: the record itself),
     the scores of :data:`ITERATION_KEYS`, whether the correction went back to
-    the best run (``reverted``), the run's and the correction's wall times,
+    the best run (``reverted``), the run's wall time (``wall_time_s``, its
+    compiled loop), model time and substeps, the correction's wall time,
     and the reference's capacity verdict (:data:`CAPACITY_KEYS`). A case that
     cannot be run (no rest state at that g-level, ...) is one row with its
     ``note``.
@@ -281,8 +282,9 @@ def run_iterated(work: tuple) -> list[dict]:
     except ShaketableError as exc:
         return [{**base, **verdict, "iteration": None, "note": str(exc)}]
     return [{**base, **verdict, "iteration": k, **{key: scores[key] for key in ITERATION_KEYS},
-             "reverted": bool(shaper.reverted[k - 1]) if k else False, "run_wall_time_s": res.wall_time_s,
-             "correction_time_s": run.correction_time_s[k] if k else 0.0, "simulated_time_s": res.simulated_time_s}
+             "reverted": bool(shaper.reverted[k - 1]) if k else False, "wall_time_s": res.wall_time_s,
+             "correction_time_s": run.correction_time_s[k] if k else 0.0, "simulated_time_s": res.simulated_time_s,
+             "substeps": res.info["substeps"]}
             for k, (scores, res) in enumerate(zip(run.scores, run.results))]
 
 
