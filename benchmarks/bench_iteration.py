@@ -78,13 +78,13 @@ def main() -> None:
             t_ident = time.perf_counter() - start
             shaper = IterativeDrive(frf, params, ref, gain=args.gain, domain=args.domain, sensors=sensors)
             run = iterate(plant, ctrl, ref, shaper, args.iterations, sensors=sensors, dither=dither)
-            ff = iterate(plant, ctrl, ref, FeedforwardDrive(frf, params, ref, domain=args.domain), 0,
+            ff = iterate(plant, ctrl, ref, FeedforwardDrive(frf, params, ref, domain=args.domain, sensors=sensors), 0,
                          sensors=sensors, dither=dither)
             row = {"record": name, "g": g, "controller": args.controller, "mismatch": args.mismatch,
                    "friction": args.friction, "amplitude": args.amplitude, "feasible": cap.feasible,
                    "binding": cap.binding, "binding_utilisation": cap.utilisation[cap.binding],
                    "identification_s": t_ident, "iterations": run.scores, "steps": shaper.steps,
-                   "reverted": shaper.reverted,
+                   "reverted": shaper.reverted, "stiffenings": shaper.stiffenings,
                    "correction_s": run.correction_time_s[1:], "run_s": [r.wall_time_s for r in run.results],
                    "feedforward": ff.scores[0]}
             out.append(row)

@@ -11,7 +11,8 @@ from shaketable.capacity import check_capacity
 from designs_helper import fast_lqg_ltr
 from shaketable.controllers import reference_response
 from shaketable.errors import SimulationError
-from shaketable.identification import FrequencyResponse, identify
+from shaketable.identification import (CHANNELS, FrequencyResponse, broadband_drive, identify, smooth_spectrum,
+                                       update_from_runs)
 from shaketable.iteration import (DRIVE_LIMITS, FeedforwardDrive, IterativeDrive, Regularisation, drive_utilisation,
                                   iterate, noise_crossover_hz)
 from shaketable.linearize import linearize
@@ -19,6 +20,7 @@ from shaketable.motion import prepare_reference, synthetic_record
 from shaketable.params import default_parameters
 from shaketable.plants import build_linear_plant
 from shaketable.sensors import Sensors
+from shaketable.simulate import simulate
 
 G = 10.0
 EXACT = Regularisation(coherence_min=0.5, min_gain=1e-3, cutoff_hz=150.0)
@@ -68,7 +70,7 @@ def test_a_20_percent_gain_error_converges_at_the_predicted_rate(setup):
     """The response overestimated by 20 %: the error contracts by |1 − 1/1.2| = 1/6 per iteration."""
     params, ctrl, plant, ref = setup
     shaper = IterativeDrive(exact_frf(ctrl, params, scale=1.2), params, ref, domain="displacement",
-                            regularisation=EXACT)
+                            regularisation=EXACT, update=False)
     run = iterate(plant, ctrl, ref, shaper, 2)  # 1/36 of the first error: above the floor of an exact step
     errors = [band_error(run, ref, k, "displacement") for k in range(3)]
     rates = np.array(errors[1:]) / np.array(errors[:-1])
@@ -113,12 +115,12 @@ def test_drive_never_exceeds_stroke_or_current_limit(setup):
     big = dataclasses.replace(ref, displacement_m=scale * ref.displacement_m, velocity_m_s=scale * ref.velocity_m_s,
                               acceleration_m_s2=scale * ref.acceleration_m_s2)
     shaper = IterativeDrive(exact_frf(ctrl, params, scale=0.5), params, big, domain="displacement",
-                            regularisation=EXACT)
+                            regularisation=EXACT, update=False)
     run = iterate(plant, ctrl, big, shaper, 2)
     for drive in run.drives_m:
         util = drive_utilisation(params, big, drive)
         assert all(util[name] <= 1.0 for name in DRIVE_LIMITS), util
-    assert min(shaper.steps) < 1.0
+    assert min(shaper.steps) < 1.0 or max(shaper.stiffenings) > 1.0  # the limits were met by shortening or stiffening
     ff = FeedforwardDrive(exact_frf(ctrl, params, scale=0.5), params, big, domain="displacement",
                           regularisation=EXACT).next_drive(big.displacement_m, None, None)
     assert max(drive_utilisation(params, big, ff).values()) <= 1.0
@@ -166,10 +168,85 @@ def test_guard_undoes_a_diverging_correction(setup):
     frf = exact_frf(ctrl, params, scale=0.4)
     errors = {}
     for guard in (False, True):
-        shaper = IterativeDrive(frf, params, ref, domain="displacement", regularisation=EXACT, guard=guard)
+        shaper = IterativeDrive(frf, params, ref, domain="displacement", regularisation=EXACT, guard=guard,
+                                update=False)
         run = iterate(plant, ctrl, ref, shaper, 3)
         errors[guard] = [band_error(run, ref, k, "displacement") for k in range(4)]
     np.testing.assert_allclose(np.array(errors[False][1:]) / errors[False][:-1], 1.5, rtol=0.05)
     # Run 1 is worse than run 0: run 2 is run 0's drive corrected at gain 0.5, then 0.25 per iteration.
     assert shaper.reverted == [False, True, False] and shaper.gain == 0.5
     np.testing.assert_allclose(np.array(errors[True][2:]) / [errors[True][0], errors[True][2]], 0.25, rtol=0.05)
+
+
+def test_smoothing_averages_over_a_constant_percentage_band():
+    """A ramp is kept (the band ``f (1 ± s)`` is symmetric about f); a band narrower than a bin is widened."""
+    f = np.arange(1000) * 0.1
+    np.testing.assert_allclose(smooth_spectrum(3.0 * f, f, 0.0513)[100:900], 3.0 * f[100:900])  # no bin on an edge
+    spike = np.zeros(f.size)
+    spike[10] = 1.0
+    out = smooth_spectrum(spike, f, 0.05, min_bins=4)  # at 1 Hz, ±5 % is less than a bin: ±4 bins instead
+    np.testing.assert_allclose(out[6:15], 1.0 / 9.0)
+    assert np.count_nonzero(out) == 9
+    assert smooth_spectrum(spike, f, 0.0) is spike
+
+
+def test_the_floor_excites_the_bands_the_record_leaves_empty(setup):
+    """Shaped like the record, floored at 2 % of its largest acceleration amplitude, capped at its largest
+    displacement amplitude: the synthetic record (band 1-250 Hz) leaves 0.2-0.45 Hz empty (5 % of its largest
+    displacement amplitude, the fade's leakage), the floor does not."""
+    params, _, _, ref = setup
+    dt, n, band, floor = ref.sample_time_s, 1 << 17, (0.1, 100.0), 0.02
+    f = np.fft.rfftfreq(n, dt)
+    low = (f >= 0.2) & (f <= 0.45)
+    disp, acc = {}, {}
+    for fl in (0.0, floor):
+        x = np.abs(np.fft.rfft(broadband_drive(params, n, dt, band, safety=0.5, shape_m=ref.displacement_m, floor=fl)))
+        disp[fl] = x[low].mean() / x.max()
+        bins = np.array([(x * f**2)[(f >= lo) & (f < lo + 1.0)].mean() for lo in np.arange(1.0, band[1], 1.0)])
+        acc[fl] = bins.min() / bins.max()
+    assert disp[0.0] < 0.1 and disp[floor] > 0.9  # near the cap: the record's largest displacement amplitude
+    assert acc[floor] > 0.8 * floor
+
+
+def test_smoothing_removes_the_coherence_bias_of_an_unexcited_band(setup):
+    """Sensor noise alone above the excited band: few averages leave ~1/n of coherence, smoothing far less;
+    the response where excited is the linear loop's with or without."""
+    params, ctrl, plant, _ = setup
+    sensors = Sensors(displacement_m=1e-6, acceleration_m_s2=1e-2)
+    kw = dict(dt_s=ctrl.Ts_s, band_hz=(1.0, 30.0), duration_s=8.0, resolution_hz=1.0, sensors=sensors)
+    plain, smooth = identify(plant, ctrl, **kw), identify(plant, ctrl, smoothing=0.05, **kw)
+    empty = plain.f_hz > 60.0
+    assert smooth.coherence_acceleration[empty].mean() < 0.3 * plain.coherence_acceleration[empty].mean()
+    band = (plain.f_hz >= 3.0) & (plain.f_hz <= 25.0)
+    exact = reference_response(ctrl, params, plain.f_hz[band])
+    np.testing.assert_allclose(smooth.displacement[band], exact, rtol=0.03, atol=0.0)
+
+
+def test_a_pair_of_runs_measures_the_loop_where_the_drive_changed(setup):
+    """On the linear plant the secant response of two runs is the loop's; elsewhere the known response is kept."""
+    params, ctrl, plant, ref = setup
+    dt = ref.sample_time_s
+    change = broadband_drive(params, ref.npts, dt, (1.0, 60.0), safety=0.05, seed=3)
+    runs = [simulate(plant, ctrl, ref.displacement_m + c, sample_time_s=dt) for c in (0.0, change)]
+    known = exact_frf(ctrl, params, scale=1.2)
+    frf = update_from_runs(known, change, {c: getattr(runs[1], c) - getattr(runs[0], c) for c in CHANNELS}, dt)
+    band = (frf.f_hz >= 3.0) & (frf.f_hz <= 50.0)
+    np.testing.assert_allclose(frf.displacement[band], reference_response(ctrl, params, frf.f_hz[band]), rtol=0.03)
+    assert np.all(frf.coherence_displacement[band] > 0.9)
+    above = frf.f_hz > 200.0  # nothing changed there: the known response, untouched
+    np.testing.assert_allclose(frf.displacement[above], known.at(frf.f_hz[above])[0])
+
+
+def test_the_update_corrects_a_misjudged_response_after_one_pair(setup):
+    """Response believed 20 % high: the first step contracts by 1/6, the second, with the pair's secant response,
+    much more."""
+    params, ctrl, plant, ref = setup
+    errors = {}
+    for update in (False, True):
+        shaper = IterativeDrive(exact_frf(ctrl, params, scale=1.2), params, ref, domain="displacement",
+                                regularisation=EXACT, update=update)
+        run = iterate(plant, ctrl, ref, shaper, 2)
+        errors[update] = [band_error(run, ref, k, "displacement") for k in range(3)]
+    assert errors[True][1] == pytest.approx(errors[False][1])  # the first correction has no pair yet
+    assert errors[False][2] / errors[False][1] == pytest.approx(1.0 / 6.0, rel=0.05)
+    assert errors[True][2] / errors[True][1] < 0.1 / 6.0

@@ -12,6 +12,10 @@ Excitation (:func:`broadband_drive`)
     starts and ends at rest, scaled to a safe amplitude: its peak
     displacement and velocity are a fraction ``safety`` of the half stroke
     and of the no-load velocity (:func:`shaketable.capacity.machine_capacity`).
+    Shaped like the target record, it has a floor (``floor``): a record has
+    next to nothing below its band and near the oil column, where the run's
+    own distortion (the valve's orifice, friction) still leaves an error the
+    iteration must correct, so those bands are excited too.
 Measurement
     The table displacement and acceleration histories plus the sensors' own
     noise (:class:`~shaketable.sensors.Sensors`, the same draws the
@@ -21,7 +25,14 @@ Estimators (Welch averages, :func:`scipy.signal.csd` / :func:`scipy.signal.welch
     (unbiased by input noise) and ``H3 = (H1 + H2) / 2``; coherence
     ``γ² = |S_xy|² / (S_xx S_yy) = H1 / H2``, near 1 where the output is
     explained linearly by the drive, low where noise, friction or a lack of
-    excitation dominate.
+    excitation dominate. The spectra may be averaged further over a
+    constant-percentage band (``smoothing``: ``f (1 ± smoothing)``), which
+    multiplies the averages where the bins are dense (high frequencies) and
+    keeps the fine resolution where they are not (the lowest): with few
+    averages a coherence estimate is biased up by about one over their
+    number, so a band whose true coherence is low (near the oil column,
+    where the drive's own distortion dominates the output) can be told from
+    one without excitation only with many.
 """
 
 from __future__ import annotations
@@ -94,7 +105,8 @@ def measured_channels(result: SimulationResult, sensors: Sensors) -> dict[str, n
 
 
 def broadband_drive(params, n_samples: int, dt_s: float, band_hz: tuple[float, float], *, safety: float = 0.2,
-                    shape_m: np.ndarray | None = None, taper_s: float = 0.25, seed: int = 0) -> np.ndarray:
+                    shape_m: np.ndarray | None = None, floor: float = 0.0, taper_s: float = 0.25,
+                    seed: int = 0) -> np.ndarray:
     """Band-limited white-noise drive displacement (m), at rest at both ends, at a safe amplitude.
 
     Parameters
@@ -115,6 +127,11 @@ def broadband_drive(params, n_samples: int, dt_s: float, band_hz: tuple[float, f
         ``band_hz[0]``) the noise takes in the band, e.g. the target record:
         the test then excites each frequency in proportion to the record.
         Default: a flat spectrum.
+    floor : float
+        With ``shape_m``: least acceleration amplitude in the band, as a
+        fraction of the shape's largest (``A(f) ≥ floor · max(f² A) / f²``),
+        the displacement amplitude never above the shape's largest: the
+        bands the record leaves empty are excited too.
     taper_s : float
         Length of the cosine fade-in and fade-out, s.
     seed : int
@@ -126,14 +143,22 @@ def broadband_drive(params, n_samples: int, dt_s: float, band_hz: tuple[float, f
                               f"{0.5 / dt_s:g} Hz")
     if not 0.0 < safety <= 1.0:
         raise SimulationError(f"identification safety: must be in (0, 1], got {safety!r}")
+    if not 0.0 <= floor <= 1.0:
+        raise SimulationError(f"identification floor: must be in [0, 1], got {floor!r}")
     f = np.fft.rfftfreq(n_samples, dt_s)
     rng = np.random.default_rng(seed)
-    spectrum = np.where((f >= f_lo) & (f <= f_hi), np.exp(2j * np.pi * rng.random(f.size)), 0.0)
+    band = (f >= f_lo) & (f <= f_hi)
+    spectrum = np.where(band, np.exp(2j * np.pi * rng.random(f.size)), 0.0)
     if shape_m is not None:
         f_shape = np.fft.rfftfreq(len(shape_m), dt_s)
         width = max(1, int(round(f_lo * len(shape_m) * dt_s)))
-        amplitude = np.convolve(np.abs(np.fft.rfft(shape_m)), np.ones(width) / width, mode="same")
-        spectrum *= np.interp(f, f_shape, amplitude)
+        amplitude = np.interp(f, f_shape, np.convolve(np.abs(np.fft.rfft(shape_m)), np.ones(width) / width,
+                                                      mode="same"))
+        if floor > 0.0:
+            f2 = np.where(band, f, 1.0) ** 2
+            least = floor * np.max(np.where(band, amplitude * f2, 0.0)) / f2
+            amplitude = np.maximum(amplitude, np.minimum(least, np.max(np.where(band, amplitude, 0.0))))
+        spectrum *= amplitude
     x = np.fft.irfft(spectrum, n_samples)
     k = min(int(round(taper_s / dt_s)), n_samples // 2)
     fade = 0.5 * (1.0 - np.cos(np.pi * np.arange(k) / max(k, 1)))
@@ -145,15 +170,35 @@ def broadband_drive(params, n_samples: int, dt_s: float, band_hz: tuple[float, f
     return scale * x
 
 
-def estimate_frf(x: np.ndarray, y: np.ndarray, dt_s: float, nperseg: int, estimator: str = "H1"
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Frequencies (Hz), the response ``y/x`` by the chosen estimator, and the coherence (module docstring)."""
+def smooth_spectrum(s: np.ndarray, f_hz: np.ndarray, smoothing: float, min_bins: int = 0) -> np.ndarray:
+    """``s`` averaged over ``f (1 ± smoothing)``, and at least ``min_bins`` bins either side, at each ``f`` of the
+    ascending grid ``f_hz``."""
+    if smoothing == 0.0 and min_bins == 0:
+        return s
+    total = np.concatenate([[0.0], np.cumsum(s)])
+    k = np.arange(f_hz.size)
+    lo = np.maximum(np.minimum(np.searchsorted(f_hz, f_hz * (1.0 - smoothing)), k - min_bins), 0)
+    hi = np.minimum(np.maximum(np.searchsorted(f_hz, f_hz * (1.0 + smoothing), side="right"), k + min_bins + 1),
+                    f_hz.size)
+    return (total[hi] - total[lo]) / (hi - lo)
+
+
+def estimate_frf(x: np.ndarray, y: np.ndarray, dt_s: float, nperseg: int, estimator: str = "H1",
+                 smoothing: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Frequencies (Hz), the response ``y/x`` by the chosen estimator, and the coherence (module docstring).
+
+    ``smoothing``: relative half-width of the constant-percentage band the
+    Welch spectra are averaged over (0: none, :func:`smooth_spectrum`).
+    """
     if estimator not in ESTIMATORS:
         raise SimulationError(f"FRF estimator: must be one of {', '.join(ESTIMATORS)}, got {estimator!r}")
+    if not 0.0 <= smoothing < 1.0:
+        raise SimulationError(f"FRF smoothing: must be in [0, 1), got {smoothing!r}")
     kw = {"fs": 1.0 / dt_s, "nperseg": nperseg, "window": "hann"}
     f, s_xx = signal.welch(x, **kw)
     _, s_yy = signal.welch(y, **kw)
     _, s_xy = signal.csd(x, y, **kw)
+    s_xx, s_yy, s_xy = (smooth_spectrum(s_, f, smoothing) for s_ in (s_xx, s_yy, s_xy))
     safe = lambda d: np.where(np.abs(d) > 0.0, d, 1.0)  # noqa: E731
     h1 = s_xy / safe(s_xx)
     h2 = s_yy / safe(np.conj(s_xy))
@@ -164,8 +209,8 @@ def estimate_frf(x: np.ndarray, y: np.ndarray, dt_s: float, nperseg: int, estima
 
 def identify(plant: PlantModel, controller: DiscreteController, *, dt_s: float, band_hz: tuple[float, float],
              duration_s: float = 8.0, resolution_hz: float = 0.5, safety: float = 0.2,
-             shape_m: np.ndarray | None = None, sensors: Sensors = Sensors(), dither=None, estimator: str = "H1",
-             seed: int = 0) -> FrequencyResponse:
+             shape_m: np.ndarray | None = None, floor: float = 0.0, sensors: Sensors = Sensors(), dither=None,
+             estimator: str = "H1", smoothing: float = 0.0, seed: int = 0) -> FrequencyResponse:
     """Identify the closed loop's drive→displacement and drive→acceleration responses on ``plant``.
 
     Parameters
@@ -182,13 +227,15 @@ def identify(plant: PlantModel, controller: DiscreteController, *, dt_s: float, 
         Length of the test, s.
     resolution_hz : float
         Frequency resolution of the Welch segments, Hz (segment ``1/resolution`` s).
-    safety, shape_m
+    safety, shape_m, floor
         Amplitude and spectrum of the excitation (:func:`broadband_drive`).
     sensors, dither
         As :func:`shaketable.simulate.simulate`; the sensor noise is added to
         the measured histories too (:func:`measured_channels`).
     estimator : {"H1", "H2", "H3"}
         FRF estimator (module docstring).
+    smoothing : float
+        Constant-percentage averaging of the spectra (:func:`estimate_frf`).
     seed : int
         Seed of the excitation.
     """
@@ -197,22 +244,77 @@ def identify(plant: PlantModel, controller: DiscreteController, *, dt_s: float, 
     if nperseg < 16 or 2 * nperseg > n:
         raise SimulationError(f"identification: {duration_s:g} s at {resolution_hz:g} Hz resolution gives fewer "
                               "than two Welch segments; lengthen duration_s or coarsen resolution_hz")
-    drive = broadband_drive(plant.params, n, dt_s, band_hz, safety=safety, shape_m=shape_m, seed=seed)
+    drive = broadband_drive(plant.params, n, dt_s, band_hz, safety=safety, shape_m=shape_m, floor=floor, seed=seed)
     res = simulate(plant, controller, drive, sample_time_s=dt_s, sensors=sensors, dither=dither)
     meas = measured_channels(res, sensors)
-    f, h_d, c_d = estimate_frf(drive, meas["displacement_m"], dt_s, nperseg, estimator)
-    _, h_a, c_a = estimate_frf(drive, meas["acceleration_m_s2"], dt_s, nperseg, estimator)
+    f, h_d, c_d = estimate_frf(drive, meas["displacement_m"], dt_s, nperseg, estimator, smoothing)
+    _, h_a, c_a = estimate_frf(drive, meas["acceleration_m_s2"], dt_s, nperseg, estimator, smoothing)
     return FrequencyResponse(f, h_d, h_a, c_d, c_a, (float(band_hz[0]), float(band_hz[1])), estimator)
 
 
-def identify_for_reference(plant: PlantModel, controller: DiscreteController, reference, *,
-                           sensors: Sensors = Sensors(), dither=None, safety: float = 0.5, **kwargs
-                           ) -> FrequencyResponse:
-    """:func:`identify` with an excitation shaped like ``reference`` (a model-scale :class:`Reference`).
+def update_from_runs(frf: FrequencyResponse, drive_change_m: np.ndarray, response_change: dict[str, np.ndarray],
+                     dt_s: float, *, smoothing: float = 0.05, min_bins: int = 4, coherence_min: float = 0.9
+                     ) -> FrequencyResponse:
+    """``frf`` where two runs at the full level measure the loop better: the secant response of the pair.
 
-    Over the reference's band, capped at 40 % of the controller's sample rate;
-    other keyword arguments go to :func:`identify`.
+    The change of the measured histories between two runs over the change of
+    their drives, ``H = S_ΔyΔd / S_ΔdΔd`` with the spectra of the one pair
+    averaged over ``f (1 ± smoothing)`` and at least ``min_bins`` bins either
+    side (:func:`smooth_spectrum`), is the response the next correction meets
+    (a Newton step's Jacobian): the loop at the record's own level, where the
+    orifice's and the friction's amplitude dependence make the low-level test
+    wrong (on Mexico City at 20 g on the realistic bench with its mismatch
+    doubled, the run pair's response at 35 Hz, next to the oil column, is 1.6
+    times the identified one) and whatever the drive's own distortion adds
+    without changing (it cancels in the difference). Used wherever the pair's
+    coherence over that band is at least ``coherence_min``; elsewhere ``frf``
+    is kept. On the run's FFT grid.
+
+    Parameters
+    ----------
+    frf : FrequencyResponse
+        The response known so far.
+    drive_change_m : numpy.ndarray
+        Drive of the later run minus that of the earlier, m.
+    response_change : dict
+        Channel of :data:`CHANNELS` → its measured history in the later run
+        minus the earlier.
+    dt_s : float
+        Sample time, s.
     """
-    band = (reference.band_hz[0], min(reference.band_hz[1], 0.4 / controller.Ts_s))
+    f = np.fft.rfftfreq(drive_change_m.size, dt_s)
+    dd = np.fft.rfft(drive_change_m)
+    s_xx = smooth_spectrum(np.abs(dd) ** 2, f, smoothing, min_bins)
+    out = {}
+    for channel in CHANNELS:
+        dy = np.fft.rfft(response_change[channel])
+        s_xy = smooth_spectrum(dy * np.conj(dd), f, smoothing, min_bins)
+        s_yy = smooth_spectrum(np.abs(dy) ** 2, f, smoothing, min_bins)
+        coh = np.where(s_xx * s_yy > 0.0, np.abs(s_xy) ** 2 / np.where(s_xx * s_yy > 0.0, s_xx * s_yy, 1.0), 0.0)
+        h_known, coh_known = frf.at(f, channel)
+        use = coh >= coherence_min
+        out[channel] = (np.where(use, s_xy / np.where(s_xx > 0.0, s_xx, 1.0), h_known), np.where(use, coh, coh_known))
+    (h_d, c_d), (h_a, c_a) = out["displacement_m"], out["acceleration_m_s2"]
+    return FrequencyResponse(f, h_d, h_a, c_d, c_a, frf.band_hz, frf.estimator)
+
+
+def identify_for_reference(plant: PlantModel, controller: DiscreteController, reference, *,
+                           sensors: Sensors = Sensors(), dither=None, safety: float = 0.5, top_hz: float = 100.0,
+                           duration_s: float = 80.0, resolution_hz: float = 0.1, floor: float = 0.02,
+                           smoothing: float = 0.05, **kwargs) -> FrequencyResponse:
+    """:func:`identify` with an excitation shaped like ``reference`` (a model-scale :class:`Reference`), floored.
+
+    From ``resolution_hz`` (below the record's band: what the run's drift
+    needs) to ``top_hz`` (twice the 50 Hz the iteration scores, beyond the
+    oil column), capped at the reference's band and 40 % of the controller's
+    sample rate; other keyword arguments go to :func:`identify`. The
+    defaults, measured on Mexico City at 20 g on the realistic bench
+    (three-variable control): the displacement NRMSE the iteration reaches
+    falls from 0.096 (record-shaped over its band, 8 s at 0.5 Hz: the
+    0.1-2 Hz drift left uncorrected) to 0.003, and the PSA ratio at 50 Hz
+    from 1.47 to 1.06 (floor and smoothing: the oil column corrected too).
+    """
+    band = (resolution_hz, min(top_hz, reference.band_hz[1], 0.4 / controller.Ts_s))
     return identify(plant, controller, dt_s=reference.sample_time_s, band_hz=band, safety=safety,
-                    shape_m=reference.displacement_m, sensors=sensors, dither=dither, **kwargs)
+                    duration_s=duration_s, resolution_hz=resolution_hz, shape_m=reference.displacement_m,
+                    floor=floor, smoothing=smoothing, sensors=sensors, dither=dither, **kwargs)

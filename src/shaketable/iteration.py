@@ -52,7 +52,7 @@ import numpy as np
 from .capacity import check_capacity
 from .controllers.base import DiscreteController
 from .errors import SimulationError
-from .identification import FrequencyResponse, measured_channels
+from .identification import CHANNELS, FrequencyResponse, measured_channels, update_from_runs
 from .metrics import acceleration_from_displacement, acceleration_scores
 from .motion.scaling import Reference
 from .params import ShakerParameters
@@ -67,6 +67,9 @@ DRIVE_LIMITS = ("stroke", "velocity", "current")
 
 #: Halvings of a correction step tried before the previous drive is kept.
 MAX_HALVINGS = 8
+
+#: Largest factor on the regularisation's ``min_gain`` tried before a correction step is shortened.
+MAX_STIFFENING = 8.0
 
 
 def _fft_length(n: int) -> int:
@@ -89,7 +92,7 @@ class Regularisation:
         Highest corrected frequency, Hz (default: the identification's band).
     """
 
-    coherence_min: float = 0.5
+    coherence_min: float = 0.05
     min_gain: float = 0.1
     cutoff_hz: float | None = None
 
@@ -139,6 +142,16 @@ def noise_crossover_hz(sensors: Sensors) -> float:
     """
     sd, sa = sensors.noise_rms("displacement_m"), sensors.noise_rms("acceleration_m_s2")
     return math.sqrt(sa / sd) / (2.0 * math.pi) if sd > 0.0 and sa > 0.0 else 0.0
+
+
+def corrected_channels(domain: str, sensors: Sensors) -> tuple[list[str], float]:
+    """The channels whose error a correction in ``domain`` uses, and the crossover between them (:func:`correction`).
+
+    In acceleration with both transducers noisy, the displacement below
+    :func:`noise_crossover_hz`; otherwise the domain's channel alone.
+    """
+    crossover = noise_crossover_hz(sensors) if domain == "acceleration" else 0.0
+    return [DOMAINS[domain]] + (["displacement_m"] if crossover > 0.0 else []), crossover
 
 
 def predicted(frf: FrequencyResponse, drive_m: np.ndarray, dt_s: float, channel: str) -> np.ndarray:
@@ -203,8 +216,19 @@ class IterativeDrive:
         When a run's error (the RMS of its full correction ``W H⁻¹ E``, m of
         drive: the error the iteration can act on) exceeds the best run's,
         go back to the best run's drive and correction and halve the gain.
+    update : bool
+        After every run but the first, replace ``frf`` where the last two
+        runs measure it coherently by their secant response
+        (:func:`shaketable.identification.update_from_runs`): the loop at the
+        record's level, not the identification's.
     steps : list of float
         ``α`` of every correction so far (:func:`limited_step`).
+    stiffenings : list of float
+        Factor on ``min_gain`` of every correction so far: a correction that
+        does not fit the limits is first recomputed with ``ε`` doubled, up to
+        :data:`MAX_STIFFENING` times, which gives up the frequencies where the
+        loop's gain is low (beyond the oil column: a large drive for little
+        motion) before the whole step is shortened.
     errors_m : list of float
         The error of every run corrected so far (see ``guard``).
     reverted : list of bool
@@ -220,10 +244,13 @@ class IterativeDrive:
     regularisation: Regularisation = field(default_factory=Regularisation)
     first_level: float = 1.0
     guard: bool = True
+    update: bool = True
     steps: list[float] = field(default_factory=list)
+    stiffenings: list[float] = field(default_factory=list)
     errors_m: list[float] = field(default_factory=list)
     reverted: list[bool] = field(default_factory=list)
     _best: tuple | None = field(default=None, repr=False)
+    _last: tuple | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.gain) and 0.0 < self.gain <= 2.0):
@@ -242,22 +269,33 @@ class IterativeDrive:
         level = self.first_level if len(self.steps) == 0 else 1.0
         dt = self.reference.sample_time_s
         measured = measured_channels(previous_result, self.sensors)
-        crossover = noise_crossover_hz(self.sensors) if self.domain == "acceleration" else 0.0
-        channels = [DOMAINS[self.domain]] + (["displacement_m"] if crossover > 0.0 else [])
+        if self.update and self._last is not None:
+            last_drive, last_measured = self._last
+            self.frf = update_from_runs(self.frf, np.asarray(previous_drive_m) - last_drive,
+                                        {c: measured[c] - last_measured[c] for c in CHANNELS}, dt)
+        self._last = (np.asarray(previous_drive_m, dtype=float), measured)
+        channels, crossover = corrected_channels(self.domain, self.sensors)
         errors = {c: level * target_of(desired, dt, c) - measured[c] for c in channels}
         base = np.asarray(previous_drive_m) / level
         full = correction(self.frf, errors, dt, self.regularisation, crossover) / level
         size = float(np.sqrt(np.mean(full**2)))
         if self.guard and self.errors_m and size > min(self.errors_m):
             self.gain *= 0.5  # the last run did worse than the best: back to the best drive, half the gain
-            size, base, full = self._best
+            size, base, full, errors, level = self._best
             self.reverted.append(True)
         else:
-            self._best = (size, base, full)
+            self._best = (size, base, full, errors, level)
             self.reverted.append(False)
         self.errors_m.append(size)
         drive, alpha = limited_step(self.params, self.reference, base, self.gain * full)
+        stiffening = 1.0
+        while alpha < 1.0 and stiffening < MAX_STIFFENING and self.regularisation.min_gain > 0.0:
+            stiffening *= 2.0  # a trust region: first give up the frequencies the loop hardly passes
+            stiffer = dataclasses.replace(self.regularisation, min_gain=stiffening * self.regularisation.min_gain)
+            drive, alpha = limited_step(self.params, self.reference, base,
+                                        self.gain * correction(self.frf, errors, dt, stiffer, crossover) / level)
         self.steps.append(alpha)
+        self.stiffenings.append(stiffening)
         return drive
 
 
@@ -266,7 +304,8 @@ class FeedforwardDrive:
     """Drive shaper: one-shot inverse of the identified closed loop (module docstring).
 
     Attributes as :class:`IterativeDrive` (``frf``, ``params``, ``reference``,
-    ``domain``, ``regularisation``); it ignores any previous run.
+    ``domain``, ``sensors``: below their noise crossover the displacement
+    error is inverted, ``regularisation``); it ignores any previous run.
     """
 
     frf: FrequencyResponse
@@ -274,16 +313,17 @@ class FeedforwardDrive:
     reference: Reference
     domain: str = "acceleration"
     regularisation: Regularisation = field(default_factory=Regularisation)
+    sensors: Sensors = field(default_factory=Sensors)
 
     def next_drive(self, desired_m: np.ndarray, previous_drive_m: np.ndarray | None,
                    previous_result) -> np.ndarray:
         """``T + W H⁻¹ (T − H T)``, within the limits (:func:`limited_step`)."""
         desired = np.asarray(desired_m, dtype=float)
-        channel = DOMAINS[self.domain]
+        channels, crossover = corrected_channels(self.domain, self.sensors)
         dt = self.reference.sample_time_s
-        error = target_of(desired, dt, channel) - predicted(self.frf, desired, dt, channel)
+        errors = {c: target_of(desired, dt, c) - predicted(self.frf, desired, dt, c) for c in channels}
         return limited_step(self.params, self.reference, desired,
-                            correction(self.frf, {channel: error}, dt, self.regularisation))[0]
+                            correction(self.frf, errors, dt, self.regularisation, crossover))[0]
 
 
 def iteration_scores(target_acceleration_m_s2: np.ndarray, desired_m: np.ndarray, result: SimulationResult,
