@@ -24,6 +24,7 @@ from shaketable import default_parameters, design_controller, paper_record, prep
 from shaketable.bench import bench_preset
 from shaketable.capacity import check_capacity
 from shaketable.controllers import friction_dither
+from shaketable.errors import ShaketableError
 from shaketable.friction import friction_feedforward
 from shaketable.identification import identify_for_reference
 from shaketable.iteration import FeedforwardDrive, IterativeDrive, iterate
@@ -41,6 +42,22 @@ def bench(mismatch: float):
 def record(name: str):
     """A paper earthquake by name, or a record file."""
     return paper_record(name) if name in ("mexico", "mammoth", "umbria") else load_record(name)
+
+
+def case(plant, ctrl, ref, params, dither, sensors, args) -> dict:
+    """Identification, iteration and one-shot feedforward of one record and g-level: scores and timings."""
+    start = time.perf_counter()
+    frf = identify_for_reference(plant, ctrl, ref, sensors=sensors, safety=args.safety,
+                                 dither=dither(ref.displacement_m) if callable(dither) else dither)
+    t_ident = time.perf_counter() - start
+    shaper = IterativeDrive(frf, params, ref, gain=args.gain, domain=args.domain, sensors=sensors)
+    run = iterate(plant, ctrl, ref, shaper, args.iterations, sensors=sensors, dither=dither)
+    ff = iterate(plant, ctrl, ref, FeedforwardDrive(frf, params, ref, domain=args.domain, sensors=sensors), 0,
+                 sensors=sensors, dither=dither)
+    return {"identification_s": t_ident, "iterations": run.scores, "steps": shaper.steps,
+            "reverted": shaper.reverted, "stiffenings": shaper.stiffenings,
+            "correction_s": run.correction_time_s[1:], "run_s": [r.wall_time_s for r in run.results],
+            "feedforward": ff.scores[0]}
 
 
 def main() -> None:
@@ -72,31 +89,24 @@ def main() -> None:
             cap = check_capacity(params, ref, controllers={}, search_g_level=False)
             dither = {"none": None, "dither": friction_dither(params, args.dt),
                       "feedforward": lambda drive, p=params: friction_feedforward(p, drive, args.dt)}[args.friction]
-            start = time.perf_counter()
-            frf = identify_for_reference(plant, ctrl, ref, sensors=sensors, safety=args.safety,
-                                         dither=dither(ref.displacement_m) if callable(dither) else dither)
-            t_ident = time.perf_counter() - start
-            shaper = IterativeDrive(frf, params, ref, gain=args.gain, domain=args.domain, sensors=sensors)
-            run = iterate(plant, ctrl, ref, shaper, args.iterations, sensors=sensors, dither=dither)
-            ff = iterate(plant, ctrl, ref, FeedforwardDrive(frf, params, ref, domain=args.domain, sensors=sensors), 0,
-                         sensors=sensors, dither=dither)
+            try:
+                row = case(plant, ctrl, ref, params, dither, sensors, args)
+            except ShaketableError as exc:  # the machine itself cannot play the case: say which limit
+                row = {"error": str(exc)}
             row = {"record": name, "g": g, "controller": args.controller, "mismatch": args.mismatch,
                    "friction": args.friction, "amplitude": args.amplitude, "feasible": cap.feasible,
-                   "binding": cap.binding, "binding_utilisation": cap.utilisation[cap.binding],
-                   "identification_s": t_ident, "iterations": run.scores, "steps": shaper.steps,
-                   "reverted": shaper.reverted, "stiffenings": shaper.stiffenings,
-                   "correction_s": run.correction_time_s[1:], "run_s": [r.wall_time_s for r in run.results],
-                   "feedforward": ff.scores[0]}
+                   "binding": cap.binding, "binding_utilisation": cap.utilisation[cap.binding], **row}
             out.append(row)
             if not args.json:
                 print(f"{name} {g:g} g {args.controller} mismatch x{args.mismatch:g} {args.friction}: capacity "
                       f"{'feasible' if cap.feasible else 'INFEASIBLE'}, binding {cap.binding} "
-                      f"{cap.utilisation[cap.binding]:.2f}; identification "
-                      f"{t_ident:.1f} s, run {row['run_s'][-1]:.2f} s, correction "
-                      f"{max(row['correction_s'] or [0.0]):.2f} s")
-                for k, s in enumerate(run.scores):
+                      f"{cap.utilisation[cap.binding]:.2f}; " + (f"the machine: {row['error']}" if "error" in row else
+                      f"identification {row['identification_s']:.1f} s, run {row['run_s'][-1]:.2f} s, correction "
+                      f"{max(row['correction_s'] or [0.0]):.2f} s"))
+                for k, s in enumerate(row.get("iterations", [])):
                     print(f"  it {k}: " + " ".join(f"{key} {v:.4g}" for key, v in s.items()))
-                print("  ff:   " + " ".join(f"{key} {v:.4g}" for key, v in ff.scores[0].items()))
+                if "feedforward" in row:
+                    print("  ff:   " + " ".join(f"{key} {v:.4g}" for key, v in row["feedforward"].items()))
     if args.json:
         print(json.dumps(out, indent=1))
 

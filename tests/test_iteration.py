@@ -14,7 +14,7 @@ from shaketable.errors import SimulationError
 from shaketable.identification import (CHANNELS, FrequencyResponse, broadband_drive, identify, smooth_spectrum,
                                        update_from_runs)
 from shaketable.iteration import (DRIVE_LIMITS, FeedforwardDrive, IterativeDrive, Regularisation, drive_utilisation,
-                                  iterate, noise_crossover_hz)
+                                  error_size, iterate, noise_crossover_hz)
 from shaketable.linearize import linearize
 from shaketable.motion import prepare_reference, synthetic_record
 from shaketable.params import default_parameters
@@ -250,3 +250,16 @@ def test_the_update_corrects_a_misjudged_response_after_one_pair(setup):
     assert errors[True][1] == pytest.approx(errors[False][1])  # the first correction has no pair yet
     assert errors[False][2] / errors[False][1] == pytest.approx(1.0 / 6.0, rel=0.05)
     assert errors[True][2] / errors[True][1] < 0.1 / 6.0
+
+
+def test_the_guard_measures_the_error_as_drive_displacement():
+    """A 2 Hz displacement error below the crossover and a 40 Hz acceleration error above it: RMS of
+    ``E_d`` plus ``E_a / ω²``, whatever the response believed; beyond ``top_hz`` nothing."""
+    dt, n = 2e-4, 50_000
+    t = np.arange(n) * dt
+    e_d, e_a = 1e-4 * np.sin(2 * np.pi * 2.0 * t), 3.0 * np.sin(2 * np.pi * 40.0 * t)
+    size = error_size({"acceleration_m_s2": e_a, "displacement_m": e_d}, dt, 10.0, 100.0)
+    expected = np.sqrt((1e-4**2 + (3.0 / (2 * np.pi * 40.0) ** 2) ** 2) / 2)
+    assert size == pytest.approx(expected, rel=0.01)
+    assert error_size({"acceleration_m_s2": e_a, "displacement_m": e_d}, dt, 10.0, 20.0) == pytest.approx(
+        1e-4 / np.sqrt(2), rel=0.01)

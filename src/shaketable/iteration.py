@@ -22,9 +22,20 @@ as it is. On a linear plant whose response is ``H`` exactly, the error of run
 ``g = 1``); with the response misjudged by a factor ``1 + δ`` it contracts by
 ``|1 − g/(1 + δ)|`` per iteration.
 
+The identified response is that of a low-level test; the record's own runs
+meet another loop (the orifice and the friction depend on the amplitude).
+From the second correction on, ``H`` is replaced wherever the last two runs
+measure it coherently by their secant response (``update``,
+:func:`shaketable.identification.update_from_runs`), as online iteration
+updates the FRF from the drive/response pairs: on a linear plant that is the
+exact response after one pair, whatever the first was.
+
 Limits: a corrected drive is accepted only if, as a motion, it fits the
 stroke, the no-load velocity and the current limit (utilisations of
-:func:`shaketable.capacity.check_capacity` ≤ 1); otherwise the step is halved
+:func:`shaketable.capacity.check_capacity` ≤ 1); otherwise the inverse is
+first stiffened (``ε`` doubled, up to :data:`MAX_STIFFENING` times: the
+frequencies where the loop hardly moves the table, beyond the oil column,
+are given up first), then the step is halved
 until it does (at worst the previous drive is kept). A correction that made the
 error grow is undone (``guard``): the next drive starts again from the best
 run, at half the gain. A first run at a reduced
@@ -134,6 +145,19 @@ def correction(frf: FrequencyResponse, errors: dict[str, np.ndarray], dt_s: floa
     return np.fft.irfft(spectrum, n_fft)[:n]
 
 
+def error_size(errors: dict[str, np.ndarray], dt_s: float, crossover_hz: float, top_hz: float) -> float:
+    """RMS (m) of the error histories ``errors`` as drive displacement up to ``top_hz``: :func:`correction` by
+    the unit response (displacement 1, acceleration ``−ω²``), i.e. ``E_d`` below ``crossover_hz``, ``E_a / −ω²``
+    above."""
+    n_fft = _fft_length(next(iter(errors.values())).size)
+    f = np.fft.rfftfreq(n_fft, dt_s)
+    ones = np.ones(f.size)
+    unit = FrequencyResponse(f, ones, -(2.0 * np.pi * f) ** 2, ones, ones, (0.0, top_hz), "unit")
+    step = correction(unit, errors, dt_s, Regularisation(coherence_min=0.0, min_gain=1e-9, cutoff_hz=top_hz),
+                      crossover_hz)  # ε ≪ 1 only keeps 0/0 out at f = 0
+    return float(np.sqrt(np.mean(step**2)))
+
+
 def noise_crossover_hz(sensors: Sensors) -> float:
     """Frequency (Hz) below which the displacement transducer measures the motion better than the accelerometer.
 
@@ -213,9 +237,10 @@ class IterativeDrive:
     first_level : float
         Level of the first run (1: the full target).
     guard : bool
-        When a run's error (the RMS of its full correction ``W H⁻¹ E``, m of
-        drive: the error the iteration can act on) exceeds the best run's,
-        go back to the best run's drive and correction and halve the gain.
+        When a run's error (:func:`error_size`: its error as drive
+        displacement up to the corrected band's top, whatever the response
+        believed, which ``update`` changes) exceeds the best run's, go back to
+        the best run's drive and correction and halve the gain.
     update : bool
         After every run but the first, replace ``frf`` where the last two
         runs measure it coherently by their secant response
@@ -278,7 +303,8 @@ class IterativeDrive:
         errors = {c: level * target_of(desired, dt, c) - measured[c] for c in channels}
         base = np.asarray(previous_drive_m) / level
         full = correction(self.frf, errors, dt, self.regularisation, crossover) / level
-        size = float(np.sqrt(np.mean(full**2)))
+        top = self.frf.band_hz[1] if self.regularisation.cutoff_hz is None else self.regularisation.cutoff_hz
+        size = error_size(errors, dt, crossover, top) / level
         if self.guard and self.errors_m and size > min(self.errors_m):
             self.gain *= 0.5  # the last run did worse than the best: back to the best drive, half the gain
             size, base, full, errors, level = self._best
