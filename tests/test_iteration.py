@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from shaketable import iteration
 from shaketable.capacity import check_capacity
 from designs_helper import fast_lqg_ltr
 from shaketable.controllers import reference_response
@@ -263,3 +264,46 @@ def test_the_guard_measures_the_error_as_drive_displacement():
     assert size == pytest.approx(expected, rel=0.01)
     assert error_size({"acceleration_m_s2": e_a, "displacement_m": e_d}, dt, 10.0, 20.0) == pytest.approx(
         1e-4 / np.sqrt(2), rel=0.01)
+
+
+def test_the_feedforward_corrects_only_the_reference_band(setup):
+    """The response believed 20 % high, a slow 0.3 Hz motion below the reference's band added to the target:
+    the one-shot drive changes the target by ``(1 / (1.2 T) − 1)`` in the band and leaves the slow motion."""
+    params, ctrl, _, ref = setup
+    t = np.arange(ref.npts) * ref.sample_time_s
+    slow = 1e-3 * np.sin(2 * np.pi * 0.3 * t) * np.sin(np.pi * t / t[-1]) ** 2
+    desired = ref.displacement_m + slow
+    drive = FeedforwardDrive(exact_frf(ctrl, params, scale=1.2), params, ref, domain="displacement",
+                             regularisation=EXACT).next_drive(desired, None, None)
+    n = 2 * ref.npts
+    f = np.fft.rfftfreq(n, ref.sample_time_s)
+    change, target = np.fft.rfft(drive - desired, n), np.fft.rfft(desired, n)
+    below, inside = f < 0.5 * ref.band_hz[0], (f >= 2.0 * ref.band_hz[0]) & (f <= 60.0)
+    assert np.sum(np.abs(change[below]) ** 2) < 1e-3 * (1 - 1 / 1.2) ** 2 * np.sum(np.abs(target[below]) ** 2)
+    expected = (1.0 / (1.2 * reference_response(ctrl, params, f[inside])) - 1.0) * target[inside]
+    assert np.linalg.norm(change[inside] - expected) < 0.01 * np.linalg.norm(expected)
+
+
+def test_a_correction_that_does_not_fit_gives_up_the_weak_band_first(setup, monkeypatch):
+    """The loop believed to pass 2 % above 30 Hz: the inverse asks a large drive there, beyond the velocity limit.
+    Stiffened, the step fits whole and keeps the band where the loop passes; only shortened, it loses that too."""
+    params, ctrl, plant, ref = setup
+    exact = exact_frf(ctrl, params)
+    weak = np.where(exact.f_hz > 30.0, 0.02, 1.0)
+    frf = dataclasses.replace(exact, displacement=weak * exact.displacement, acceleration=weak * exact.acceleration)
+    scale = 0.97 * check_capacity(params, ref, controllers={}, search_g_level=False).max_amplitude_scale
+    big = dataclasses.replace(ref, displacement_m=scale * ref.displacement_m, velocity_m_s=scale * ref.velocity_m_s,
+                              acceleration_m_s2=scale * ref.acceleration_m_s2)
+    reg = Regularisation(coherence_min=0.5, min_gain=0.05, cutoff_hz=150.0)
+    change, most_stiff = {}, iteration.MAX_STIFFENING
+    for most in (most_stiff, 1.0):
+        monkeypatch.setattr(iteration, "MAX_STIFFENING", most)
+        shaper = IterativeDrive(frf, params, big, domain="displacement", regularisation=reg, update=False)
+        run = iterate(plant, ctrl, big, shaper, 1)
+        assert max(drive_utilisation(params, big, run.drives_m[1]).values()) <= 1.0
+        change[most] = (np.fft.rfft(run.drives_m[1] - run.drives_m[0]), shaper.steps[0], shaper.stiffenings[0])
+    f = np.fft.rfftfreq(big.npts, big.sample_time_s)
+    passed = (f > 1.0) & (f < 25.0)
+    (stiff, alpha_stiff, k_stiff), (short, alpha_short, k_short) = change[most_stiff], change[1.0]
+    assert alpha_stiff == 1.0 and k_stiff > 1.0 and alpha_short < 1.0 and k_short == 1.0
+    assert np.linalg.norm(stiff[passed]) > 1.5 * np.linalg.norm(short[passed])

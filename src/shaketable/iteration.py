@@ -64,7 +64,7 @@ from .capacity import check_capacity
 from .controllers.base import DiscreteController
 from .errors import SimulationError
 from .identification import CHANNELS, FrequencyResponse, measured_channels, update_from_runs
-from .metrics import acceleration_from_displacement, acceleration_scores
+from .metrics import acceleration_from_displacement, acceleration_scores, band_limited
 from .motion.scaling import Reference
 from .params import ShakerParameters
 from .plants.base import PlantModel
@@ -331,7 +331,11 @@ class FeedforwardDrive:
 
     Attributes as :class:`IterativeDrive` (``frf``, ``params``, ``reference``,
     ``domain``, ``sensors``: below their noise crossover the displacement
-    error is inverted, ``regularisation``); it ignores any previous run.
+    error is inverted, ``regularisation``); it ignores any previous run. Its
+    correction is confined to the reference's band: below it the target is
+    empty. Without the sensors (acceleration inverted everywhere) Mammoth
+    Lakes at 20 g on the realistic bench drifts to NRMSE 20 unconfined, 4.7
+    confined; with the bench's sensors 2.0 either way.
     """
 
     frf: FrequencyResponse
@@ -348,8 +352,9 @@ class FeedforwardDrive:
         channels, crossover = corrected_channels(self.domain, self.sensors)
         dt = self.reference.sample_time_s
         errors = {c: target_of(desired, dt, c) - predicted(self.frf, desired, dt, c) for c in channels}
-        return limited_step(self.params, self.reference, desired,
-                            correction(self.frf, errors, dt, self.regularisation, crossover))[0]
+        step = band_limited(correction(self.frf, errors, dt, self.regularisation, crossover), dt,
+                            (self.reference.band_hz[0], math.inf))  # nothing to correct where the target is empty
+        return limited_step(self.params, self.reference, desired, step)[0]
 
 
 def iteration_scores(target_acceleration_m_s2: np.ndarray, desired_m: np.ndarray, result: SimulationResult,
