@@ -96,7 +96,12 @@ class Regularisation:
     ----------
     coherence_min : float
         Least coherence ``γ²`` of the identification at which a frequency is
-        corrected.
+        corrected. The default 0.05 goes with the many averages of
+        :func:`shaketable.identification.identify_for_reference` (smoothed
+        spectra): next to the oil column the drive's own distortion holds the
+        true coherence at 0.05-0.4, and 0.5 left the PSA ratio at 50 Hz at
+        1.47 on Mexico City at 20 g (realistic bench); with a few Welch
+        averages alone, a band without excitation can reach it.
     min_gain : float
         ``ε`` of ``H* / (|H|² + ε²)`` (on the displacement-normalised response).
     cutoff_hz : float or None
