@@ -14,8 +14,9 @@ Excitation (:func:`broadband_drive`)
     and of the no-load velocity (:func:`shaketable.capacity.machine_capacity`).
     Shaped like the target record, it has a floor (``floor``): a record has
     next to nothing below its band and near the oil column, where the run's
-    own distortion (the valve's orifice, friction) still leaves an error the
-    iteration must correct, so those bands are excited too.
+    own drift and distortion (not the sensors' noise, not the friction:
+    measured, README issue 11) still leave an error the iteration must
+    correct, so those bands are excited too.
 Measurement
     The table displacement and acceleration histories plus the sensors' own
     noise (:class:`~shaketable.sensors.Sensors`, the same draws the
@@ -311,8 +312,9 @@ def identify_for_reference(plant: PlantModel, controller: DiscreteController, re
     defaults, measured on Mexico City at 20 g on the realistic bench
     (three-variable control): the displacement NRMSE the iteration reaches
     falls from 0.096 (record-shaped over its band, 8 s at 0.5 Hz: the
-    0.1-2 Hz drift left uncorrected) to 0.003, and the PSA ratio at 50 Hz
-    from 1.47 to 1.06 (floor and smoothing: the oil column corrected too).
+    0.1-2 Hz drift left uncorrected) to 0.0024 in five iterations, and the
+    PSA ratio at 50 Hz from 1.47 to 1.05 (floor and smoothing: the oil
+    column corrected too).
     """
     band = (resolution_hz, min(top_hz, reference.band_hz[1], 0.4 / controller.Ts_s))
     return identify(plant, controller, dt_s=reference.sample_time_s, band_hz=band, safety=safety,
