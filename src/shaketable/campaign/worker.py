@@ -185,7 +185,7 @@ def _simulate(shared: Shared, task: RunTask, values: dict[str, float], controlle
     else:
         frf = identify_for_reference(plant, controller, ref, sensors=sensors, dither=dither)
         if spec.drive == "feedforward":
-            drive = FeedforwardDrive(frf, design, ref).next_drive(ref.displacement_m, None, None)
+            drive = FeedforwardDrive(frf, design, ref, sensors=sensors).next_drive(ref.displacement_m, None, None)
             results = [simulate(plant, controller, drive, sample_time_s=dt, sensors=sensors, dither=dither)]
         else:
             shaper = IterativeDrive(frf, design, ref, sensors=sensors)
