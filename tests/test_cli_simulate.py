@@ -182,3 +182,20 @@ def test_every_option_of_every_command_has_help_text():
 
     missing = [(" ".join(path), p.opts[0]) for path, p in options(main, []) if not p.help]
     assert missing == []
+
+
+def test_a_friction_limited_case_is_dithered_by_default_and_says_so(runner, tmp_path):
+    # 1 mm at 20 g: the capacity check finds the spool held by its friction; the remedy is the default, 0 refuses it
+    base = ["simulate", "synthetic", "--g", "20", "--peak-mm", "1", "--json"]
+    runs = {}
+    for name, extra in (("default", []), ("none", ["--dither", "0"])):
+        res = runner.invoke(main, base + extra + ["--out", str(tmp_path / name)])
+        assert res.exit_code == 0, res.output
+        runs[name] = json.loads(res.stdout)
+    default, none = runs["default"], runs["none"]
+    assert default["capacity"]["friction_limited"] and none["capacity"]["friction_limited"]
+    assert default["dither"]["default_remedy"] and none["dither"] is None
+    assert default["dither"]["amplitude_a"] == pytest.approx(
+        BREAKAWAY_MARGIN * breakaway_current_a(default_parameters().at_g(20)), rel=1e-6)
+    assert any("dithered" in w for w in default["warnings"]) and any("no dither" in w for w in none["warnings"])
+    assert default["metrics"]["nrmse"] < none["metrics"]["nrmse"]

@@ -39,10 +39,11 @@ from .options import (echo_json, g_option, json_option, out_option, param_file_o
 @click.option("--peak-mm", type=float, default=None,
               help="Normalise the reference to this peak displacement, mm (instead of --length-scale).")
 @click.option("--friction/--no-friction", default=True, show_default=True, help="Valve friction of eq. 2.")
-@click.option("--dither", "dither_amplitude", default="0", show_default=True,
+@click.option("--dither", "dither_amplitude", default=None,
               help="Dither amplitude on the valve current, mA (0: no dither), or 'auto': sized from the valve's "
                    f"break-away current at the g-level ({BREAKAWAY_MARGIN:g} times; the paper study's Table 4 "
-                   "dither).")
+                   "dither). Default: 'auto' where the capacity check finds the case friction-limited (the spool "
+                   "would stick), none elsewhere.")
 @click.option("--dither-frequency", type=float, default=None,
               help=f"Dither frequency, Hz (default {Dither.frequency_hz:g} Hz; with --dither auto, 2.5 times the "
                    "valve's natural frequency, or a square wave at Nyquist when that does not fit).")
@@ -54,8 +55,7 @@ from .options import (echo_json, g_option, json_option, out_option, param_file_o
               help="Correct the drive offline by the inverse of the closed loop (beyond the paper).")
 @click.option("--iterate", "iterations", type=click.IntRange(min=0), default=0, show_default=True,
               help="Drive iteration (beyond the paper): identify the machine's closed loop, then correct the "
-                   "drive N times from the measured acceleration; scores every run, writes drive.csv. Without "
-                   "--dither, a friction-limited case (capacity check) gets the dither sized at the g-level.")
+                   "drive N times from the measured acceleration; scores every run, writes drive.csv.")
 @click.option("--iterate-gain", type=float, default=1.0, show_default=True,
               help="Gain of each drive correction, 0 < G <= 2.")
 @click.option("--bench", "bench_name", type=click.Choice(list(BENCHES)), default="ideal", show_default=True,
@@ -128,16 +128,17 @@ def command(record, controller, controller_file, g_level, time_scale, length_sca
     dt = 1.0 / output_rate_hz
     ref = prepare_reference(motion, g_level=g, time_scale=time_scale, length_scale=length_scale,
                             amplitude_scale=amplitude, sample_time_s=dt)
-    dither = _dither(dither_amplitude, dither_waveform, dither_frequency, params, dt)
+    dither = _dither(dither_amplitude or "0", dither_waveform, dither_frequency, params, dt)
     sensors = bench.sensors
     plant = bench.plant(params, friction=friction)
     capacity = check_capacity(params, ref, controllers={controller: lambda _p: ctrl}, search_g_level=False)
+    remedy = friction and dither_amplitude is None and capacity.friction_limited
+    if remedy:  # the default remedy where the spool would stick
+        dither = friction_dither(params, dt, waveform=dither_waveform, frequency_hz=dither_frequency)
     run = None
     if iterations:
         if compensate:
             raise SimulationError("give either --compensate or --iterate, not both")
-        if friction and dither is None and capacity.friction_limited:
-            dither = friction_dither(params, dt)  # the default remedy where the spool would stick
         frf = identify_for_reference(plant, ctrl, ref, sensors=sensors, dither=dither)
         shaper = IterativeDrive(frf, params, ref, gain=iterate_gain, sensors=sensors)
         run = iterate(plant, ctrl, ref, shaper, iterations, sensors=sensors, dither=dither)
@@ -178,7 +179,8 @@ def command(record, controller, controller_file, g_level, time_scale, length_sca
         "model": bench.model, "friction": friction, "sensors": sensors.as_dict(), "bench": bench.as_dict(),
         "plant_file": None if plant_file is None else str(plant_file),
         "dither": None if dither is None else {"waveform": dither.waveform, "amplitude_a": dither.amplitude_a,
-                                               "frequency_hz": dither.frequency_hz, "auto": dither_amplitude == "auto"},
+                                               "frequency_hz": dither.frequency_hz,
+                                               "auto": remedy or dither_amplitude == "auto", "default_remedy": remedy},
         "reference": {"time_scale": ref.time_scale, "length_scale": ref.length_scale,
                       "amplitude_scale": ref.amplitude_scale, "peak_displacement_m": ref.peak_displacement_m,
                       "peak_velocity_m_s": ref.peak_velocity_m_s, "peak_acceleration_m_s2": ref.peak_acceleration_m_s2,
@@ -190,7 +192,7 @@ def command(record, controller, controller_file, g_level, time_scale, length_sca
     if iterations:
         summary["iterations"] = run.scores
     summary["capacity"] = capacity.as_dict()
-    summary["warnings"] = run_warnings(capacity, res, metrics)
+    summary["warnings"] = run_warnings(capacity, res, metrics, dither)
     cells = len(columns) * res.t_s.size // decimate
     if fmt == "csv" and cells > BIG_CSV_CELLS:
         summary["warnings"].append(f"simulation.csv holds {cells:.3g} numbers; --format npz|mat|parquet or "
@@ -218,14 +220,16 @@ def command(record, controller, controller_file, g_level, time_scale, length_sca
 BIG_CSV_CELLS = 10_000_000
 
 
-def run_warnings(capacity, res, metrics) -> list[str]:
+def run_warnings(capacity, res, metrics, dither=None) -> list[str]:
     """What a user must not miss about a run: outside the machine's capacity, limits hit, worse than standing still."""
     out = []
     if not capacity.feasible:
         out.append(f"the case is outside the machine's capacity: {capacity.binding} at "
                    f"{capacity.utilisation[capacity.binding]:.2f} of its limit (`shaketable capacity` tells more)")
     if capacity.friction_limited:
-        out.append("the valve friction holds the spool for most of the motion at this g-level (try --dither auto)")
+        out.append("the valve friction holds the spool for most of the motion at this g-level: "
+                   + ("no dither (--dither auto is the remedy)" if dither is None else
+                      f"dithered, {dither.amplitude_a * 1e3:.3g} mA at {dither.frequency_hz:g} Hz"))
     if res.stroke_exceeded:
         out.append(f"the table went beyond the half stroke ({max(abs(res.displacement_m)) * 1e3:.1f} mm): the model "
                    "has no end stops, a real table would hit them")

@@ -132,8 +132,7 @@ from .analysis import analyze, require_margins
 from .base import ControllerType, DiscreteController
 from .flow_linearisation import flow_linearisation
 from .model import check_sample_rate, design_plant
-from .robustness import BULK_MODULUS_RANGE, MASS_RANGE, perturbed_parameters
-from .three_variable import _has_rest_state, _largest, _meets  # the same margin search as K_p's there
+from .robustness import box_corners, largest_passing, meets_margins
 
 MEASUREMENTS = ("displacement_m", "velocity_m_s", "acceleration_m_s2", "load_pressure_pa")
 #: Search range of the error-dynamics frequency ω_e, Hz.
@@ -364,18 +363,18 @@ def design_feedback_linearisation(params: ShakerParameters, settings: FblSetting
                           "jerk's central difference needs")
     what = f"feedback-linearisation at {params.centrifuge.g_level:g} g"
     if settings.bandwidth_hz is None:
-        corners = [perturbed_parameters(params, fe, fm) for fe in BULK_MODULUS_RANGE for fm in MASS_RANGE]
-        plants = [params] + [q for q in corners if _has_rest_state(q)]
+        plants = box_corners(params)
 
         def ok(x: float) -> bool:
-            return _meets(_build(params, settings, 2.0 * math.pi * 10.0**x, ts, preview), plants, settings)
+            return meets_margins(_build(params, settings, 2.0 * math.pi * 10.0**x, ts, preview), plants,
+                                 settings.gain_margin_db, settings.phase_margin_deg)
 
         lo, hi = (math.log10(f) for f in BANDWIDTH_RANGE_HZ)
         if not ok(lo):
             raise DesignError(f"{what}: even a displacement pole of {BANDWIDTH_RANGE_HZ[0]:g} Hz misses the margins over "
                               f"the robustness box; lower gain_margin_db (now {settings.gain_margin_db:g}) or "
                               f"phase_margin_deg (now {settings.phase_margin_deg:g})")
-        w_d = 2.0 * math.pi * 10.0 ** _largest(ok, lo, hi)
+        w_d = 2.0 * math.pi * 10.0 ** largest_passing(ok, lo, hi)
     else:
         w_d = 2.0 * math.pi * settings.bandwidth_hz
     ctrl = _build(params, settings, w_d, ts, preview)

@@ -29,8 +29,9 @@ import numpy as np
 from ..errors import DesignError, SimulationError
 from ..params import ShakerParameters
 from ..serialization import plain
-from .analysis import analyze
+from .analysis import analyze, closed_loop, frequency_grid, loop_margins, loop_systems
 from .base import DiscreteController
+from .model import design_plant
 
 #: Bulk-modulus factors of the box (low, high).
 BULK_MODULUS_RANGE = (0.5, 2.0)
@@ -41,6 +42,9 @@ GRID_POINTS = 5
 #: Required gain margin, dB, and phase margin, degrees, over the box.
 REQUIRED_GAIN_MARGIN_DB = 6.0
 REQUIRED_PHASE_MARGIN_DEG = 45.0
+#: Frequency points of the margin checks of a gain search (:func:`meets_margins`; a design's final analysis
+#: uses the full grid).
+TUNING_GRID = 1000
 
 
 def perturbed_parameters(params: ShakerParameters, bulk_modulus_factor: float = 1.0,
@@ -100,6 +104,44 @@ class Robustness:
     def as_dict(self) -> dict:
         """JSON-ready dict (infinite margins become ``None`` in JSON)."""
         return plain(self)
+
+
+def box_corners(params: ShakerParameters) -> list[ShakerParameters]:
+    """The nominal shaker and the four corners of the box that have a rest state (a heavier corner may not hold
+    its centrifugal load at high g-levels): the plants a robust gain search checks (:func:`meets_margins`)."""
+    corners = [perturbed_parameters(params, fe, fm) for fe in BULK_MODULUS_RANGE for fm in MASS_RANGE]
+    return [params] + [q for q in corners if _has_rest_state(q)]
+
+
+def _has_rest_state(params: ShakerParameters) -> bool:
+    try:
+        design_plant(params)
+    except SimulationError:
+        return False
+    return True
+
+
+def meets_margins(ctrl: DiscreteController, plants: list[ShakerParameters], gain_margin_db: float,
+                  phase_margin_deg: float) -> bool:
+    """With one sample of delay, the loop is stable with these margins (dB, degrees) on every plant of ``plants``
+    (margins on :data:`TUNING_GRID` frequencies)."""
+    for params in plants:
+        if np.max(np.abs(np.linalg.eigvals(closed_loop(ctrl, params, 1).A))) >= 1.0:
+            return False
+        m = loop_margins(loop_systems(ctrl, params, 1).L, frequency_grid(ctrl.Ts_s, n=TUNING_GRID))
+        if not (m.gain_margin_db >= gain_margin_db and m.phase_margin_deg >= phase_margin_deg):
+            return False
+    return True
+
+
+def largest_passing(ok, lo: float, hi: float, steps: int = 8) -> float:
+    """Largest x in [lo, hi] with ``ok(x)`` by bisection (``ok(lo)`` assumed; ``hi`` if ``ok(hi)``)."""
+    if ok(hi):
+        return hi
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo
 
 
 def check_robustness(controller: DiscreteController, params: ShakerParameters, delay_samples: int = 1,

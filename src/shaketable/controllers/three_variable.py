@@ -111,16 +111,15 @@ import control
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from ..errors import DesignError, SimulationError
+from ..errors import DesignError
 from ..linearize import hydraulic_natural_frequency_hz, velocity_gain
 from ..params import ShakerParameters
-from .analysis import (analyze, closed_loop, frequency_grid, frequency_response, loop_margins, loop_systems,
-                       require_margins)
+from .analysis import analyze, frequency_response, loop_systems, require_margins
 from .adaptation import FeedforwardAdaptation, sensitivity_biquad
 from .base import ControllerType, DiscreteController
 from .flow_linearisation import flow_linearisation
 from .model import check_sample_rate, design_plant
-from .robustness import BULK_MODULUS_RANGE, MASS_RANGE, perturbed_parameters
+from .robustness import box_corners, largest_passing, meets_margins
 
 REFERENCES = ("displacement_m", "velocity_m_s", "acceleration_m_s2")
 MEASUREMENTS = ("displacement_m", "acceleration_m_s2", "load_pressure_pa")
@@ -297,9 +296,12 @@ def design_three_variable(params: ShakerParameters, settings: TvcSettings = TvcS
                                   references=REFERENCES, measurements=MEASUREMENTS)
 
     kp_low = 0.01 * 2 * math.pi / kv  # a 0.01 Hz displacement loop
-    corners = [perturbed_parameters(params, fe, fm) for fe in BULK_MODULUS_RANGE for fm in MASS_RANGE]
-    plants = [params] + [q for q in corners if _has_rest_state(q)]
-    if not _meets(build(kp_low, 0.0), plants, settings):
+    plants = box_corners(params)
+
+    def meets(ctrl: DiscreteController) -> bool:
+        return meets_margins(ctrl, plants, settings.gain_margin_db, settings.phase_margin_deg)
+
+    if not meets(build(kp_low, 0.0)):
         raise DesignError(f"three-variable at {params.centrifuge.g_level:g} g: even a 0.01 Hz displacement loop "
                           f"misses the margins; lower gain_margin_db (now {settings.gain_margin_db:g}) or "
                           f"phase_margin_deg (now {settings.phase_margin_deg:g})")
@@ -309,9 +311,9 @@ def design_three_variable(params: ShakerParameters, settings: TvcSettings = TvcS
                                bounds=tuple(math.log10(v) for v in DP_GAIN_RANGE), method="bounded",
                                options={"xatol": 1e-3})
         lo = math.log10(DP_GAIN_RANGE[0])
-        if _meets(build(kp_low, 10.0**lo), plants, settings):
-            kdp = 10.0 ** _largest(lambda x: _meets(build(kp_low, 10.0**x), plants, settings), lo, best.x)
-    kp = 10.0 ** _largest(lambda x: _meets(build(10.0**x, kdp), plants, settings), math.log10(kp_low),
+        if meets(build(kp_low, 10.0**lo)):
+            kdp = 10.0 ** largest_passing(lambda x: meets(build(kp_low, 10.0**x)), lo, best.x)
+    kp = 10.0 ** largest_passing(lambda x: meets(build(10.0**x, kdp)), math.log10(kp_low),
                           math.log10(1e6 * kp_low))
     # The tuning grid can miss a loop gain that touches 1 on the narrow oil-column resonance (at 40 g with the
     # integral action): the full analysis of the nominal loop decides, K_p lowered by 10 % steps if need be.
@@ -407,40 +409,6 @@ def inverse_feedforward(ctrl: DiscreteController, params: ShakerParameters, prev
 
 #: Most 10 % reductions of K_p when the full-grid analysis finds less margin than the tuning grid.
 KP_BACKOFF_STEPS = 10
-#: Frequency points of the margin checks while tuning (the final analysis uses the full grid).
-TUNING_GRID = 1000
-
-
-def _meets(ctrl: DiscreteController, plants: list[ShakerParameters], settings: TvcSettings) -> bool:
-    """With one sample of delay, the loop is stable with the settings' margins on every plant of ``plants``."""
-    for params in plants:
-        if np.max(np.abs(np.linalg.eigvals(closed_loop(ctrl, params, 1).A))) >= 1.0:
-            return False
-        m = loop_margins(loop_systems(ctrl, params, 1).L, frequency_grid(ctrl.Ts_s, n=TUNING_GRID))
-        if not (m.gain_margin_db >= settings.gain_margin_db and m.phase_margin_deg >= settings.phase_margin_deg):
-            return False
-    return True
-
-
-def _has_rest_state(params: ShakerParameters) -> bool:
-    """The table can hold its centrifugal load (a heavier corner of the box may not, at high g-levels)."""
-    try:
-        design_plant(params)
-    except SimulationError:
-        return False
-    return True
-
-
-def _largest(ok, lo: float, hi: float, steps: int = 8) -> float:
-    """Largest x in [lo, hi] with ``ok(x)`` by bisection (``ok(lo)`` assumed; ``hi`` if ``ok(hi)``)."""
-    if ok(hi):
-        return hi
-    for _ in range(steps):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-    return lo
-
-
 def describe(ctrl: DiscreteController) -> list[str]:
     """The design's gains as text."""
     d = ctrl.design
