@@ -202,3 +202,6 @@ def test_default_chunks_shrink_towards_the_end_and_hold_every_run_once():
     assert [r for c in chunks for r in c] == runs
     assert sizes[0] == 50 and sizes == sorted(sizes, reverse=True) and sizes[-1] <= 4
     assert [len(c) for c in _chunks(runs[:10], 3, 2)] == [3, 3, 3, 1]
+    assert [len(c) for c in _chunks(runs[:8], None, 8)] == [1] * 8  # a small campaign keeps every worker busy
+    with pytest.raises(SpecError, match="chunk_size: must be at least 1"):
+        _chunks(runs, 0, 2)

@@ -255,3 +255,14 @@ def test_asking_for_some_metrics_gives_those_of_the_whole_set(accel, keys):
     assert keys <= set(some) and all(some[k] == whole[k] for k in some)
     assert list(some) == [k for k in METRIC_NAMES if k in some] == [k for k in whole if k in some]
     assert not {"rs_ratio", "psa_within_10pct"} <= set(some)  # a costly group not asked for is not computed
+
+
+def test_metric_names_asked_for_are_checked(accel):
+    t, a = accel
+    w = integrate(a, t[1])[1]
+    target = prepare_target(t, w, target_acceleration_m_s2=a)
+    assert target.metrics(w, a, ["nrmse"])["nrmse"] == 0.0  # any collection of names
+    with pytest.raises(ParameterError, match="unknown metric 'nrmsee'"):
+        target.metrics(w, a, {"nrmsee"})
+    with pytest.raises(ParameterError, match="not the string"):
+        target.metrics(w, a, "nrmse")

@@ -422,3 +422,6 @@ def test_replaced_values_are_checked_as_a_file_entry_is(default):
         replace_parameters(default, {"supply.tank_pressure": default.supply.supply_pressure * 1.01,
                                      "supply.supply_pressure": default.supply.supply_pressure}, "draw 6",
                            {"supply.tank_pressure": (0.0, 1e9)})
+    for bad in (True, "20", None):
+        with pytest.raises(ParameterError, match="draw 7: table.table_mass: value must be a number"):
+            replace_parameters(default, {"table.table_mass": bad}, "draw 7")

@@ -72,6 +72,19 @@ def _pair(w: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return w, _output(w, y)
 
 
+def _metric_keys(keys) -> frozenset[str] | None:
+    """Metric names asked for (any iterable of names, None for all), each one of :data:`METRIC_NAMES`."""
+    if keys is None:
+        return None
+    if isinstance(keys, str):
+        raise ParameterError(f"metric keys: give a collection of names, not the string {keys!r}")
+    keys = frozenset(keys)
+    unknown = sorted(keys - set(METRIC_NAMES))
+    if unknown:
+        raise ParameterError(f"unknown metric {unknown[0]!r} (known: {', '.join(METRIC_NAMES)})")
+    return keys
+
+
 def _check_dt(dt_s: float) -> float:
     dt_s = float(dt_s)
     if not math.isfinite(dt_s) or dt_s <= 0.0:
@@ -288,6 +301,7 @@ class AccelerationTarget:
         """
         w = self.acceleration_m_s2
         y = _output(w, output_m_s2)
+        keys = _metric_keys(keys)
         out: dict[str, Any] = {"psa_band_lo_hz": self.band_hz[0], "psa_band_hi_hz": self.band_hz[1]}
         rms_w, peak_w = self.band_rms_m_s2, self.peak_m_s2
         if keys is None or "acc_nrmse" in keys:
@@ -405,6 +419,7 @@ class TrackingTarget:
         """
         w, dt = self.displacement_m, self.dt_s
         y = _output(w, y_m)
+        keys = _metric_keys(keys)
         if (self.acceleration_target is None) != (output_acceleration_m_s2 is None):
             raise ParameterError("the acceleration scores need both the target and the output acceleration")
         err = y - w

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -255,6 +256,8 @@ def replace_parameters(params: ShakerParameters, values: dict[str, float], origi
             raise ParameterError(f"{origin}: {key}: unknown key")
         if meta["dimension"] == "choice":
             raise ParameterError(f"{origin}: {key}: a choice is not a number")
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            raise ParameterError(f"{origin}: {key}: value must be a number, got {_short(value)}")
         bounds = (ranges or {}).get(key)
         checked = _checked(key, float(value), f"{float(value):.6g} {si_unit(meta['dimension'])}", meta,
                            meta["range"] if bounds is None else bounds, bounds is not None, origin)

@@ -247,11 +247,14 @@ def _execute(spec, base, refs, targets, the_plan: Plan, todo: list[RunTask], nee
 
 def _chunks(todo: list[RunTask], size: int | None, workers: int) -> list[list[RunTask]]:
     """The runs in chunks of ``size``, or by default in shrinking chunks (guided scheduling): each a quarter of
-    the remaining runs per worker, at most 50 and at least 4, so that the last chunks are short and no worker
-    waits long for the others at the end."""
+    the remaining runs per worker, at most 50 and at least 4 (fewer when the runs left do not give every
+    worker 4), so that the last chunks are short and no worker waits long for the others at the end."""
+    if size is not None and size < 1:
+        raise SpecError(f"chunk_size: must be at least 1 run, got {size!r}")
     chunks, i = [], 0
     while i < len(todo):
-        step = size or max(4, min(50, math.ceil((len(todo) - i) / (4 * workers))))
+        left = len(todo) - i
+        step = size or min(50, max(math.ceil(left / (4 * workers)), min(4, math.ceil(left / workers))))
         chunks.append(todo[i:i + step])
         i += step
     return chunks

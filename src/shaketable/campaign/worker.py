@@ -195,7 +195,7 @@ def _simulate(shared: Shared, task: RunTask, values: dict[str, float], controlle
 
 
 def _play(shared: Shared, task: RunTask, values: dict[str, float], controller):
-    from ..metrics import control_effort
+    from ..metrics import METRIC_NAMES, control_effort
 
     ref, plant, results = _simulate(shared, task, values, controller)
     dt = ref.sample_time_s
@@ -203,7 +203,7 @@ def _play(shared: Shared, task: RunTask, values: dict[str, float], controller):
     res = results[-1]
     start = time.perf_counter()
     target = shared.targets[(task.record, task.g_level)]
-    metrics = {**target.metrics(res.displacement_m, res.acceleration_m_s2, frozenset(spec.metrics)),
+    metrics = {**target.metrics(res.displacement_m, res.acceleration_m_s2, frozenset(spec.metrics).intersection(METRIC_NAMES)),
                **control_effort(res.command_a, dt), "saturated_fraction": res.saturated_fraction,
                "stroke_exceeded": float(res.stroke_exceeded),
                "pressure_exceeded_fraction": res.pressure_exceeded_fraction}

@@ -107,10 +107,21 @@ class Robustness:
 
 
 def box_corners(params: ShakerParameters) -> list[ShakerParameters]:
-    """The nominal shaker and the four corners of the box that have a rest state (a heavier corner may not hold
-    its centrifugal load at high g-levels): the plants a robust gain search checks (:func:`meets_margins`)."""
-    corners = [perturbed_parameters(params, fe, fm) for fe in BULK_MODULUS_RANGE for fm in MASS_RANGE]
-    return [params] + [q for q in corners if _has_rest_state(q)]
+    """The plants a robust gain search checks (:func:`meets_margins`): the nominal shaker and the four corners of
+    the box. A heavier corner may not hold its centrifugal load at high g-levels; its edge is then checked
+    instead, at the masses of :func:`check_robustness`'s grid between the nominal one and the corner's that do:
+    the margins there can be the box's least (40 g: the soft oil at 1.0-1.1 times the mass)."""
+    plants = [params]
+    masses = box_factors(*MASS_RANGE)
+    for fe in BULK_MODULUS_RANGE:
+        for fm in MASS_RANGE:
+            corner = perturbed_parameters(params, fe, fm)
+            if _has_rest_state(corner):
+                plants.append(corner)
+                continue
+            edge = [perturbed_parameters(params, fe, float(m)) for m in masses if min(1.0, fm) <= m < max(1.0, fm)]
+            plants += [q for q in edge if _has_rest_state(q)]
+    return plants
 
 
 def _has_rest_state(params: ShakerParameters) -> bool:
