@@ -176,3 +176,23 @@ def test_design_command_takes_its_settings_and_errors_in_one_line():
     assert res.exit_code == 1
     assert res.output.strip().splitlines()[-1].startswith("shaketable: error: ")
     assert "integral_fraction" in res.output
+
+
+def test_reading_the_inverse_the_valves_group_delay_ahead_is_what_tracks_on_the_real_valve():
+    """10 g, the default 80 Hz valve, no friction: a 1 mm, 20 Hz sine (faded in over 0.2 s) is tracked within 2 %
+    RMS with the default preview (the valve's group delay 2ζ/ω_n plus a sample), 15 times worse reading the
+    model inverse one sample ahead, and in between at half the delay."""
+    p = default_parameters().at_g(10.0)
+    errors = {}
+    for preview_s in (None, 2e-4, 1.6e-3):
+        ctrl = design_feedback_linearisation(p, FblSettings(preview_s=preview_s))
+        t = np.arange(int(1.0 / ctrl.Ts_s)) * ctrl.Ts_s
+        d = 1e-3 * np.clip(t / 0.2, 0.0, 1.0) * np.sin(2 * math.pi * 20.0 * t)
+        y = simulate(build_plant(p, friction=False), ctrl, d).displacement_m
+        late = t > 0.5
+        errors[preview_s] = math.sqrt(np.mean((y[late] - d[late]) ** 2) / np.mean(d[late] ** 2))
+        if preview_s is None:
+            group_delay = 2 * p.valve.damping_ratio / (2 * math.pi * p.valve.natural_frequency)
+            assert ctrl.design["preview_samples"] == round((group_delay + ctrl.Ts_s) / ctrl.Ts_s)
+    assert errors[None] < 0.02 and errors[2e-4] > 15 * errors[None]
+    assert errors[None] < errors[1.6e-3] < errors[2e-4]

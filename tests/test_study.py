@@ -195,7 +195,7 @@ def test_iterated_rows_say_which_limit_binds_where_infeasible():
            "bench": "realistic", "iteration": None, "capacity_feasible": False, "capacity_binding": "force",
            "capacity_utilisation": 1.7, "note": "no rest state at 40 g"}
     md = markdown_iterated({"iterated": [row], "settings": {"iterations": 3}})
-    assert "OUTSIDE: force binds (1.70)" in md and "Mexico City, 40 g: no rest state at 40 g" in md
+    assert "OUTSIDE: force 1.70" in md and "Mexico City, 40 g: no rest state at 40 g" in md
     assert markdown_iterated({"iterated": []}) == ""
 
 

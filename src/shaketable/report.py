@@ -199,13 +199,12 @@ ITERATED = (("nrmse", "NRMSE", "{:.3g}"), ("acc_nrmse", "acc NRMSE", "{:.3g}"),
             ("psa_ratio_max", "PSA max", "{:.3f}"))
 
 
-def iterated_capacity_text(row: dict) -> str:
-    """Capacity verdict of an iterated row: the binding limit where the reference is infeasible."""
-    if row.get("capacity_binding") is None:
+def iterated_run_text(row: dict) -> str:
+    """The run of an iterated row: its number (0: the record itself), marked where its correction went back to
+    the best run; n/a for a case that could not be run."""
+    if row.get("iteration") is None:
         return "n/a"
-    if row["capacity_feasible"]:
-        return f"fits ({row['capacity_binding']} {row['capacity_utilisation']:.2f})"
-    return f"OUTSIDE: {row['capacity_binding']} binds ({row['capacity_utilisation']:.2f})"
+    return str(row["iteration"]) + (" (back to best)" if row.get("reverted") else "")
 
 
 def markdown_iterated(summary: dict) -> str:
@@ -224,10 +223,9 @@ def markdown_iterated(summary: dict) -> str:
              "| Record | g | run | " + " | ".join(h for _, h, _ in ITERATED) + " | capacity |",
              "|" + "---|" * (4 + len(ITERATED))]
     for r in rows:
-        run = "n/a" if r.get("iteration") is None else str(r["iteration"]) + (" (back to best)" if r.get("reverted") else "")
         vals = [_fmt(r.get(key), spec) for key, _, spec in ITERATED]
-        lines.append(f"| {r['record_label']} | {r['g_level']:g} | {run} | " + " | ".join(vals)
-                     + f" | {iterated_capacity_text(r)} |")
+        lines.append(f"| {r['record_label']} | {r['g_level']:g} | {iterated_run_text(r)} | " + " | ".join(vals)
+                     + f" | {capacity_text(r)} |")
     notes = [f"{r['record_label']}, {r['g_level']:g} g: {r['note']}" for r in rows if r.get("note")]
     if notes:
         lines += [""] + [f"- {note}" for note in notes]

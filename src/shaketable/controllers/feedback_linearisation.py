@@ -49,14 +49,15 @@ assumes) ahead: 15 samples at 5 kHz. In the feedback it is a lag the poles
 must leave room for, which is what decides them.
 
 **Choosing the poles.** The textbook choice, every pole slower than the
-plant (error dynamics ``(s + ω_e)``-like at 10 Hz, ``k_p`` at 30 Hz), makes
-the pressure law cancel the actuator's own velocity flow ``A ẏ`` exactly:
-the loop gain broken at the valve is then ≈ 1 over the whole band of the
-error dynamics (``|L|`` = 0.88-0.98 from 3 to 20 Hz, 6.9 at the oil column),
-so there is no gain margin whatever the poles (≈ 1 dB at best: measured on
-the default shaker at 10 g, one sample of delay, stable up to a valve
-delivering 1.12 × the model's flow and unstable beyond; 0.1-1 dB for error
-dynamics of 3-10 Hz). The cancellation needs a valve much faster than the
+plant, makes the pressure law cancel the actuator's own velocity flow
+``A ẏ`` exactly: the loop gain broken at the valve is then ≈ 1 over the
+whole band of the error dynamics, so the gain margin is one or two dB
+whatever the poles. Measured on the default shaker at 10 g, one sample of
+delay: error dynamics a Butterworth pair at 10 Hz times an integral pole at
+a tenth of it, ``k_p`` at 30 Hz: ``|L|`` = 0.88-0.98 from 3 to 20 Hz, 6.9 at
+the oil column, 0.99 dB of gain margin, unstable with a valve delivering
+1.12 × the model's flow (0.1-1 dB for pairs of 3-10 Hz); a triple pole at
+10 Hz: 1.8 dB, unstable beyond 1.23 ×. The cancellation needs a valve much faster than the
 oil column. The poles are therefore chosen from the model so that the law
 does not fight it: with the valve a flow source the model (eqs. 4-5, 7) has
 an integrator and the oil-column pair ``ω_h, ζ_h`` (:func:`oil_column_pair`,
@@ -74,7 +75,7 @@ the sampled loop *with the valve* and one sample of computation delay keeps
 :attr:`FblSettings.gain_margin_db` and :attr:`FblSettings.phase_margin_deg`
 on the nominal model and at the four corners of the robustness box (bulk
 modulus × [0.5, 2], mass × [0.7, 1.5]), as the three-variable controller
-picks its K_p: the loop is robust on the realistic bench by construction
+picks its K_p: the loop keeps its margins over the box by construction
 (``shaketable design feedback-linearisation --robustness``).
 
 Measured on the default shaker, 5 kHz, one sample of delay:
@@ -83,13 +84,14 @@ Measured on the default shaker, 5 kHz, one sample of delay:
 g       ω_d/2π  K_i,     GM, dB  PM, °  f_c,    box GM, PM
         Hz      m³/(sA)                 Hz
 ======  ======  =======  ======  =====  ======  ==============
-1       3.42    0.0270   27.9    81.1   3.8     8.0 dB, 80.7°
-10      3.44    0.0269   27.8    81.1   3.8     8.0 dB, 80.7°
-20      3.54    0.0264   27.5    80.9   3.9     8.0 dB, 80.5°
+1       3.37    0.0270   28.0    81.2   3.7     8.1 dB, 80.7°
+10      3.37    0.0269   28.0    81.2   3.7     8.2 dB, 80.7°
+20      3.49    0.0263   27.7    81.0   3.9     8.2 dB, 80.6°
+40      5.14    0.0234   24.3    79.0   5.7     8.2 dB, 78.1°
 ======  ======  =======  ======  =====  ======  ==============
 
-(at 40 g the heavier corners of the box have no rest state and the interior
-keeps 5.2 dB.) With the real 80 Hz valve the loop's poles are within 7 % of
+(at 40 g the heavier corners of the box have no rest state: the search
+checks their edges instead, :func:`~shaketable.controllers.robustness.box_corners`.) With the real 80 Hz valve the loop's poles are within 7 % of
 the designed ones (the displacement pole 3.2 Hz instead of 3.0 Hz at
 ``bandwidth_hz = 3``). Mexico City, Table 1 similitude, ``--dither auto``,
 scored up to 50 Hz (``shaketable simulate mexico --g 10 --bench realistic
@@ -135,7 +137,7 @@ from .model import check_sample_rate, design_plant
 from .robustness import box_corners, largest_passing, meets_margins
 
 MEASUREMENTS = ("displacement_m", "velocity_m_s", "acceleration_m_s2", "load_pressure_pa")
-#: Search range of the error-dynamics frequency ω_e, Hz.
+#: Search range of the displacement pole ω_d / 2π, Hz.
 BANDWIDTH_RANGE_HZ = (0.05, 200.0)
 
 
@@ -344,14 +346,14 @@ def design_feedback_linearisation(params: ShakerParameters, settings: FblSetting
         ``name="feedback-linearisation"``; references displacement, velocity
         and acceleration now and previewed; measurements displacement,
         velocity, acceleration and load pressure; one state (the error's
-        integral); the flow linearisation; ``design`` holds ω_e, the error
+        integral); the flow linearisation; ``design`` holds ω_d, the error
         polynomial, ``k_p``, the preview, the settings and the analysis with
         one sample of delay.
 
     Raises
     ------
     DesignError
-        If no error frequency in :data:`BANDWIDTH_RANGE_HZ` keeps the margins,
+        If no displacement pole in :data:`BANDWIDTH_RANGE_HZ` keeps the margins,
         or the given one has none.
     """
     ts = check_sample_rate(settings.sample_rate_hz)
