@@ -12,6 +12,8 @@ reference → controller ↔ plant → metrics → tables/figures):
   :func:`design_lqg_ltr`, :func:`design_gpc_rst`, :func:`design_three_variable`,
   :func:`analyze`, :func:`check_robustness`, :class:`Dither`;
 - the drive: :class:`NoShaping`, :class:`InverseDrive` (offline inverse, beyond the paper);
+  drive iteration on the machine (beyond the paper): :func:`identify_for_reference`, :class:`IterativeDrive`,
+  :class:`FeedforwardDrive`, :func:`iterate`, :func:`iterate_record`;
 - the closed loop: :func:`simulate` (compiled), :func:`simulate_ode` (solve_ivp), :class:`Sensors`;
 - the simulated machine: :class:`Bench`, :data:`BENCHES` (ideal, realistic), :func:`bench_preset`;
 - metrics: :func:`index_eq17`, :func:`run_metrics`, :func:`acceleration_scores`, :func:`prepare_target`
@@ -44,6 +46,8 @@ _API = {
                      "register_controller"), "controllers"),
     **dict.fromkeys(("DesignError", "DivergedError", "ParameterError", "RecordError", "ShaketableError", "SimulationError"), "errors"),
     **dict.fromkeys(("DriveShaper", "NoShaping"), "drive"),
+    **dict.fromkeys(("IterativeDrive", "FeedforwardDrive", "iterate", "iterate_record"), "iteration"),
+    "identify_for_reference": "identification",
     **dict.fromkeys(("LinearModel", "derived_quantities", "linearize", "open_loop_bandwidth_hz"), "linearize"),
     **dict.fromkeys(("control_effort", "index_eq17", "run_metrics"), "metrics"),
     "acceleration_scores": "metrics",

@@ -63,7 +63,7 @@ import numpy as np
 from .capacity import check_capacity
 from .controllers.base import DiscreteController
 from .errors import SimulationError
-from .identification import CHANNELS, FrequencyResponse, measured_channels, update_from_runs
+from .identification import CHANNELS, FrequencyResponse, identify_for_reference, measured_channels, update_from_runs
 from .metrics import acceleration_from_displacement, acceleration_scores, band_limited
 from .motion.scaling import Reference
 from .params import ShakerParameters
@@ -416,3 +416,17 @@ def iterate(plant: PlantModel, controller: DiscreteController, reference: Refere
         scores.append(iteration_scores(level * np.asarray(reference.acceleration_m_s2), level * desired, result, band,
                                        f_max_hz=f_max_hz))
     return IterationRun(drives, results, scores, times)
+
+
+def iterate_record(plant: PlantModel, controller: DiscreteController, params: ShakerParameters, reference: Reference,
+                   n_iterations: int, *, sensors: Sensors = Sensors(), dither=None,
+                   gain: float = 1.0) -> tuple[IterationRun, IterativeDrive]:
+    """What a lab does with a record: identify the machine's closed loop with a test shaped like it
+    (:func:`~shaketable.identification.identify_for_reference`), then play it ``n_iterations + 1`` times, the
+    drive corrected each time (:class:`IterativeDrive` on the design model ``params``, :func:`iterate`).
+
+    Returns the runs and the shaper (its ``reverted``, ``steps``, ... say what each correction did).
+    """
+    frf = identify_for_reference(plant, controller, reference, sensors=sensors, dither=dither)
+    shaper = IterativeDrive(frf, params, reference, gain=gain, sensors=sensors)
+    return iterate(plant, controller, reference, shaper, n_iterations, sensors=sensors, dither=dither), shaper

@@ -161,7 +161,7 @@ def _simulate(shared: Shared, task: RunTask, values: dict[str, float], controlle
     from ..bench import bench_preset
     from ..controllers import Dither, friction_dither
     from ..identification import identify_for_reference
-    from ..iteration import FeedforwardDrive, IterativeDrive, iterate
+    from ..iteration import FeedforwardDrive, iterate_record
     from ..simulate import simulate
 
     spec = shared.spec
@@ -182,15 +182,13 @@ def _simulate(shared: Shared, task: RunTask, values: dict[str, float], controlle
         dither = Dither("sine", spec.dither, Dither.frequency_hz)
     if spec.drive == "none":  # the reference's exact velocity and acceleration go with it
         results = [simulate(plant, controller, ref.channels(), sample_time_s=dt, sensors=sensors, dither=dither)]
-    else:
+    elif spec.drive == "feedforward":
         frf = identify_for_reference(plant, controller, ref, sensors=sensors, dither=dither)
-        if spec.drive == "feedforward":
-            drive = FeedforwardDrive(frf, design, ref, sensors=sensors).next_drive(ref.displacement_m, None, None)
-            results = [simulate(plant, controller, drive, sample_time_s=dt, sensors=sensors, dither=dither)]
-        else:
-            shaper = IterativeDrive(frf, design, ref, sensors=sensors)
-            results = iterate(plant, controller, ref, shaper, spec.iterations, sensors=sensors,
-                              dither=dither).results
+        drive = FeedforwardDrive(frf, design, ref, sensors=sensors).next_drive(ref.displacement_m, None, None)
+        results = [simulate(plant, controller, drive, sample_time_s=dt, sensors=sensors, dither=dither)]
+    else:
+        results = iterate_record(plant, controller, design, ref, spec.iterations, sensors=sensors,
+                                 dither=dither)[0].results
     return ref, plant, results
 
 

@@ -16,8 +16,7 @@ from ..drive import NoShaping
 from ..errors import SimulationError
 from ..figures.run import draw_acceleration, draw_run
 from ..export import FORMATS, drive_columns, write_columns
-from ..identification import identify_for_reference
-from ..iteration import IterativeDrive, iterate
+from ..iteration import iterate_record
 from ..metrics import control_effort
 from ..motion import prepare_reference, process
 from ..output import claim_folder
@@ -139,9 +138,7 @@ def command(record, controller, controller_file, g_level, time_scale, length_sca
     if iterations:
         if compensate:
             raise SimulationError("give either --compensate or --iterate, not both")
-        frf = identify_for_reference(plant, ctrl, ref, sensors=sensors, dither=dither)
-        shaper = IterativeDrive(frf, params, ref, gain=iterate_gain, sensors=sensors)
-        run = iterate(plant, ctrl, ref, shaper, iterations, sensors=sensors, dither=dither)
+        run = iterate_record(plant, ctrl, params, ref, iterations, sensors=sensors, dither=dither, gain=iterate_gain)[0]
         drive, res = run.drives_m[-1], run.results[-1]
     else:
         shaper = InverseDrive(ctrl, params, dt) if compensate else NoShaping()

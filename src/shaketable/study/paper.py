@@ -23,7 +23,7 @@ similitude: time and displacement ÷ N, no normalisation), on the bench
 it), :attr:`StudySettings.iteration_controller` (the three-variable
 controller, the best of the study) identifies the machine's closed loop and
 plays the record :attr:`StudySettings.iterations` + 1 times, the drive
-corrected each time (:func:`shaketable.iteration.iterate`, friction on, the
+corrected each time (:func:`shaketable.iteration.iterate_record`, friction on, the
 study's dither); every run is scored with the capacity verdict of the
 reference (summary key ``iterated``).
 
@@ -50,8 +50,7 @@ from ..capacity import check_capacity
 from ..controllers import DiscreteController, Dither, InverseDrive, InverseSettings, friction_dither
 from ..controllers.registry import CONTROLLERS, controller_type, scaled_settings
 from ..errors import RecordError, ShaketableError
-from ..identification import identify_for_reference
-from ..iteration import IterativeDrive, iterate
+from ..iteration import iterate_record
 from ..metrics import TrackingTarget, control_effort, reference_target
 from ..motion import (PAPER_EARTHQUAKES, ProcessedMotion, ProcessingSettings, Reference, paper_record, prepare_reference,
                       process)
@@ -276,9 +275,7 @@ def run_iterated(work: tuple) -> list[dict]:
         ctrl = controller_type(settings.iteration_controller).design(p, settings.settings_of(settings.iteration_controller))
         plant = bench.plant(p, friction=True)
         dither = friction_dither(p, dt) if settings.dither == "auto" else settings.dither
-        frf = identify_for_reference(plant, ctrl, ref, sensors=bench.sensors, dither=dither)
-        shaper = IterativeDrive(frf, p, ref, sensors=bench.sensors)
-        run = iterate(plant, ctrl, ref, shaper, settings.iterations, sensors=bench.sensors, dither=dither)
+        run, shaper = iterate_record(plant, ctrl, p, ref, settings.iterations, sensors=bench.sensors, dither=dither)
     except ShaketableError as exc:
         return [{**base, **verdict, "iteration": None, "note": str(exc)}]
     return [{**base, **verdict, "iteration": k, **{key: scores[key] for key in ITERATION_KEYS},
