@@ -153,6 +153,8 @@ def test_it_is_registered_beyond_the_paper():
     ({"preview_s": -0.1}, "preview_s"),
     ({"gain_margin_db": 0.0}, "gain_margin_db"),
     ({"sample_rate_hz": float("nan")}, "sample_rate_hz"),
+    ({"integral_fraction": "a"}, "integral_fraction: must be a number"),
+    ({"bandwidth_hz": "3"}, "bandwidth_hz: must be a number"),
 ])
 def test_bad_settings_are_refused(kwargs, message):
     with pytest.raises(DesignError, match=message):

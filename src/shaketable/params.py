@@ -92,6 +92,12 @@ class ServoValve:
         "orifice flow turns laminar at 0.01 to 100 bar"
     )
 
+    @property
+    def flow_coefficient(self) -> float:
+        """K_v of eq. 3, m³/(s √Pa): the rated flow over the root of the rated drop (linear below the laminar
+        transition, :func:`shaketable.hydraulics.signed_sqrt`)."""
+        return self.rated_flow / signed_sqrt.py_func(self.rated_pressure_drop, self.laminar_transition_pressure)
+
 
 @dataclass(frozen=True)
 class Supply:
@@ -443,9 +449,8 @@ def _check_leak_is_held(p: ShakerParameters, origin: str) -> None:
     if leak == 0.0 or p.centrifuge.axis != "radial":
         return
     load_pa = p.moving_mass * centrifugal_acceleration(p.centrifuge.g_level) / p.actuator.piston_area
-    k_v = v.rated_flow / signed_sqrt(v.rated_pressure_drop, v.laminar_transition_pressure)
     drop = s.supply_pressure - s.tank_pressure - load_pa
-    capacity = k_v * v.spool_limit * signed_sqrt(drop, v.laminar_transition_pressure)
+    capacity = v.flow_coefficient * v.spool_limit * signed_sqrt.py_func(drop, v.laminar_transition_pressure)
     if leak * load_pa >= capacity:
         raise ParameterError(
             f"{origin}: actuator.leakage_coefficient: holding the centrifugal load at {p.centrifuge.g_level:g} g "

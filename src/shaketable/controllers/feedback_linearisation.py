@@ -122,12 +122,12 @@ stays closer to the target's (97 % of the periods within ±10 % at 10 g,
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, replace
+import numbers
+from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 
 from ..errors import DesignError
-from ..hydraulics import signed_sqrt
 from ..params import ShakerParameters
 from ..similitude import centrifugal_acceleration
 from .analysis import analyze, require_margins
@@ -179,6 +179,10 @@ class FblSettings:
     flow_linearisation: bool = True
 
     def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not (v is None or isinstance(v, numbers.Real)):
+                raise DesignError(f"{f.name}: must be a number, got {v!r}")
         for name in ("sample_rate_hz", "gain_margin_db", "phase_margin_deg"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
@@ -210,13 +214,12 @@ class _Model:
 
 
 def _model(params: ShakerParameters) -> _Model:
-    a, v, s = params.actuator, params.valve, params.supply
+    a, v = params.actuator, params.valve
     fl = flow_linearisation(params, MEASUREMENTS)
-    k_v = v.rated_flow / signed_sqrt(v.rated_pressure_drop, v.laminar_transition_pressure)
     return _Model(params.moving_mass, a.piston_area, a.viscous_friction,
                   centrifugal_acceleration(params.centrifuge.g_level) / params.centrifuge.radius,
                   a.chamber_volume / (2.0 * a.bulk_modulus), a.leakage_coefficient,
-                  k_v * fl.mean_root_pa05 / v.rated_current)
+                  v.flow_coefficient * fl.mean_root_pa05 / v.rated_current)
 
 
 def oil_column_pair(model: _Model) -> tuple[float, float]:

@@ -30,7 +30,7 @@ import numpy as np
 
 from .._jit import jit, jit_inline
 from ..errors import SimulationError
-from ..hydraulics import friction_regularized, friction_regularized_slope, load_flow, load_flow_gains, signed_sqrt
+from ..hydraulics import friction_regularized, friction_regularized_slope, load_flow, load_flow_gains
 from ..params import ShakerParameters
 from ..similitude import centrifugal_acceleration
 
@@ -117,7 +117,7 @@ def pack_shared(params: ShakerParameters, n_coeffs: int, friction: bool) -> np.n
     c[C_WN2] = wn * wn
     c[C_2ZWN] = 2.0 * v.damping_ratio * wn
     c[C_INV_IMAX] = 1.0 / v.rated_current
-    c[C_KV] = v.rated_flow / signed_sqrt(v.rated_pressure_drop, v.laminar_transition_pressure)
+    c[C_KV] = v.flow_coefficient
     c[C_XLIM] = v.spool_limit
     c[C_DP] = s.supply_pressure - s.tank_pressure
     c[C_DT] = v.laminar_transition_pressure
