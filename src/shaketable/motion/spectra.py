@@ -44,6 +44,9 @@ STEPS_PER_PERIOD = 10
 #: Points per step at which the response is evaluated exactly around a candidate peak.
 PEAK_SUBSTEPS = 40
 
+#: Samples per block of :func:`_peak_responses`: the second pass replays only the blocks that can hold a candidate.
+BLOCK = 64
+
 
 def fourier_amplitude(x: np.ndarray, dt_s: float, nfft: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """One-sided Fourier amplitude spectrum ``|X(f)| = dt |Σ x_k e^{-2πi f k dt}|``.
@@ -210,47 +213,73 @@ def _peak_responses(acc, coefficients, sub_a, sub_b, frac, cos_step, out):
     The recursion ``x_{k+1} = A x_k + B [a_k, a_{k+1}]`` of each period
     (``coefficients``: the rows ``a11, a12, a21, a22, b11, b12, b21, b22`` of
     :func:`_recursion`, shape (8, P)), from rest before the first sample, is
-    run twice over the samples, every period updated at each: first for the
-    sampled peak ``top``, then to refine it around each sampled local maximum
-    of ``|u|`` at or above ``cos_step · top`` (shape (P,)): over the steps
+    run over the samples, every period updated at each, for the sampled peak
+    ``top``; the peak is then refined around each sampled local maximum of
+    ``|u|`` at or above ``cos_step · top`` (shape (P,)): over the steps
     before and after it, ``u`` at the fractions ``frac`` (shape (S,)) of the
     step from the state at the step's start, by the first rows ``sub_a``,
     ``sub_b`` (shape (P, S, 2)) of the recursion over those fractions. The
     peak of period p goes to ``out[p]``.
 
-    Both passes update all periods in one branch-free inner loop (it
-    vectorises); the second only flags the samples where some period has a
-    candidate, which are then refined outside it.
+    The first pass (one branch-free inner loop over the periods: it
+    vectorises) keeps, for every block of :data:`BLOCK` samples, each
+    period's largest ``|u|`` and the state before the block; the second
+    replays, from those states and by the same arithmetic, only the blocks
+    where some period reaches ``cos_step · top``, the only ones that can
+    hold a candidate.
     """
     n, n_p = acc.size, coefficients.shape[1]
     a11, a12, a21, a22 = coefficients[0].copy(), coefficients[1].copy(), coefficients[2].copy(), coefficients[3].copy()
     b11, b12, b21, b22 = coefficients[4].copy(), coefficients[5].copy(), coefficients[6].copy(), coefficients[7].copy()
+    n_blocks = (n + BLOCK - 1) // BLOCK
+    block_top = np.zeros((n_blocks, n_p))
+    before = np.zeros((n_blocks, 2, n_p))  # the state at the sample before each block (block 0: rest)
     u1, v1 = b12 * acc[0], b22 * acc[0]
-    top = np.abs(u1)
-    for k in range(n - 1):  # pass 1: the sampled peak
+    top = np.abs(u1)  # this block's so far
+    for k in range(n - 1):  # pass 1: the sampled peak of each block
+        if (k + 1) % BLOCK == 0:
+            b = (k + 1) // BLOCK
+            block_top[b - 1, :] = top
+            before[b, 0, :] = u1
+            before[b, 1, :] = v1
+            top[:] = 0.0
         x0, x1 = acc[k], acc[k + 1]
         for p in range(n_p):
             u = a11[p] * u1[p] + a12[p] * v1[p] + b11[p] * x0 + b12[p] * x1
             v1[p] = a21[p] * u1[p] + a22[p] * v1[p] + b21[p] * x0 + b22[p] * x1
             u1[p] = u
             top[p] = max(top[p], abs(u))
-    out[:] = top
-    threshold = np.where(top > 0.0, cos_step * top, np.inf)
-    um, vm = np.zeros(n_p), np.zeros(n_p)  # pass 2: the states at k - 1, k and k + 1
-    u0, v0 = b12 * acc[0], b22 * acc[0]
+    block_top[n_blocks - 1, :] = top
+    for p in range(n_p):
+        out[p] = 0.0
+        for b in range(n_blocks):
+            out[p] = max(out[p], block_top[b, p])
+    threshold = np.where(out > 0.0, cos_step * out, np.inf)
+    um, vm = np.empty(n_p), np.empty(n_p)  # pass 2: the states at k - 1, k and k + 1
+    u0, v0 = np.empty(n_p), np.empty(n_p)
     u1, v1 = np.empty(n_p), np.empty(n_p)
-    for k in range(n):
-        last = k + 1 == n
-        x0, x1 = acc[k], acc[min(k + 1, n - 1)]
-        hit = 0
+    for b in range(n_blocks):
+        flagged = False
         for p in range(n_p):
-            uk, vk = u0[p], v0[p]
-            u = a11[p] * uk + a12[p] * vk + b11[p] * x0 + b12[p] * x1
-            v1[p] = a21[p] * uk + a22[p] * vk + b21[p] * x0 + b22[p] * x1
-            u1[p] = u
-            mag = abs(uk)
-            hit += (mag >= abs(um[p])) & ((mag >= abs(u)) | last) & (mag >= threshold[p])
-        if hit:
+            flagged |= block_top[b, p] >= threshold[p]
+        if not flagged:
+            continue
+        first = b * BLOCK
+        if first == 0:
+            um[:], vm[:] = 0.0, 0.0
+            u0[:], v0[:] = b12 * acc[0], b22 * acc[0]
+        else:
+            um[:], vm[:] = before[b, 0, :], before[b, 1, :]
+            x0, x1 = acc[first - 1], acc[first]
+            for p in range(n_p):
+                u0[p] = a11[p] * um[p] + a12[p] * vm[p] + b11[p] * x0 + b12[p] * x1
+                v0[p] = a21[p] * um[p] + a22[p] * vm[p] + b21[p] * x0 + b22[p] * x1
+        for k in range(first, min(first + BLOCK, n)):
+            last = k + 1 == n
+            x0, x1 = acc[k], acc[min(k + 1, n - 1)]
+            for p in range(n_p):
+                u1[p] = a11[p] * u0[p] + a12[p] * v0[p] + b11[p] * x0 + b12[p] * x1
+                v1[p] = a21[p] * u0[p] + a22[p] * v0[p] + b21[p] * x0 + b22[p] * x1
             for p in range(n_p):
                 mag = abs(u0[p])
                 if mag >= abs(um[p]) and (last or mag >= abs(u1[p])) and mag >= threshold[p]:
@@ -260,7 +289,7 @@ def _peak_responses(acc, coefficients, sub_a, sub_b, frac, cos_step, out):
                             inside = (uj * sub_a[p, s, 0] + vj * sub_a[p, s, 1] + acc[j] * sub_b[p, s, 0]
                                       + (acc[j] + (acc[j + 1] - acc[j]) * frac[s]) * sub_b[p, s, 1])
                             out[p] = max(out[p], abs(inside))
-        um, vm, u0, v0, u1, v1 = u0, v0, u1, v1, um, vm
+            um, vm, u0, v0, u1, v1 = u0, v0, u1, v1, um, vm
 
 
 @functools.cache
