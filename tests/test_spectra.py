@@ -10,6 +10,7 @@ from scipy import signal
 from scipy.linalg import expm
 from test_processing import wavelet
 
+from shaketable.motion import spectra
 from shaketable.motion.spectra import (
     fourier_amplitude,
     nigam_jennings,
@@ -174,3 +175,24 @@ def test_one_compiled_pass_matches_one_lfilter_per_period():
     sd = response_spectrum(acc, dt, periods, 0.05).sd_m
     expected = np.array([_lfilter_peak(acc, dt, p) for p in periods])
     np.testing.assert_allclose(sd, expected, rtol=1e-10)
+
+
+@pytest.mark.parametrize("at", [spectra.BLOCK - 1, spectra.BLOCK, spectra.BLOCK + 1, 3 * spectra.BLOCK])
+def test_a_peak_at_a_block_edge_is_refined_as_anywhere(at):
+    # a short pulse placed so that the sampled peak of the response is sample `at`, at or next to the edge
+    # between two of the second pass's blocks; the refined peak is the exact one of the dense input
+    dt, period = 0.01, 0.2  # 20 steps a period
+    for lead in range(1, 20):
+        acc = np.zeros(8 * spectra.BLOCK)
+        acc[at - lead:at - lead + 3] = [0.5, 1.0, 0.5]
+        if int(np.argmax(np.abs(sdof_response(acc, dt, period, 0.05)))) == at:
+            break
+    else:
+        raise AssertionError("no pulse puts the sampled peak there")
+    sd = response_spectrum(acc, dt, [period]).sd_m[0]
+    refine = 400
+    fine = np.interp(np.arange((acc.size - 1) * refine + 1) / refine, np.arange(acc.size), acc)
+    dense = np.max(np.abs(sdof_response(fine, dt / refine, period, 0.05)))
+    sampled = np.max(np.abs(sdof_response(acc, dt, period, 0.05)))
+    assert dense > (1 + 1e-4) * sampled  # the peak lies between samples: only the refinement finds it
+    assert sd == pytest.approx(dense, rel=1e-5)
