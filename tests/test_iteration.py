@@ -12,8 +12,8 @@ from shaketable.capacity import check_capacity
 from designs_helper import fast_lqg_ltr
 from shaketable.controllers import reference_response
 from shaketable.errors import SimulationError
-from shaketable.identification import (CHANNELS, FrequencyResponse, broadband_drive, identify, smooth_spectrum,
-                                       update_from_runs)
+from shaketable.identification import (CHANNELS, FrequencyResponse, broadband_drive, identify, identify_for_reference,
+                                       smooth_spectrum, update_from_runs)
 from shaketable.iteration import (DRIVE_LIMITS, FeedforwardDrive, IterativeDrive, Regularisation, drive_utilisation,
                                   error_size, iterate, noise_crossover_hz)
 from shaketable.linearize import linearize
@@ -307,3 +307,40 @@ def test_a_correction_that_does_not_fit_gives_up_the_weak_band_first(setup, monk
     (stiff, alpha_stiff, k_stiff), (short, alpha_short, k_short) = change[most_stiff], change[1.0]
     assert alpha_stiff == 1.0 and k_stiff > 1.0 and alpha_short < 1.0 and k_short == 1.0
     assert np.linalg.norm(stiff[passed]) > 1.5 * np.linalg.norm(short[passed])
+
+
+def test_in_acceleration_the_displacement_error_is_corrected_below_the_noise_crossover(setup):
+    """Both transducers noisy (LVDT 2 µm, accelerometer 0.05 m/s²: crossover 25 Hz): below the crossover the
+    displacement error is corrected, so the accelerometer's noise over ω² never reaches the drive's low
+    frequencies. With the exact response the error falls to 0.2 % of run 0's in one step and stays there;
+    correcting the acceleration error alone leaves a drift of the size of run 0's error."""
+    params, ctrl, plant, ref = setup
+    sensors = Sensors(displacement_m=2e-6, acceleration_m_s2=0.05)
+    assert iteration.noise_crossover_hz(sensors) == pytest.approx(np.sqrt(0.05 / 2e-6) / (2 * np.pi))
+    shaper = IterativeDrive(exact_frf(ctrl, params), params, ref, sensors=sensors, regularisation=EXACT, update=False)
+    nrmse = [s["nrmse"] for s in iterate(plant, ctrl, ref, shaper, 3, sensors=sensors).scores]
+    assert max(nrmse[1:]) < 0.01 * nrmse[0]
+
+
+@pytest.mark.parametrize("noise_m, band, coherence, error", [(2e-5, (50.0, 100.0), 0.0, 0.15),
+                                                             (1e-4, (0.15, 1.0), 0.95, 0.02)])
+def test_the_record_shaped_test_measures_the_loop_below_and_above_the_records_band(setup, noise_m, band,
+                                                                                   coherence, error):
+    """The synthetic record's band is 1-250 Hz: the identification starts at 0.1 Hz with a floor (the record
+    leaves 0.2-0.45 Hz nearly empty), reaches 100 Hz, and is smoothed over ±5 % (at 50-100 Hz, through a noisy
+    LVDT, the raw estimate is off by a factor 5): the identified response is the linear loop's there."""
+    params, ctrl, plant, ref = setup
+    frf = identify_for_reference(plant, ctrl, ref, sensors=Sensors(displacement_m=noise_m))
+    inside = (frf.f_hz >= band[0]) & (frf.f_hz <= band[1])
+    assert inside.sum() > 5 and np.min(frf.coherence_displacement[inside]) >= coherence
+    exact = reference_response(ctrl, params, frf.f_hz[inside])
+    assert np.max(np.abs(frf.displacement[inside] / exact - 1.0)) < error
+
+
+@pytest.mark.parametrize("estimator", ["H1", "H2", "H3"])
+def test_every_estimator_gives_the_linear_loop(setup, estimator):
+    params, ctrl, plant, _ = setup
+    frf = identify(plant, ctrl, dt_s=ctrl.Ts_s, band_hz=(1.0, 80.0), duration_s=4.0, resolution_hz=1.0,
+                   sensors=Sensors(displacement_m=1e-7), estimator=estimator)
+    band = (frf.f_hz >= 2.0) & (frf.f_hz <= 70.0)
+    np.testing.assert_allclose(frf.displacement[band], reference_response(ctrl, params, frf.f_hz[band]), rtol=0.03)
