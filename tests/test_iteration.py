@@ -11,6 +11,7 @@ from shaketable import iteration
 from shaketable.capacity import check_capacity
 from designs_helper import fast_lqg_ltr
 from shaketable.controllers import reference_response
+from shaketable.drive import NoShaping
 from shaketable.errors import SimulationError
 from shaketable.identification import (CHANNELS, FrequencyResponse, broadband_drive, identify, identify_for_reference,
                                        smooth_spectrum, update_from_runs)
@@ -344,3 +345,24 @@ def test_every_estimator_gives_the_linear_loop(setup, estimator):
                    sensors=Sensors(displacement_m=1e-7), estimator=estimator)
     band = (frf.f_hz >= 2.0) & (frf.f_hz <= 70.0)
     np.testing.assert_allclose(frf.displacement[band], reference_response(ctrl, params, frf.f_hz[band]), rtol=0.03)
+
+
+def test_iterate_record_checks_first_and_takes_a_dither_that_follows_the_drive(setup):
+    params, ctrl, plant, ref = setup
+    with pytest.raises(SimulationError, match="iteration gain"):
+        iteration.iterate_record(plant, ctrl, params, ref, 1, gain=3.0)
+    with pytest.raises(SimulationError, match="nothing is left .* record's model-scale band is 1 to 250 Hz"):
+        iteration.iterate_record(plant, ctrl, params, ref, 1, band_hz=(60.0, 250.0))
+    once, shaper = iteration.iterate_record(plant, ctrl, params, ref, 0)  # no iteration: the record, unidentified
+    assert isinstance(shaper, NoShaping) and len(once.results) == 1
+    np.testing.assert_array_equal(once.drives_m[0], ref.displacement_m)
+    calls = []
+
+    def dither(drive_m):  # a friction feedforward would follow the drive
+        calls.append(drive_m.size)
+        return None
+
+    run, shaper = iteration.iterate_record(plant, ctrl, params, ref, 1, dither=dither)
+    assert isinstance(shaper, IterativeDrive) and len(run.results) == 2
+    assert calls == [ref.displacement_m.size] * 3  # the identification's, then each run's
+    assert run.scores[1]["nrmse"] < run.scores[0]["nrmse"]

@@ -22,8 +22,11 @@ as it is. On a linear plant whose response is ``H`` exactly, the error of run
 ``g = 1``); with the response misjudged by a factor ``1 + δ`` it contracts by
 ``|1 − g/(1 + δ)|`` per iteration.
 
-The identified response is that of a low-level test; the record's own runs
-meet another loop (the orifice and the friction depend on the amplitude).
+The identified response is that of a broadband test at a fixed fraction of the
+machine's stroke and velocity (:func:`~shaketable.identification.identify_for_reference`:
+its level is not the record's, 1.6 to 20 times it in the band on the paper's
+records at 10-20 g); the record's own runs meet another loop (the orifice and
+the friction depend on the amplitude).
 From the second correction on, ``H`` is replaced wherever the last two runs
 measure it coherently by their secant response (``update``,
 :func:`shaketable.identification.update_from_runs`), as online iteration
@@ -63,6 +66,7 @@ import numpy as np
 from .capacity import check_capacity
 from .controllers.base import DiscreteController
 from .errors import SimulationError
+from .drive import NoShaping
 from .identification import CHANNELS, FrequencyResponse, identify_for_reference, measured_channels, update_from_runs
 from .metrics import acceleration_from_displacement, acceleration_scores, band_limited
 from .motion.scaling import Reference
@@ -283,8 +287,7 @@ class IterativeDrive:
     _last: tuple | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.gain) and 0.0 < self.gain <= 2.0):
-            raise SimulationError(f"iteration gain: must be in (0, 2], got {self.gain!r}")
+        check_gain(self.gain)
         if self.domain not in DOMAINS:
             raise SimulationError(f"iteration domain: must be one of {', '.join(DOMAINS)}, got {self.domain!r}")
         if not 0.0 < self.first_level <= 1.0:
@@ -362,6 +365,26 @@ class FeedforwardDrive:
         return limited_step(self.params, self.reference, desired, step)[0]
 
 
+def check_gain(gain: float) -> float:
+    """The gain of a drive correction, refused outside (0, 2] (beyond 2 the error grows even on an exact model)."""
+    if not (isinstance(gain, (int, float)) and math.isfinite(gain) and 0.0 < gain <= 2.0):
+        raise SimulationError(f"iteration gain: must be in (0, 2], got {gain!r}")
+    return float(gain)
+
+
+def scoring_band(reference: Reference, band_hz: tuple[float, float] | None = None,
+                 f_max_hz: float = 50.0) -> tuple[float, float]:
+    """The band an iteration scores, Hz: ``band_hz`` (default the reference's band) capped at ``f_max_hz``;
+    refused when empty (a record whose model-scale band lies above the cap)."""
+    lo, hi = reference.band_hz if band_hz is None else band_hz
+    band = (float(lo), min(float(hi), f_max_hz))
+    if not band[0] < band[1]:
+        raise SimulationError(f"the iteration scores the band {lo:g} to {hi:g} Hz up to {f_max_hz:g} Hz: nothing is "
+                              f"left (the record's model-scale band is {reference.band_hz[0]:g} to "
+                              f"{reference.band_hz[1]:g} Hz); give a band, or a higher cap")
+    return band
+
+
 def iteration_scores(target_acceleration_m_s2: np.ndarray, desired_m: np.ndarray, result: SimulationResult,
                      band_hz: tuple[float, float], *, f_max_hz: float = 50.0) -> dict[str, float]:
     """Scores of one run over ``band_hz`` capped at ``f_max_hz``: the table's acceleration against the target's.
@@ -400,7 +423,7 @@ def iterate(plant: PlantModel, controller: DiscreteController, reference: Refere
     if n_iterations < 0:
         raise SimulationError(f"iterations: must be >= 0, got {n_iterations!r}")
     desired = np.asarray(reference.displacement_m, dtype=float)
-    band = reference.band_hz if band_hz is None else band_hz
+    band = scoring_band(reference, band_hz, f_max_hz)
     drives, results, scores, times = [], [], [], []
     drive, result = None, None
     for _ in range(n_iterations + 1):
@@ -419,14 +442,25 @@ def iterate(plant: PlantModel, controller: DiscreteController, reference: Refere
 
 
 def iterate_record(plant: PlantModel, controller: DiscreteController, params: ShakerParameters, reference: Reference,
-                   n_iterations: int, *, sensors: Sensors = Sensors(), dither=None,
-                   gain: float = 1.0) -> tuple[IterationRun, IterativeDrive]:
+                   n_iterations: int, *, sensors: Sensors = Sensors(), dither=None, gain: float = 1.0,
+                   band_hz: tuple[float, float] | None = None,
+                   f_max_hz: float = 50.0) -> tuple[IterationRun, IterativeDrive | NoShaping]:
     """What a lab does with a record: identify the machine's closed loop with a test shaped like it
     (:func:`~shaketable.identification.identify_for_reference`), then play it ``n_iterations + 1`` times, the
-    drive corrected each time (:class:`IterativeDrive` on the design model ``params``, :func:`iterate`).
+    drive corrected each time (:class:`IterativeDrive` on the design model ``params``, :func:`iterate`, scored
+    over ``band_hz`` up to ``f_max_hz``, :func:`scoring_band`).
 
-    Returns the runs and the shaper (its ``reverted``, ``steps``, ... say what each correction did).
+    ``dither`` as :func:`iterate` (a function of the drive is evaluated on the record for the identification).
+    The settings are checked before the identification; with no iteration the record is played once,
+    unidentified. Returns the runs and the shaper (its ``reverted``, ``steps``, ... say what each correction did).
     """
-    frf = identify_for_reference(plant, controller, reference, sensors=sensors, dither=dither)
-    shaper = IterativeDrive(frf, params, reference, gain=gain, sensors=sensors)
-    return iterate(plant, controller, reference, shaper, n_iterations, sensors=sensors, dither=dither), shaper
+    check_gain(gain)
+    scoring_band(reference, band_hz, f_max_hz)
+    if n_iterations == 0:
+        shaper = NoShaping()
+    else:
+        extra = dither(np.asarray(reference.displacement_m, dtype=float)) if callable(dither) else dither
+        frf = identify_for_reference(plant, controller, reference, sensors=sensors, dither=extra)
+        shaper = IterativeDrive(frf, params, reference, gain=gain, sensors=sensors)
+    return iterate(plant, controller, reference, shaper, n_iterations, sensors=sensors, dither=dither,
+                   band_hz=band_hz, f_max_hz=f_max_hz), shaper

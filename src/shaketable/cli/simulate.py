@@ -134,11 +134,20 @@ def command(record, controller, controller_file, g_level, time_scale, length_sca
     remedy = friction and dither_amplitude is None and capacity.friction_limited
     if remedy:  # the default remedy where the spool would stick
         dither = friction_dither(params, dt, waveform=dither_waveform, frequency_hz=dither_frequency)
+    psa_band = ref.band_hz if psa_band_hz is None else tuple(given or own for given, own in zip(psa_band_hz,
+                                                                                                ref.band_hz))
+    if not psa_band[0] < psa_band[1]:
+        raise SimulationError(f"--psa-band-hz: the low bound must be below the high one, got {psa_band[0]:g} and "
+                              f"{psa_band[1]:g} Hz")
     run = None
+    if iterate_gain != 1.0 and not iterations:
+        raise SimulationError("--iterate-gain is the gain of the drive iteration: give --iterate N too")
     if iterations:
         if compensate:
             raise SimulationError("give either --compensate or --iterate, not both")
-        run = iterate_record(plant, ctrl, params, ref, iterations, sensors=sensors, dither=dither, gain=iterate_gain)[0]
+        # every run scored as the final one is (the PSA band of --psa-band-hz)
+        run = iterate_record(plant, ctrl, params, ref, iterations, sensors=sensors, dither=dither, gain=iterate_gain,
+                             band_hz=psa_band, f_max_hz=math.inf)[0]
         drive, res = run.drives_m[-1], run.results[-1]
     else:
         shaper = InverseDrive(ctrl, params, dt) if compensate else NoShaping()
@@ -146,11 +155,6 @@ def command(record, controller, controller_file, g_level, time_scale, length_sca
         # An unshaped drive is the reference itself: its exact velocity and acceleration go with it.
         res = simulate(plant, ctrl, ref.channels() if not compensate else drive, sample_time_s=dt,
                        sensors=sensors, dither=dither)
-    psa_band = ref.band_hz if psa_band_hz is None else tuple(given or own for given, own in zip(psa_band_hz,
-                                                                                                ref.band_hz))
-    if not psa_band[0] < psa_band[1]:
-        raise SimulationError(f"--psa-band-hz: the low bound must be below the high one, got {psa_band[0]:g} and "
-                              f"{psa_band[1]:g} Hz")
     metrics = {**res.metrics(ref.band_hz, desired_m=ref.displacement_m, desired_acceleration_m_s2=ref.acceleration_m_s2, psa_band_hz=psa_band),
                **control_effort(res.command_a, dt)}
     columns = {}
