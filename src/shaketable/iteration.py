@@ -38,7 +38,8 @@ stroke, the no-load velocity and the current limit (utilisations of
 :func:`shaketable.capacity.check_capacity` ≤ 1); otherwise the inverse is
 first stiffened (``ε`` doubled, up to :data:`MAX_STIFFENING` times: the
 frequencies where the loop hardly moves the table, beyond the oil column,
-are given up first), then the step is halved
+are given up first, though the whole band's correction shrinks too, by
+``1 / (1 + ε²)`` where ``|H| = 1``: 0.61 at ``ε`` = 0.8), then the step is halved
 until it does (at worst the previous drive is kept). A correction that made the
 error grow is undone (``guard``): the next drive starts again from the best
 run, at half the gain. A first run at a reduced
