@@ -200,12 +200,22 @@ def estimate_frf(x: np.ndarray, y: np.ndarray, dt_s: float, nperseg: int, estima
     _, s_yy = signal.welch(y, **kw)
     _, s_xy = signal.csd(x, y, **kw)
     s_xx, s_yy, s_xy = (smooth_spectrum(s_, f, smoothing) for s_ in (s_xx, s_yy, s_xy))
-    safe = lambda d: np.where(np.abs(d) > 0.0, d, 1.0)  # noqa: E731
-    h1 = s_xy / safe(s_xx)
-    h2 = s_yy / safe(np.conj(s_xy))
-    coh = np.clip(np.abs(s_xy) ** 2 / safe(s_xx * s_yy), 0.0, 1.0)
+    h1, coh = _h1_and_coherence(s_xx, s_yy, s_xy)
+    h2 = s_yy / _nonzero(np.conj(s_xy))
     h = {"H1": h1, "H2": h2, "H3": 0.5 * (h1 + h2)}[estimator]
-    return f, h, np.where((s_xx > 0.0) & (s_yy > 0.0), coh, 0.0)
+    return f, h, coh
+
+
+def _nonzero(d: np.ndarray) -> np.ndarray:
+    """``d`` with its zeros replaced by 1 (a divisor; the quotient there is then the numerator, 0 in practice)."""
+    return np.where(np.abs(d) > 0.0, d, 1.0)
+
+
+def _h1_and_coherence(s_xx: np.ndarray, s_yy: np.ndarray, s_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """H1 = S_xy / S_xx and the coherence |S_xy|² / (S_xx S_yy) (0 where either auto-spectrum is 0) of the spectra
+    of a drive x and a response y."""
+    coh = np.clip(np.abs(s_xy) ** 2 / _nonzero(s_xx * s_yy), 0.0, 1.0)
+    return s_xy / _nonzero(s_xx), np.where((s_xx > 0.0) & (s_yy > 0.0), coh, 0.0)
 
 
 def identify(plant: PlantModel, controller: DiscreteController, *, dt_s: float, band_hz: tuple[float, float],
@@ -291,10 +301,10 @@ def update_from_runs(frf: FrequencyResponse, drive_change_m: np.ndarray, respons
         dy = np.fft.rfft(response_change[channel])
         s_xy = smooth_spectrum(dy * np.conj(dd), f, smoothing, min_bins)
         s_yy = smooth_spectrum(np.abs(dy) ** 2, f, smoothing, min_bins)
-        coh = np.where(s_xx * s_yy > 0.0, np.abs(s_xy) ** 2 / np.where(s_xx * s_yy > 0.0, s_xx * s_yy, 1.0), 0.0)
+        h1, coh = _h1_and_coherence(s_xx, s_yy, s_xy)
         h_known, coh_known = frf.at(f, channel)
         use = coh >= coherence_min
-        out[channel] = (np.where(use, s_xy / np.where(s_xx > 0.0, s_xx, 1.0), h_known), np.where(use, coh, coh_known))
+        out[channel] = (np.where(use, h1, h_known), np.where(use, coh, coh_known))
     (h_d, c_d), (h_a, c_a) = out["displacement_m"], out["acceleration_m_s2"]
     return FrequencyResponse(f, h_d, h_a, c_d, c_a, frf.band_hz, frf.estimator)
 
