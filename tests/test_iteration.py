@@ -177,6 +177,8 @@ def test_guard_undoes_a_diverging_correction(setup):
     np.testing.assert_allclose(np.array(errors[False][1:]) / errors[False][:-1], 1.5, rtol=0.05)
     # Run 1 is worse than run 0: run 2 is run 0's drive corrected at gain 0.5, then 0.25 per iteration.
     assert shaper.reverted == [False, True, False] and shaper.gain == 0.5
+    # every run's error is kept, the undone one's too: run 1's about 1.5 times run 0's
+    assert shaper.errors_m[1] == pytest.approx(1.5 * shaper.errors_m[0], rel=0.1)
     np.testing.assert_allclose(np.array(errors[True][2:]) / [errors[True][0], errors[True][2]], 0.25, rtol=0.05)
 
 

@@ -265,7 +265,8 @@ class IterativeDrive:
         loop's gain is low (beyond the oil column: a large drive for little
         motion) before the whole step is shortened.
     errors_m : list of float
-        The error of every run corrected so far (see ``guard``).
+        The error of every run corrected so far, as drive displacement (m), the run undone by the guard's
+        included (see ``guard``).
     reverted : list of bool
         Whether each correction went back to the best run.
     """
@@ -314,14 +315,14 @@ class IterativeDrive:
         full = correction(self.frf, errors, dt, self.regularisation, crossover) / level
         top = self.frf.band_hz[1] if self.regularisation.cutoff_hz is None else self.regularisation.cutoff_hz
         size = error_size(errors, dt, crossover, top) / level
-        if self.guard and self.errors_m and size > min(self.errors_m):
+        self.errors_m.append(size)
+        if self.guard and len(self.errors_m) > 1 and size > min(self.errors_m[:-1]):
             self.gain *= 0.5  # the last run did worse than the best: back to the best drive, half the gain
-            size, base, full, errors, level = self._best
+            _, base, full, errors, level = self._best
             self.reverted.append(True)
         else:
             self._best = (size, base, full, errors, level)
             self.reverted.append(False)
-        self.errors_m.append(size)
         drive, alpha = limited_step(self.params, self.reference, base, self.gain * full)
         stiffening = 1.0
         while alpha < 1.0 and stiffening < MAX_STIFFENING and self.regularisation.min_gain > 0.0:
