@@ -239,10 +239,14 @@ def parameter_ranges() -> dict[str, tuple[float, float, str]]:
             if f.metadata["range"][0] is not None}
 
 
+#: The metadata of every key of a parameter file, ``{section: {key: metadata}}`` (read-only mappings).
+_METADATA = {section: {f.name: f.metadata for f in dataclasses.fields(cls)} for section, cls in _SECTIONS.items()}
+
+
 def parameter_fields() -> dict[str, dict[str, dict]]:
     """Every key of a parameter file, ``{section: {key: metadata}}``; the metadata holds its ``dimension``
     (:mod:`shaketable.units`), ``rule``, physical ``range`` (SI) and the reason ``why``."""
-    return {section: {f.name: dict(f.metadata) for f in dataclasses.fields(cls)} for section, cls in _SECTIONS.items()}
+    return {section: {name: dict(meta) for name, meta in keys.items()} for section, keys in _METADATA.items()}
 
 
 def replace_parameters(params: ShakerParameters, values: dict[str, float], origin: str,
@@ -254,10 +258,10 @@ def replace_parameters(params: ShakerParameters, values: dict[str, float], origi
     the keys not replaced keep their values as accepted; the checks that
     involve several keys run on the result. Errors name ``origin`` and the key.
     """
-    fields, changed = parameter_fields(), {}
+    changed: dict[str, dict] = {}
     for key, value in values.items():
         section, _, name = key.partition(".")
-        meta = fields.get(section, {}).get(name)
+        meta = _METADATA.get(section, {}).get(name)
         if meta is None:
             raise ParameterError(f"{origin}: {key}: unknown key")
         if meta["dimension"] == "choice":

@@ -228,9 +228,12 @@ def _execute(spec, base, refs, targets, the_plan: Plan, todo: list[RunTask], nee
     whole = Shared(spec, base, refs, targets, designs)
     shared = share(executor, whole)
     if shared is whole:  # not scattered: send each chunk only what it reads
-        items = [(Shared(spec, base, {(r.record, r.g_level): refs[(r.record, r.g_level)] for r in chunk},
-                         {(r.record, r.g_level): targets[(r.record, r.g_level)] for r in chunk},
-                         {r.design_key: designs[r.design_key] for r in chunk}), chunk) for chunk in chunks]
+        def reads(chunk: list[RunTask]) -> Shared:
+            cases = {(r.record, r.g_level) for r in chunk}
+            return Shared(spec, base, {k: refs[k] for k in cases}, {k: targets[k] for k in cases},
+                          {r.design_key: designs[r.design_key] for r in chunk})
+
+        items = [(reads(chunk), chunk) for chunk in chunks]
     else:
         items = [(shared, chunk) for chunk in chunks]
     count = [0]
