@@ -133,7 +133,7 @@ def command(record, controller, controller_file, g_level, time_scale, length_sca
     capacity = check_capacity(params, ref, controllers={controller: lambda _p: ctrl}, search_g_level=False)
     remedy = friction and dither_amplitude is None and capacity.friction_limited
     if remedy:  # the default remedy where the spool would stick
-        dither = friction_dither(params, dt, waveform=dither_waveform, frequency_hz=dither_frequency)
+        dither = _dither("auto", dither_waveform, dither_frequency, params, dt)
     psa_band = ref.band_hz if psa_band_hz is None else tuple(given or own for given, own in zip(psa_band_hz,
                                                                                                 ref.band_hz))
     if not psa_band[0] < psa_band[1]:
