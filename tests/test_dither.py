@@ -26,6 +26,15 @@ def test_waveform_amplitude_frequency_and_mean(waveform):
     assert x[0] == pytest.approx(3e-3)  # cosine phase
 
 
+def test_on_grid_is_the_current_at_the_grid_and_read_only():
+    d = Dither("triangle", 2e-3, 190.0)
+    for n, dt in ((1000, 1e-4), (999, 2e-4), (1000, 1e-4)):  # the last one from the kept grids
+        grid = d.on_grid(n, dt)
+        np.testing.assert_array_equal(grid, d.current(np.arange(n) * dt))
+        assert not grid.flags.writeable
+    assert Dither("sine", 2e-3, 190.0).on_grid(1000, 1e-4)[1] != d.on_grid(1000, 1e-4)[1]  # keyed by the dither
+
+
 def test_square_wave_at_nyquist_alternates():
     ts = 1 / 250.0
     d = Dither("square", 1e-3, 125.0)

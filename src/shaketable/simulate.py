@@ -192,7 +192,7 @@ def _state_scale(plant: PlantModel) -> np.ndarray:
 
 @dataclass(frozen=True)
 class _LoopSetup:
-    refs: np.ndarray  # N × p reference channels
+    refs: np.ndarray  # ⌈N / ratio⌉ × p reference channels, at the controller's samples
     x0: np.ndarray
     i0: float
     t: np.ndarray
@@ -203,8 +203,9 @@ class _LoopSetup:
 
 
 def reference_channels(reference, channels: tuple[str, ...], dt_s: float,
-                       preview_step: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """The reference channels a controller reads (N × p array), and the displacement reference (m).
+                       preview_step: int = 1, every: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """The reference channels a controller reads (N × p array; ⌈N / every⌉ × p, the rows of samples
+    0, every, 2 every, ..., with ``every`` > 1), and the displacement reference (m, all N samples).
 
     ``reference`` is the desired table displacement (m, 1-D) or a mapping of
     channel name to samples (``"displacement_m"`` required). A channel not
@@ -226,7 +227,9 @@ def reference_channels(reference, channels: tuple[str, ...], dt_s: float,
         raise SimulationError("reference contains non-finite samples")
     derived = {"velocity_m_s": lambda: np.gradient(d, dt_s),
                "acceleration_m_s2": lambda: acceleration_from_displacement(d, dt_s)}
-    out = np.empty((d.size, len(channels)))
+    if every < 1:
+        raise SimulationError(f"every: the rows kept must be every >= 1 samples, got {every}")
+    out = np.empty(((d.size + every - 1) // every, len(channels)))
     wanted: dict[str, list[tuple[int, int]]] = {}  # base channel: (column, samples ahead)
     for j, name in enumerate(channels):
         base, ahead = preview_channel(name)
@@ -243,7 +246,7 @@ def reference_channels(reference, channels: tuple[str, ...], dt_s: float,
         for i in range(1, len(columns) + 1):  # runs of consecutive columns and shifts: a block copy each
             if i == len(columns) or columns[i] != (columns[i - 1][0] + 1, columns[i - 1][1] + 1):
                 (j0, s0), (j1, s1) = columns[start], columns[i - 1]
-                out[:, j0:j1 + 1] = windows[:, s0:s1 + 1]
+                out[:, j0:j1 + 1] = windows[::every, s0:s1 + 1]
                 start = i
     return out, d
 
@@ -251,25 +254,23 @@ def reference_channels(reference, channels: tuple[str, ...], dt_s: float,
 def _loop_inputs(plant, controller: DiscreteController, reference, sample_time_s, sensors: Sensors, dither):
     """Checks, operating point, reference channels, noise and extra current shared by both loops."""
     dt = float(controller.Ts_s if sample_time_s is None else sample_time_s)
-    refs, r = reference_channels(reference, controller.references, dt, max(1, round(controller.Ts_s / dt)))
+    ratio = int(round(controller.Ts_s / dt))
+    if ratio < 1 or abs(ratio * dt - controller.Ts_s) > 1e-9 * controller.Ts_s:
+        raise SimulationError(
+            f"the controller's sample time {controller.Ts_s:g} s must be a whole multiple of the reference's {dt:g} s"
+        )
+    refs, r = reference_channels(reference, controller.references, dt, ratio, ratio)  # read at its samples only
     half = plant.limits.half_stroke_m
     if np.max(np.abs(r)) > half:
         raise SimulationError(
             f"reference peak {np.max(np.abs(r)) * 1e3:.1f} mm exceeds the half stroke {half * 1e3:.1f} mm "
             "(actuator.stroke): scale the motion down or use a longer stroke"
         )
-    ratio = int(round(controller.Ts_s / dt))
-    if ratio < 1 or abs(ratio * dt - controller.Ts_s) > 1e-9 * controller.Ts_s:
-        raise SimulationError(
-            f"the controller's sample time {controller.Ts_s:g} s must be a whole multiple of the reference's {dt:g} s"
-        )
     if dither is not None:
         dither.check_sampling(dt)  # evaluated at every sample of the grid: must not alias
     x0, i0 = plant.equilibrium(float(r[0]))
     t = np.arange(r.size) * dt
-    extra = np.full(r.size, i0)
-    if dither is not None:
-        extra = extra + dither.current(t)
+    extra = np.full(r.size, i0) if dither is None else i0 + dither.on_grid(r.size, dt)
     # Transducers are tared at the rest state before the test: every channel but the tracked displacement
     # is read as its departure from rest (a load pressure holding the centrifugal load reads 0 at t = 0).
     rest = plant.outputs(x0, plant.inputs(i0))
@@ -414,7 +415,7 @@ def simulate_ode(
     for k in range(r.size):
         y = plant.outputs(x, plant.inputs(0.0))
         if k % s.ratio == 0:
-            v = np.concatenate([s.refs[k], [y[m] for m in controller.measurements] + s.sensor_error[k]])
+            v = np.concatenate([s.refs[k // s.ratio], [y[m] for m in controller.measurements] + s.sensor_error[k]])
             cmd = float((cc @ xc + dc @ v)[0])
             xc = ac @ xc + bc @ v
             if ad is not None:

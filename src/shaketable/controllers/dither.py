@@ -42,6 +42,7 @@ rate alternates ±amplitude instead of sampling its zeros.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -99,6 +100,14 @@ class Dither:
             shape = 4.0 * np.abs(phase - 0.5) - 1.0
         return self.amplitude_a * shape
 
+    def on_grid(self, n_samples: int, sample_time_s: float) -> np.ndarray:
+        """:meth:`current` (A) at the ``n_samples`` times ``k · sample_time_s`` (s), read-only.
+
+        The last few grids are kept: every run of a campaign or an iteration on
+        the same grid reads the same samples.
+        """
+        return _on_grid(self, int(n_samples), float(sample_time_s))
+
     def check_sampling(self, sample_time_s: float) -> None:
         """Raise :class:`DesignError` if the dither is not below (or, for a square wave, at) Nyquist."""
         nyquist = 0.5 / sample_time_s
@@ -108,6 +117,13 @@ class Dither:
                 f"dither frequency_hz: {self.frequency_hz:g} Hz is not below the Nyquist frequency "
                 f"{nyquist:g} Hz of the samples it is evaluated at; lower it or raise the sample rate"
             )
+
+
+@functools.lru_cache(maxsize=8)
+def _on_grid(dither: Dither, n_samples: int, sample_time_s: float) -> np.ndarray:
+    samples = dither.current(np.arange(n_samples) * sample_time_s)
+    samples.flags.writeable = False
+    return samples
 
 
 def breakaway_current_a(params: ShakerParameters) -> float:

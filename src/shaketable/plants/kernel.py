@@ -11,7 +11,7 @@ Per output sample ``k`` of the grid ``dt``:
 1. the plant's derivative at ``x_k`` gives the named outputs
    (:data:`~shaketable.plants.base.OUTPUTS`), recorded in ``hist``;
 2. every ``ratio`` samples the controller reads its reference channels
-   ``r[k]`` and its measured channels (the outputs ``meas_idx`` plus their
+   ``r[k // ratio]`` (one row per controller sample) and its measured channels (the outputs ``meas_idx`` plus their
    sensor error ``noise[k]``: noise, less the transducer's tare), ``u = C x + D [r, m]``, ``x ← A x + B [r, m]``,
    times the flow-linearising factor at the measured load pressure if ``flow`` is not empty
    (:mod:`~shaketable.controllers.flow_linearisation`), with the feedforward's terms scaled by the
@@ -189,12 +189,12 @@ def closed_loop_template(rhs, outputs, args, subcycled_step=rk4_subcycled_spool_
     power = adapt[8] if adapt.size else 0.0
     s1 = 0.0  # the regressor biquad's states (transposed direct form II)
     s2 = 0.0
-    for k in range(r.shape[0]):
+    for k in range(hist.shape[0]):
         rhs(x, u, c, k1)
         outputs(x, k1, c, y)
         if k % ratio == 0:
             for j in range(n_ref):
-                v[j] = r[k, j]
+                v[j] = r[k // ratio, j]
             for j in range(n_meas):
                 v[n_ref + j] = y[meas_idx[j]] + noise[k, j]
             cmd = 0.0
