@@ -42,6 +42,7 @@ def test_played_by_the_simulator_like_a_dither(params):
     # The valve current is the command plus the operating point plus the feedforward (nothing saturates).
     assert res.saturated_fraction == 0.0
     np.testing.assert_allclose(res.current_a, res.command_a + i0 + ff.current(t), atol=1e-12)
+    np.testing.assert_array_equal(ff.on_grid(t.size + 5, dt), np.concatenate([ff.current(t), np.zeros(5)]))
     assert not np.allclose(res.displacement_m, plain.displacement_m)
     fine = np.interp(np.arange(2 * t.size - 1) * dt / 2, t, drive)
     with pytest.raises(SimulationError, match="grid"):

@@ -13,7 +13,7 @@ add the current the friction will take::
 
 (``ÿ_d`` the drive's acceleration, ``w`` the width of the smoothed sign as a
 fraction of its peak). :class:`FrictionFeedforward` has the interface of
-:class:`~shaketable.controllers.dither.Dither` (``current``,
+:class:`~shaketable.controllers.dither.Dither` the simulator uses (``on_grid``,
 ``check_sampling``), so :func:`shaketable.simulate.simulate` adds it to the
 valve current like a dither.
 """
@@ -50,6 +50,15 @@ class FrictionFeedforward:
         """The feedforward current (A) at times ``t_s`` (s); 0 beyond the history."""
         grid = np.arange(self.current_a.size) * self.sample_time_s
         return np.interp(np.asarray(t_s, dtype=float), grid, self.current_a, left=0.0, right=0.0)
+
+    def on_grid(self, n_samples: int, sample_time_s: float) -> np.ndarray:
+        """The feedforward current (A) at the first ``n_samples`` samples of its own grid (``sample_time_s``,
+        :meth:`check_sampling`); 0 beyond the history."""
+        self.check_sampling(sample_time_s)
+        out = np.zeros(n_samples)
+        kept = min(n_samples, self.current_a.size)
+        out[:kept] = self.current_a[:kept]
+        return out
 
     def check_sampling(self, sample_time_s: float) -> None:
         """Raise :class:`SimulationError` unless evaluated on its own grid."""

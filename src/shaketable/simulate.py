@@ -317,7 +317,9 @@ def simulate(
         none, as the paper).
     dither : Dither, optional
         Additive valve-current dither, produced by the valve amplifier: it is
-        evaluated at every output sample, not only at the controller's.
+        evaluated at every output sample, not only at the controller's (any object
+        with :meth:`~shaketable.controllers.dither.Dither.on_grid` and ``check_sampling``, e.g.
+        :class:`~shaketable.friction.FrictionFeedforward`).
     substeps : int, optional
         RK4 substeps per output sample; default :func:`substeps_for`.
     spool_substeps : int, optional
