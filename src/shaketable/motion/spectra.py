@@ -224,9 +224,9 @@ def _peak_responses(acc, coefficients, sub_a, sub_b, frac, cos_step, out):
     The first pass (one branch-free inner loop over the periods: it
     vectorises) keeps, for every block of :data:`BLOCK` samples, each
     period's largest ``|u|`` and the state before the block; the second
-    replays, from those states and by the same arithmetic, only the blocks
-    where some period reaches ``cos_step · top``, the only ones that can
-    hold a candidate.
+    replays, from those states and by the same arithmetic, each period only
+    over its blocks that reach ``cos_step · top``, the only ones that can hold
+    one of its candidates.
     """
     n, n_p = acc.size, coefficients.shape[1]
     a11, a12, a21, a22 = coefficients[0].copy(), coefficients[1].copy(), coefficients[2].copy(), coefficients[3].copy()
@@ -236,60 +236,53 @@ def _peak_responses(acc, coefficients, sub_a, sub_b, frac, cos_step, out):
     before = np.zeros((n_blocks, 2, n_p))  # the state at the sample before each block (block 0: rest)
     u1, v1 = b12 * acc[0], b22 * acc[0]
     top = np.abs(u1)  # this block's so far
-    for k in range(n - 1):  # pass 1: the sampled peak of each block
-        if (k + 1) % BLOCK == 0:
-            b = (k + 1) // BLOCK
-            block_top[b - 1, :] = top
+    for b in range(n_blocks):  # pass 1: the sampled peak of each block
+        if b > 0:
             before[b, 0, :] = u1
             before[b, 1, :] = v1
             top[:] = 0.0
-        x0, x1 = acc[k], acc[k + 1]
-        for p in range(n_p):
-            u = a11[p] * u1[p] + a12[p] * v1[p] + b11[p] * x0 + b12[p] * x1
-            v1[p] = a21[p] * u1[p] + a22[p] * v1[p] + b21[p] * x0 + b22[p] * x1
-            u1[p] = u
-            top[p] = max(top[p], abs(u))
-    block_top[n_blocks - 1, :] = top
+        for k in range(max(b * BLOCK - 1, 0), min((b + 1) * BLOCK, n) - 1):  # samples k + 1 of the block
+            x0, x1 = acc[k], acc[k + 1]
+            for p in range(n_p):
+                u = a11[p] * u1[p] + a12[p] * v1[p] + b11[p] * x0 + b12[p] * x1
+                v1[p] = a21[p] * u1[p] + a22[p] * v1[p] + b21[p] * x0 + b22[p] * x1
+                u1[p] = u
+                top[p] = max(top[p], abs(u))
+        block_top[b, :] = top
     for p in range(n_p):
         out[p] = 0.0
         for b in range(n_blocks):
             out[p] = max(out[p], block_top[b, p])
-    threshold = np.where(out > 0.0, cos_step * out, np.inf)
-    um, vm = np.empty(n_p), np.empty(n_p)  # pass 2: the states at k - 1, k and k + 1
-    u0, v0 = np.empty(n_p), np.empty(n_p)
-    u1, v1 = np.empty(n_p), np.empty(n_p)
-    for b in range(n_blocks):
-        flagged = False
-        for p in range(n_p):
-            flagged |= block_top[b, p] >= threshold[p]
-        if not flagged:
+    for p in range(n_p):  # pass 2: each period's states at k - 1, k and k + 1 over its flagged blocks
+        if out[p] <= 0.0:
             continue
-        first = b * BLOCK
-        if first == 0:
-            um[:], vm[:] = 0.0, 0.0
-            u0[:], v0[:] = b12 * acc[0], b22 * acc[0]
-        else:
-            um[:], vm[:] = before[b, 0, :], before[b, 1, :]
-            x0, x1 = acc[first - 1], acc[first]
-            for p in range(n_p):
-                u0[p] = a11[p] * um[p] + a12[p] * vm[p] + b11[p] * x0 + b12[p] * x1
-                v0[p] = a21[p] * um[p] + a22[p] * vm[p] + b21[p] * x0 + b22[p] * x1
-        for k in range(first, min(first + BLOCK, n)):
-            last = k + 1 == n
-            x0, x1 = acc[k], acc[min(k + 1, n - 1)]
-            for p in range(n_p):
-                u1[p] = a11[p] * u0[p] + a12[p] * v0[p] + b11[p] * x0 + b12[p] * x1
-                v1[p] = a21[p] * u0[p] + a22[p] * v0[p] + b21[p] * x0 + b22[p] * x1
-            for p in range(n_p):
-                mag = abs(u0[p])
-                if mag >= abs(um[p]) and (last or mag >= abs(u1[p])) and mag >= threshold[p]:
+        threshold = cos_step[p] * out[p]
+        for b in range(n_blocks):
+            if block_top[b, p] < threshold:
+                continue
+            first = b * BLOCK
+            if first == 0:
+                um, vm = 0.0, 0.0
+                u0, v0 = b12[p] * acc[0], b22[p] * acc[0]
+            else:
+                um, vm = before[b, 0, p], before[b, 1, p]
+                x0, x1 = acc[first - 1], acc[first]
+                u0 = a11[p] * um + a12[p] * vm + b11[p] * x0 + b12[p] * x1
+                v0 = a21[p] * um + a22[p] * vm + b21[p] * x0 + b22[p] * x1
+            for k in range(first, min(first + BLOCK, n)):
+                last = k + 1 == n
+                x0, x1 = acc[k], acc[min(k + 1, n - 1)]
+                u1p = a11[p] * u0 + a12[p] * v0 + b11[p] * x0 + b12[p] * x1
+                v1p = a21[p] * u0 + a22[p] * v0 + b21[p] * x0 + b22[p] * x1
+                mag = abs(u0)
+                if mag >= abs(um) and (last or mag >= abs(u1p)) and mag >= threshold:
                     for j in range(max(k - 1, 0), min(k + 1, n - 1)):  # the steps [j, j + 1] either side of k
-                        uj, vj = (um[p], vm[p]) if j < k else (u0[p], v0[p])
+                        uj, vj = (um, vm) if j < k else (u0, v0)
                         for s in range(frac.size):
                             inside = (uj * sub_a[p, s, 0] + vj * sub_a[p, s, 1] + acc[j] * sub_b[p, s, 0]
                                       + (acc[j] + (acc[j + 1] - acc[j]) * frac[s]) * sub_b[p, s, 1])
                             out[p] = max(out[p], abs(inside))
-            um, vm, u0, v0, u1, v1 = u0, v0, u1, v1, um, vm
+                um, vm, u0, v0 = u0, v0, u1p, v1p
 
 
 @functools.cache
@@ -302,14 +295,21 @@ def _compiled_peak_responses():
 
 def _peaks(acc: np.ndarray, dt_s: float, periods_s: np.ndarray, damping: float) -> np.ndarray:
     """Peak relative displacements (m) of the oscillators of ``periods_s`` on the grid ``dt_s`` (:func:`_peak_responses`)."""
-    omega = 2.0 * math.pi / periods_s
+    out = np.empty(periods_s.size)
+    _compiled_peak_responses()(np.ascontiguousarray(acc, dtype=float),
+                               *_pass_coefficients(tuple(periods_s.tolist()), float(damping), float(dt_s)), out)
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _pass_coefficients(periods_s: tuple[float, ...], damping: float, dt_s: float) -> tuple[np.ndarray, ...]:
+    """The arrays :func:`_peak_responses` takes after the input, for these periods, damping and step (kept: every
+    run scored against one target asks for the same)."""
+    omega = 2.0 * math.pi / np.array(periods_s)
     frac = np.arange(1, PEAK_SUBSTEPS) / PEAK_SUBSTEPS
     sub = _recursion(omega[:, None], damping, frac[None, :] * dt_s)  # each (P, S)
-    sub_a, sub_b = np.stack(sub[:2], axis=-1), np.stack(sub[4:6], axis=-1)
-    out = np.empty(periods_s.size)
-    _compiled_peak_responses()(np.ascontiguousarray(acc, dtype=float), np.array(_recursion(omega, damping, dt_s)),
-                               sub_a, sub_b, frac, np.cos(np.minimum(omega * dt_s, math.pi)), out)
-    return out
+    return (np.array(_recursion(omega, damping, dt_s)), np.stack(sub[:2], axis=-1), np.stack(sub[4:6], axis=-1), frac,
+            np.cos(np.minimum(omega * dt_s, math.pi)))
 
 
 def peak_response(acceleration_m_s2: np.ndarray, dt_s: float, period_s: float, damping: float = 0.05) -> float:
