@@ -332,7 +332,7 @@ def simulate(
         raise SimulationError(f"spool_substeps: must be 1 or an even number, got {nf}")
     setup, r = _loop_inputs(plant, controller, reference, sample_time_s, sensors, dither)
     nsub = substeps or substeps_for(plant, setup.dt, (setup.x0, setup.i0))
-    hist = np.empty((r.size, len(OUTPUTS) + len(HISTORY_EXTRA)))
+    hist = np.empty((r.size, len(OUTPUTS) + len(HISTORY_EXTRA)), order="F")  # each history contiguous
     f0 = float(friction_magnitude_scale(plant.inputs(0.0), plant.coeffs)) if plant.friction else 0.0
     meas_idx = np.array([OUTPUTS.index(m) for m in controller.measurements], dtype=np.int64)
     coeffs, state = plant.coeffs, setup.x0

@@ -233,13 +233,14 @@ _PREPARED = False
 
 
 def _prepare() -> None:
-    """Once per process: one BLAS thread (the workers are the parallelism), the compiled loop loaded."""
+    """Once per process: a worker's settings (:func:`shaketable.study.runner.worker_setup`: one BLAS thread, freed
+    memory kept), the compiled loop loaded."""
     global _PREPARED
     if _PREPARED:
         return
-    from threadpoolctl import threadpool_limits
+    from ..study.runner import worker_setup
 
-    threadpool_limits(limits=1)
+    worker_setup()
     warm()
     _PREPARED = True
 

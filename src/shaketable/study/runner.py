@@ -9,8 +9,10 @@ total)`` (and ``on_result(index, result)``) as they complete. It does no I/O.
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
 import os
+import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from typing import Any
@@ -24,20 +26,48 @@ FORKS = "fork" in multiprocessing.get_all_start_methods()
 
 def process_pool(jobs: int | None, n_items: int) -> ProcessPoolExecutor:
     """A pool of ``jobs`` worker processes (default one per core; at most ``n_items``), forked where :data:`FORKS`,
-    each with one BLAS thread."""
+    each set up by :func:`worker_setup`."""
     if jobs is not None and jobs < 1:
         raise SimulationError(f"jobs: must be >= 1, got {jobs}")
     return ProcessPoolExecutor(max_workers=min(jobs or os.cpu_count() or 1, n_items),
                                mp_context=multiprocessing.get_context("fork") if FORKS else None,
-                               initializer=_one_blas_thread)
+                               initializer=worker_setup)
 
 
-def _one_blas_thread() -> None:
-    """Worker initializer: one BLAS thread per worker process (the workers fill the cores already; BLAS threads
-    spinning on the designs' small matrices made them 2-4 times slower)."""
+#: Freed blocks up to this size (bytes) stay in a worker's heap (:func:`worker_setup`; glibc's largest).
+KEPT_BLOCK_BYTES = 32 * 2**20
+#: Free memory at the top of a worker's heap kept mapped, bytes (:func:`worker_setup`).
+KEPT_TOP_BYTES = 256 * 2**20
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters (malloc.h)
+
+
+def worker_setup() -> None:
+    """Initializer of a worker process: one BLAS thread, and the memory it frees kept for its next run.
+
+    One BLAS thread: the workers fill the cores already, and BLAS threads
+    spinning on the designs' small matrices made them 2-4 times slower.
+
+    Freed memory: a run allocates its histories, FFT buffers and copies
+    afresh, a few MB at 10 g. glibc hands a freed block above its mmap
+    threshold (or the free top of its heap) back to the system, so the next
+    run page-faults the same memory in again: 268 faults a run on the
+    campaign benchmark (``benchmarks/bench_campaign.py``), 2.0 of its 5.9 ms
+    of scoring and set-up per run on two workers, mostly in the metrics.
+    With glibc (``mallopt``, Linux), blocks up to :data:`KEPT_BLOCK_BYTES`
+    come from the heap and up to :data:`KEPT_TOP_BYTES` of its free top stay
+    mapped; elsewhere the allocator is left as it is.
+    """
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(1)
+    if sys.platform.startswith("linux"):
+        try:
+            mallopt = ctypes.CDLL(None).mallopt
+        except AttributeError:  # a C library without glibc's tuning
+            return
+        mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
+        mallopt(_M_MMAP_THRESHOLD, KEPT_BLOCK_BYTES)
+        mallopt(_M_TRIM_THRESHOLD, KEPT_TOP_BYTES)
 
 
 def run_all(fn: Callable[[Any], Any], items: Sequence[Any], *, executor: Executor | None = None,
