@@ -24,6 +24,7 @@ both would bias the scores.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -228,10 +229,19 @@ def time_delay(w: np.ndarray, y: np.ndarray, dt_s: float, max_delay_s: float | N
 def band_limited(x: np.ndarray, dt_s: float, band_hz: tuple[float, float]) -> np.ndarray:
     """``x`` with every Fourier component outside ``band_hz`` removed (zero-phase, zero-padded to twice its length)."""
     n = next_fast_len(2 * x.size, real=True)
-    f = np.fft.rfftfreq(n, dt_s)
+    first, end = _band_bins(n, float(dt_s), float(band_hz[0]), float(band_hz[1]))
     spec = rfft(x, n)
-    spec[(f < band_hz[0]) | (f > band_hz[1])] = 0.0
+    spec[:first] = 0.0
+    spec[end:] = 0.0
     return irfft(spec, n)[: x.size]
+
+
+@functools.lru_cache(maxsize=64)
+def _band_bins(n: int, dt_s: float, f_lo_hz: float, f_hi_hz: float) -> tuple[int, int]:
+    """The bins ``first:end`` of an ``n``-point real FFT on the step ``dt_s`` within ``[f_lo_hz, f_hi_hz]`` (kept:
+    every run scored against one target asks for the same)."""
+    f = np.fft.rfftfreq(n, dt_s)
+    return int(np.searchsorted(f, f_lo_hz, "left")), int(np.searchsorted(f, f_hi_hz, "right"))
 
 
 def _band(band_hz: tuple[float, float], dt_s: float, n_samples: int) -> tuple[float, float]:
@@ -424,12 +434,13 @@ class TrackingTarget:
             raise ParameterError("the acceleration scores need both the target and the output acceleration")
         err = y - w
         rms_e = float(np.sqrt(np.mean(err**2)))
+        peak_e = float(np.max(np.abs(err)))
         rms_w, peak_w = self._rms_m, self._peak_m
         out: dict[str, Any] = {
             "nrmse": rms_e / rms_w if rms_w > 0 else float("nan"),
             "rms_error_m": rms_e,
-            "peak_error_m": float(np.max(np.abs(err))),
-            "peak_error_rel": float(np.max(np.abs(err))) / peak_w if peak_w > 0 else float("nan"),
+            "peak_error_m": peak_e,
+            "peak_error_rel": peak_e / peak_w if peak_w > 0 else float("nan"),
             "peak_reference_m": peak_w,
             "peak_output_m": float(np.max(np.abs(y))),
             "band_lo_hz": self.band_hz[0],

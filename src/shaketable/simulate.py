@@ -235,10 +235,11 @@ def reference_channels(reference, channels: tuple[str, ...], dt_s: float,
         base, ahead = preview_channel(name)
         wanted.setdefault(base, []).append((j, ahead * preview_step))
     for base, columns in wanted.items():
-        col = np.asarray(given[base], dtype=float) if base in given else derived[base]()
+        col = d if base == "displacement_m" else (np.asarray(given[base], dtype=float) if base in given
+                                                  else derived[base]())
         if col.shape != d.shape:
             raise SimulationError(f"reference channel {base}: {col.shape[0]} samples, displacement has {d.size}")
-        if not np.all(np.isfinite(col)):
+        if col is not d and not np.all(np.isfinite(col)):
             raise SimulationError(f"reference contains non-finite samples (channel {base})")
         held = np.concatenate([col, np.full(max(s for _, s in columns), col[-1])])  # held at the last value
         windows = np.lib.stride_tricks.sliding_window_view(held, held.size - d.size + 1)  # row k: k, k + 1, ...

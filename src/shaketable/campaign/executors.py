@@ -26,6 +26,18 @@ THREAD_ENV = {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", 
                                       "NUMBA_NUM_THREADS")}
 
 
+#: Dask settings of the local cluster (its scheduler, nannies and workers; a cluster given by ``--scheduler``
+#: keeps its own): the statistical profiler off (it samples the worker's stack every 10 ms) and the monitors at
+#: 1-2 s instead of every 20-500 ms. Measured idle on this 2-core machine with two workers: 0.12 cores
+#: (6 % of the machine) with Dask's defaults, 0.022 with these. A campaign's chunks are seconds of compiled
+#: loop and numpy work, which needs neither.
+LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False,
+                        "distributed.admin.system-monitor.gil.enabled": False,
+                        "distributed.admin.tick.interval": "1s",
+                        "distributed.worker.memory.monitor-interval": "1s",
+                        "distributed.admin.system-monitor.interval": "2s"}
+
+
 def default_workers(workers: int | None) -> int:
     """``workers``, or the machine's cores."""
     if workers is not None and workers < 1:
@@ -49,6 +61,7 @@ def dask_executor(scheduler: str | None = None, workers: int | None = None, proc
     scheduler is waited for.
     """
     try:
+        import dask
         from distributed import Client, LocalCluster
     except ImportError:
         raise ShaketableError("campaigns on Dask need the 'dask' extra: pip install 'shaketable[dask]'") from None
@@ -59,6 +72,7 @@ def dask_executor(scheduler: str | None = None, workers: int | None = None, proc
             except (OSError, TimeoutError) as exc:
                 raise ShaketableError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})") from None
         else:
+            stack.enter_context(dask.config.set(LOCAL_CLUSTER_CONFIG))
             cluster = stack.enter_context(LocalCluster(
                 # ":0": any free port for the scheduler's HTTP server (it starts even without a dashboard)
                 n_workers=default_workers(workers), threads_per_worker=1, processes=processes,
