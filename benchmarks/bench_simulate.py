@@ -12,11 +12,13 @@ Prints, side by side:
    accuracy against Radau (rtol 1e-8) on that segment;
 3. **scaling**: × real time against the record's duration, the laminar box's number of plates
    (to 100, with the substeps each takes) and the sample rate;
+4. the **command line**: the median wall time of ``shaketable --help``, ``params`` and ``linearize``
+   in fresh processes;
 
 Kernel times are CPU seconds of the thread that runs the compiled loop (``time.thread_time``,
 ``SimulationResult.info["kernel_cpu_time_s"]``), the minimum over repetitions, so that other
 processes on a shared machine do not count; the study's times are wall and CPU seconds.
-4. with ``--study``: the wall and CPU time of ``shaketable paper`` warm (cache filled) and cold
+5. with ``--study``: the wall and CPU time of ``shaketable paper`` warm (cache filled) and cold
    (an empty numba cache), in subprocesses.
 
 Usage: ``python benchmarks/bench_simulate.py [--seconds S] [--study]``. Timings are minimums
@@ -192,6 +194,19 @@ def study_times() -> dict:
     return out
 
 
+def command_times(repeat: int = 5) -> dict:
+    """Median wall time (s) of ``shaketable --help``, ``params`` and ``linearize`` in fresh processes."""
+    out = {}
+    for args in (["--help"], ["params"], ["linearize"]):
+        walls = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "shaketable", *args], check=True, stdout=subprocess.DEVNULL)
+            walls.append(time.perf_counter() - t0)
+        out[" ".join(args)] = float(np.median(walls))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=4.0, help="simulated model time of the timed runs, s")
@@ -256,10 +271,14 @@ def main() -> None:
         row.append(real_time(params, c, rr, "rigid", args.repeat, dt=1.0 / f)[0])
     print("   rigid         " + "  ".join(f"{x:8.1f}" for x in row))
 
+    print("\n4. command line, median wall time of 5 fresh processes")
+    for label, wall in command_times().items():
+        print(f"   shaketable {label:10s} {wall:6.2f} s")
+
     if args.study:
         t = study_times()
         n_runs, loop_s = t.pop("runs")
-        print(f"\n4. shaketable paper ({n_runs} runs, default jobs; load average {os.getloadavg()[0]:.1f} at the end)")
+        print(f"\n5. shaketable paper ({n_runs} runs, default jobs; load average {os.getloadavg()[0]:.1f} at the end)")
         for label, (wall, cpu) in t.items():
             print(f"   {label}: {wall:6.1f} s wall, {cpu:6.1f} s CPU")
         print(f"   of which in the compiled loop (sum of the runs' wall_time_s): {loop_s:6.1f} s")

@@ -13,14 +13,27 @@ or in the user's cache folder. When none of them is writable (an installed
 package, a read-only home), the cache goes to a folder of the system's
 temporary directory, and if even that fails compiled code is not cached;
 either way one notice line on stderr says so (:func:`_cache_enabled`).
+
+With ``SHAKETABLE_INTERPRETED`` set (to anything but ``""`` or ``"0"``)
+before the package is imported, :data:`jit` and :data:`jit_inline` leave the
+functions as they are and numba is not imported: for a process that
+evaluates the model only a few times, where loading numba and its compiled
+code costs more than interpreting. ``shaketable params`` runs so
+(:mod:`shaketable.cli`): its rest state and Jacobian are a few dozen calls.
+:func:`python` gives a decorated function's plain Python version either way.
 """
 
 import os
 import sys
 import tempfile
 
-from numba import config, njit
-from numba.core.caching import FunctionCache
+#: Whether the kernels run as plain Python (module docstring).
+INTERPRETED = os.environ.get("SHAKETABLE_INTERPRETED", "") not in ("", "0")
+
+
+def python(fn):
+    """The plain Python version of a function decorated by :data:`jit` or :data:`jit_inline`."""
+    return getattr(fn, "py_func", fn)
 
 
 def _probe() -> None:
@@ -28,6 +41,8 @@ def _probe() -> None:
 
 
 def _can_cache() -> bool:
+    from numba.core.caching import FunctionCache
+
     try:
         FunctionCache(_probe)
     except RuntimeError:  # "cannot cache function ...: no locator available"
@@ -37,6 +52,8 @@ def _can_cache() -> bool:
 
 def _cache_enabled() -> bool:
     """Whether compiled code can be cached, moving the cache to a writable folder if need be."""
+    from numba import config
+
     if _can_cache():
         return True
     unwritable = config.CACHE_DIR or "the package's __pycache__ and the user cache folder"
@@ -50,6 +67,15 @@ def _cache_enabled() -> bool:
     return False
 
 
-_CACHE = _cache_enabled()
-jit = njit(cache=_CACHE, error_model="numpy")
-jit_inline = njit(cache=_CACHE, error_model="numpy", inline="always")
+if INTERPRETED:
+    def jit(fn):
+        """Interpreted (module docstring): ``fn`` as it is."""
+        return fn
+
+    jit_inline = jit
+else:
+    from numba import njit
+
+    _CACHE = _cache_enabled()
+    jit = njit(cache=_CACHE, error_model="numpy")
+    jit_inline = njit(cache=_CACHE, error_model="numpy", inline="always")

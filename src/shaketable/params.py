@@ -34,6 +34,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from ._jit import python
 from .errors import ParameterError
 from .hydraulics import signed_sqrt
 from .similitude import centrifugal_acceleration
@@ -96,7 +97,7 @@ class ServoValve:
     def flow_coefficient(self) -> float:
         """K_v of eq. 3, m³/(s √Pa): the rated flow over the root of the rated drop (linear below the laminar
         transition, :func:`shaketable.hydraulics.signed_sqrt`)."""
-        return self.rated_flow / signed_sqrt.py_func(self.rated_pressure_drop, self.laminar_transition_pressure)
+        return self.rated_flow / python(signed_sqrt)(self.rated_pressure_drop, self.laminar_transition_pressure)
 
 
 @dataclass(frozen=True)
@@ -454,7 +455,7 @@ def _check_leak_is_held(p: ShakerParameters, origin: str) -> None:
         return
     load_pa = p.moving_mass * centrifugal_acceleration(p.centrifuge.g_level) / p.actuator.piston_area
     drop = s.supply_pressure - s.tank_pressure - load_pa
-    capacity = v.flow_coefficient * v.spool_limit * signed_sqrt.py_func(drop, v.laminar_transition_pressure)
+    capacity = v.flow_coefficient * v.spool_limit * python(signed_sqrt)(drop, v.laminar_transition_pressure)
     if leak * load_pa >= capacity:
         raise ParameterError(
             f"{origin}: actuator.leakage_coefficient: holding the centrifugal load at {p.centrifuge.g_level:g} g "

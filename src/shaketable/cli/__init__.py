@@ -38,6 +38,12 @@ COMMANDS = {
 }
 
 
+#: Commands that evaluate the model only a few times (a rest state, a Jacobian): run with the kernels interpreted
+#: when this process has not loaded them yet (:mod:`shaketable._jit`): loading numba and their compiled code
+#: took 0.6 of `shaketable params`' 0.8 s and of `linearize`'s; interpreted, 0.18 and 0.15 s, the same output.
+INTERPRETED_COMMANDS = frozenset({"params", "linearize"})
+
+
 class _Group(click.Group):
     def list_commands(self, ctx: click.Context) -> list[str]:
         return list(COMMANDS)
@@ -45,6 +51,8 @@ class _Group(click.Group):
     def get_command(self, ctx: click.Context, name: str):
         if name not in COMMANDS:
             return None
+        if name in INTERPRETED_COMMANDS and "shaketable._jit" not in sys.modules:
+            os.environ.setdefault("SHAKETABLE_INTERPRETED", "1")
         return importlib.import_module(f"{__name__}.{COMMANDS[name][0]}").command
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
