@@ -12,9 +12,9 @@ from records_helper import real_record_path
 from shaketable.controllers import GpcSettings, design_gpc_rst
 from shaketable.controllers.analysis import frequency_grid, loop_systems, reference_weights
 from shaketable.controllers.base import preview_channel
-from shaketable.errors import DesignError, SimulationError
+from shaketable.errors import DesignError
 from shaketable.plants import build_plant
-from shaketable.simulate import reference_channels, simulate
+from shaketable.simulate import reference_channels, reference_sources, simulate
 from shaketable.study.paper import StudySettings, load_motions, run_case
 from shaketable.study.paper_data import StudyCase
 
@@ -35,12 +35,11 @@ def test_preview_channel_reads_k_controller_samples_ahead_held_at_the_end():
         base, ahead = preview_channel(name) if "+" in name else (name, 0)
         col = d if base == "displacement_m" else d**2
         np.testing.assert_array_equal(refs[:, j], [col[min(k + ahead, 9)] for k in range(10)])
-    for every in (1, 3, 4, 10, 11):  # the controller's rows only: the same as the full array's
-        rows, _ = reference_channels({"displacement_m": d, "velocity_m_s": d**2}, names, 0.1, 2, every)
-        full, _ = reference_channels({"displacement_m": d, "velocity_m_s": d**2}, names, 0.1, 2)
-        np.testing.assert_array_equal(rows, full[::every])
-    with pytest.raises(SimulationError, match="every"):
-        reference_channels(d, names, 0.1, every=0)
+    sources = reference_sources({"displacement_m": d, "velocity_m_s": d**2}, names, 0.1, 2)
+    assert sources.held.shape == (2, 10 + 24)  # two histories, held for the longest preview: 12 samples of 2
+    full, _ = reference_channels({"displacement_m": d, "velocity_m_s": d**2}, names, 0.1, 2)
+    for k in range(10):  # what the compiled loop reads at sample k
+        np.testing.assert_array_equal(sources.row(k), full[k])
     for bad in ("displacement_m+0", "displacement_m+x", "force_n+1", "velocity_m_s-1"):
         with pytest.raises(DesignError, match="reference channel"):
             preview_channel(bad)

@@ -192,7 +192,7 @@ def _state_scale(plant: PlantModel) -> np.ndarray:
 
 @dataclass(frozen=True)
 class _LoopSetup:
-    refs: np.ndarray  # ⌈N / ratio⌉ × p reference channels, at the controller's samples
+    refs: ReferenceSources  # the reference channels, as the compiled loop reads them
     x0: np.ndarray
     i0: float
     t: np.ndarray
@@ -202,10 +202,43 @@ class _LoopSetup:
     extra: np.ndarray  # operating-point current + dither, A
 
 
-def reference_channels(reference, channels: tuple[str, ...], dt_s: float,
-                       preview_step: int = 1, every: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """The reference channels a controller reads (N × p array; ⌈N / every⌉ × p, the rows of samples
-    0, every, 2 every, ..., with ``every`` > 1), and the displacement reference (m, all N samples).
+@dataclass(frozen=True)
+class ReferenceSources:
+    """The reference channels a controller reads, as the histories they come from and where each reads them.
+
+    Channel j at sample k is ``held[column[j], k + shift[j]]``: no channel is
+    copied (a feedforward previewing 40 samples of a 15-minute record at 5 kHz
+    would be 290 MB).
+
+    Attributes
+    ----------
+    held : numpy.ndarray
+        B × (N + H): each base channel the controller reads (``displacement_m``,
+        ``velocity_m_s``, ``acceleration_m_s2``) over the record's N samples, held
+        at its last value over the H samples the longest preview reads past the end.
+    column, shift : numpy.ndarray
+        Per channel (int64, p each): its row of ``held`` and its preview, samples of the grid.
+    displacement_m : numpy.ndarray
+        The displacement reference, m (N samples).
+    """
+
+    held: np.ndarray
+    column: np.ndarray
+    shift: np.ndarray
+    displacement_m: np.ndarray
+
+    def row(self, k: int) -> np.ndarray:
+        """The channels at sample ``k``."""
+        return self.held[self.column, k + self.shift]
+
+    def channels(self) -> np.ndarray:
+        """Every channel at every sample, N × p."""
+        k = np.arange(self.displacement_m.size)[:, None]
+        return self.held[self.column[None, :], k + self.shift[None, :]]
+
+
+def reference_sources(reference, channels: tuple[str, ...], dt_s: float, preview_step: int = 1) -> ReferenceSources:
+    """The reference channels a controller reads (:class:`ReferenceSources`).
 
     ``reference`` is the desired table displacement (m, 1-D) or a mapping of
     channel name to samples (``"displacement_m"`` required). A channel not
@@ -227,29 +260,28 @@ def reference_channels(reference, channels: tuple[str, ...], dt_s: float,
         raise SimulationError("reference contains non-finite samples")
     derived = {"velocity_m_s": lambda: np.gradient(d, dt_s),
                "acceleration_m_s2": lambda: acceleration_from_displacement(d, dt_s)}
-    if every < 1:
-        raise SimulationError(f"every: the rows kept must be every >= 1 samples, got {every}")
-    out = np.empty(((d.size + every - 1) // every, len(channels)))
-    wanted: dict[str, list[tuple[int, int]]] = {}  # base channel: (column, samples ahead)
-    for j, name in enumerate(channels):
-        base, ahead = preview_channel(name)
-        wanted.setdefault(base, []).append((j, ahead * preview_step))
-    for base, columns in wanted.items():
+    split = [preview_channel(name) for name in channels]
+    bases = list(dict.fromkeys(base for base, _ in split))
+    shift = np.array([ahead * preview_step for _, ahead in split], dtype=np.int64)
+    held = np.empty((len(bases), d.size + (int(shift.max()) if shift.size else 0)))
+    for b, base in enumerate(bases):
         col = d if base == "displacement_m" else (np.asarray(given[base], dtype=float) if base in given
                                                   else derived[base]())
         if col.shape != d.shape:
             raise SimulationError(f"reference channel {base}: {col.shape[0]} samples, displacement has {d.size}")
         if col is not d and not np.all(np.isfinite(col)):
             raise SimulationError(f"reference contains non-finite samples (channel {base})")
-        held = np.concatenate([col, np.full(max(s for _, s in columns), col[-1])])  # held at the last value
-        windows = np.lib.stride_tricks.sliding_window_view(held, held.size - d.size + 1)  # row k: k, k + 1, ...
-        start = 0
-        for i in range(1, len(columns) + 1):  # runs of consecutive columns and shifts: a block copy each
-            if i == len(columns) or columns[i] != (columns[i - 1][0] + 1, columns[i - 1][1] + 1):
-                (j0, s0), (j1, s1) = columns[start], columns[i - 1]
-                out[:, j0:j1 + 1] = windows[::every, s0:s1 + 1]
-                start = i
-    return out, d
+        held[b, :d.size] = col
+        held[b, d.size:] = col[-1]
+    return ReferenceSources(held, np.array([bases.index(base) for base, _ in split], dtype=np.int64), shift, d)
+
+
+def reference_channels(reference, channels: tuple[str, ...], dt_s: float,
+                       preview_step: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """The reference channels a controller reads (N × p array) and the displacement reference (m): the
+    channels of :func:`reference_sources` (same arguments), every one at every sample."""
+    sources = reference_sources(reference, channels, dt_s, preview_step)
+    return sources.channels(), sources.displacement_m
 
 
 def _loop_inputs(plant, controller: DiscreteController, reference, sample_time_s, sensors: Sensors, dither):
@@ -260,7 +292,8 @@ def _loop_inputs(plant, controller: DiscreteController, reference, sample_time_s
         raise SimulationError(
             f"the controller's sample time {controller.Ts_s:g} s must be a whole multiple of the reference's {dt:g} s"
         )
-    refs, r = reference_channels(reference, controller.references, dt, ratio, ratio)  # read at its samples only
+    refs = reference_sources(reference, controller.references, dt, ratio)
+    r = refs.displacement_m
     half = plant.limits.half_stroke_m
     if np.max(np.abs(r)) > half:
         raise SimulationError(
@@ -340,7 +373,8 @@ def simulate(
     setup_kernel = plant.definition.kernel_setup
     if setup_kernel is not None:
         coeffs, state = setup_kernel(plant, setup.x0, setup.dt / nsub)
-    args = (coeffs, state, plant.u2, *_controller_arrays(controller), *_nonlinear_arrays(controller, r), setup.refs,
+    args = (coeffs, state, plant.u2, *_controller_arrays(controller), *_nonlinear_arrays(controller, r),
+            setup.refs.held, setup.refs.column, setup.refs.shift,
             meas_idx, setup.sensor_error,
             sensors.delay_samples, setup.extra, float(controller.current_limit_a), setup.ratio, nsub, nf, f0, setup.dt,
             hist)
@@ -418,7 +452,7 @@ def simulate_ode(
     for k in range(r.size):
         y = plant.outputs(x, plant.inputs(0.0))
         if k % s.ratio == 0:
-            v = np.concatenate([s.refs[k // s.ratio], [y[m] for m in controller.measurements] + s.sensor_error[k]])
+            v = np.concatenate([s.refs.row(k), [y[m] for m in controller.measurements] + s.sensor_error[k]])
             cmd = float((cc @ xc + dc @ v)[0])
             xc = ac @ xc + bc @ v
             if ad is not None:

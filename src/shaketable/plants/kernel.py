@@ -11,7 +11,7 @@ Per output sample ``k`` of the grid ``dt``:
 1. the plant's derivative at ``x_k`` gives the named outputs
    (:data:`~shaketable.plants.base.OUTPUTS`), recorded in ``hist``;
 2. every ``ratio`` samples the controller reads its reference channels
-   ``r[k // ratio]`` (one row per controller sample) and its measured channels (the outputs ``meas_idx`` plus their
+   (channel j: ``r_held[r_column[j], k + r_shift[j]]``) and its measured channels (the outputs ``meas_idx`` plus their
    sensor error ``noise[k]``: noise, less the transducer's tare), ``u = C x + D [r, m]``, ``x ← A x + B [r, m]``,
    times the flow-linearising factor at the measured load pressure if ``flow`` is not empty
    (:mod:`~shaketable.controllers.flow_linearisation`), with the feedforward's terms scaled by the
@@ -159,19 +159,21 @@ def closed_loop_template(rhs, outputs, args, subcycled_step=rk4_subcycled_spool_
     integrates part of itself exactly passes its own, e.g.
     :mod:`shaketable.plants.exponential`).
 
-    ``args = (c, x0, u2, ac, bc, cc, dc, flow, adapt, r, meas_idx, noise, delay, extra, i_limit, ratio, nsub, nf,
-    f0, dt, hist)``; ``flow`` is empty or :meth:`FlowLinearisation.as_array
+    ``args = (c, x0, u2, ac, bc, cc, dc, flow, adapt, r_held, r_column, r_shift, meas_idx, noise, delay, extra,
+    i_limit, ratio, nsub, nf, f0, dt, hist)`` (the reference channels: :class:`shaketable.simulate.ReferenceSources`);
+    ``flow`` is empty or :meth:`FlowLinearisation.as_array
     <shaketable.controllers.flow_linearisation.FlowLinearisation.as_array>`, ``adapt`` empty or
     :meth:`FeedforwardAdaptation.as_array <shaketable.controllers.adaptation.FeedforwardAdaptation.as_array>`;
     ``nf`` > 1 sub-cycles the spool (:func:`rk4_subcycled_spool_step`) when there is friction.
     ``hist`` (N × (n_outputs + 4)) receives the outputs, the valve current,
     a saturation flag, the controller's command (before the delay) and θ per sample.
     """
-    c, x0, u2, ac, bc, cc, dc, flow, adapt, r, meas_idx, noise, delay, extra, i_limit, ratio, nsub, nf, f0, dt, hist = args
+    (c, x0, u2, ac, bc, cc, dc, flow, adapt, r_held, r_column, r_shift, meas_idx, noise, delay, extra, i_limit,
+     ratio, nsub, nf, f0, dt, hist) = args
     subcycle = f0 > 0.0 and nf > 1
     n = x0.size
     n_out = hist.shape[1] - 4
-    n_ref = r.shape[1]
+    n_ref = r_column.size
     n_meas = meas_idx.size
     x = x0.copy()
     xc = np.zeros(ac.shape[0])
@@ -194,7 +196,7 @@ def closed_loop_template(rhs, outputs, args, subcycled_step=rk4_subcycled_spool_
         outputs(x, k1, c, y)
         if k % ratio == 0:
             for j in range(n_ref):
-                v[j] = r[k // ratio, j]
+                v[j] = r_held[r_column[j], k + r_shift[j]]
             for j in range(n_meas):
                 v[n_ref + j] = y[meas_idx[j]] + noise[k, j]
             cmd = 0.0
