@@ -207,8 +207,8 @@ class ReferenceSources:
     """The reference channels a controller reads, as the histories they come from and where each reads them.
 
     Channel j at sample k is ``held[column[j], k + shift[j]]``: no channel is
-    copied (a feedforward previewing 40 samples of a 15-minute record at 5 kHz
-    would be 290 MB).
+    copied (the three-variable controller's 42 channels over a 170 s record at
+    5 kHz would be 290 MB).
 
     Attributes
     ----------
