@@ -12,7 +12,8 @@ from shaketable.linearize import linearize
 from shaketable.params import default_parameters
 from shaketable.plants import build_linear_plant, build_plant
 from shaketable.sensors import Sensors
-from shaketable.simulate import simulate, simulate_ode, substeps_for
+from shaketable.controllers import Dither
+from shaketable.simulate import simulate, simulate_ode, substeps_for, warm_closed_loop
 
 DESIGNS = {"lqg-ltr": fast_lqg_ltr, "gpc-rst": fast_gpc_rst}
 
@@ -157,3 +158,18 @@ def test_a_plant_too_stiff_for_the_step_is_refused_with_its_mode(params10):
     plant = build_plant(stiff, "rigid")
     with pytest.raises(SimulationError, match="y_dot.*more than 200"):
         substeps_for(plant, 2e-4)
+
+
+@pytest.mark.parametrize("model", ["rigid", "laminar"])
+def test_warming_compiles_the_loop_every_run_uses(params10, controller10, model):
+    """After warm_closed_loop a real run (noise, dither, another controller and grid) compiles nothing more."""
+    plant = build_plant(params10, model)
+    warm_closed_loop(params10, model)
+    kernel = plant.definition.closed_loop
+    compiled = set(kernel.signatures)
+    assert compiled
+    dt = controller10.Ts_s / max(1, round(controller10.Ts_s / 2e-4))  # a 5 kHz grid or finer
+    t = np.arange(2000) * dt
+    simulate(plant, controller10, 1e-3 * np.sin(2 * np.pi * 5.0 * t), sample_time_s=dt,
+             sensors=Sensors(displacement_m=1e-6), dither=Dither("sine", 1e-3, 200.0))
+    assert set(kernel.signatures) == compiled

@@ -418,6 +418,20 @@ def _result(plant, setup: _LoopSetup, r, hist, wall, sensors: Sensors, info,
     )
 
 
+def warm_closed_loop(params, model: str = "rigid") -> None:
+    """Compile (or load from numba's cache) the closed loop of a plant model, by a 20-sample run of a
+    proportional loop (0.5 A/m) on ``params`` (a :class:`~shaketable.params.ShakerParameters`).
+
+    A process that then simulates finds it ready; run in parallel for several models (one each), the first
+    compilation of a cold cache is shared out instead of repeated by every worker.
+    """
+    from .plants import build_plant
+
+    gain = DiscreteController("warm-up", 1e-3, np.zeros((1, 1)), np.zeros((1, 2)), np.zeros((1, 1)),
+                              np.array([[0.5, -0.5]]), params.valve.rated_current)
+    simulate(build_plant(params, model), gain, np.zeros(20), sample_time_s=1e-3)
+
+
 def simulate_ode(
     plant: PlantModel,
     controller: DiscreteController,

@@ -246,15 +246,11 @@ def _prepare() -> None:
 
 
 def warm() -> None:
-    """Compile (or load from numba's cache) the rigid closed loop with a short run."""
-    import control
-
+    """Compile (or load from numba's cache) the rigid closed loop (:func:`shaketable.simulate.warm_closed_loop`)."""
     from ..params import default_parameters
-    from ..plants import build_plant
-    from ..simulate import simulate
+    from ..simulate import warm_closed_loop
 
-    gain = control.ss([], [], [], [[0.5]], dt=1e-3)  # a proportional loop, 0.5 A/m
-    simulate(build_plant(default_parameters(), "rigid"), gain, np.zeros(20), sample_time_s=1e-3)
+    warm_closed_loop(default_parameters())
 
 
 def prepare_worker() -> None:

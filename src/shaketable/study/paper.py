@@ -56,7 +56,7 @@ from ..motion import (PAPER_EARTHQUAKES, ProcessedMotion, ProcessingSettings, Re
                       process)
 from ..motion import synthetic_record
 from ..params import ShakerParameters
-from ..simulate import SimulationResult, simulate
+from ..simulate import SimulationResult, simulate, warm_closed_loop
 from .paper_data import (FIGURE_CASES, FIGURE_HISTORIES, PAPER_TUNINGS, TABLES, StudyCase, beyond_paper_cases,
                          other_bench_cases, paper_cases)
 from .runner import FORKS, process_pool, run_all
@@ -323,7 +323,10 @@ def _make_inputs(cases: list[StudyCase], params: ShakerParameters, motions: dict
                for c in cases}
     references = {(c.record, c.g_level, c.time_scale): functools.partial(case_reference, c, motions[c.record], settings)
                   for c in cases}
-    made = iter(run_all(_call, [*designs.values(), *references.values()], executor=executor, jobs=jobs))
+    # First, each plant model's closed loop compiled by one worker (a cold cache: not by every worker at once).
+    warm = [functools.partial(warm_closed_loop, params, m) for m in dict.fromkeys(b.model for b in settings.benches)]
+    made = iter(run_all(_call, [*warm, *designs.values(), *references.values()], executor=executor,
+                        jobs=jobs)[len(warm):])
     designs = {key: next(made) for key in designs}
     references = {key: next(made) for key in references}
     return [CaseInputs(designs[(c.g_level, c.controller, c.settings_factors)],
