@@ -144,7 +144,7 @@ def per_step(params, ctrl, r, repeat):
     p = (c[b.C_WN2], c[b.C_2ZWN], c[b.C_INV_IMAX], c[b.C_KV], c[b.C_XLIM], c[b.C_DP], c[b.C_DT], c[b.C_EH],
          c[b.C_AREA], c[b.C_M1], c[b.C_CV], plant.u2, c[b.C_INV_R], f0, c[b.C_STRIB], c[b.C_VS],
          ctrl.current_limit_a)
-    hist = np.empty((r.size, 6))
+    hist = np.empty((r.size, 6), order="F")  # column by column, as the project records
     mats = [np.ascontiguousarray(m) for m in (ctrl.A, ctrl.B, ctrl.C, ctrl.D)]
     bare_loop(p, *mats, r[:10], i0, x0, SPOOL_SUBSTEPS, hist)  # compile outside the timing
     st.simulate(plant, ctrl, r[:10])

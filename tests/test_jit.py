@@ -56,21 +56,24 @@ def test_no_writable_cache_at_all_compiles_without_one(tmp_path):
     assert len(notices) == 1 and "not cached" in notices[0]
 
 
-# A command run in a fresh process, then whether numba was loaded (on stderr).
-CLI = ("import sys\nfrom shaketable.cli import main\nmain(sys.argv[1:], standalone_mode=False)\n"
-       "print('numba' in sys.modules, file=sys.stderr)\n")
+# A command run in a fresh process, then (on stderr) whether numba was loaded, the setting left in the
+# environment, and whether a child process runs interpreted.
+CLI = ("import os, subprocess, sys\nfrom shaketable.cli import main\nmain(sys.argv[1:], standalone_mode=False)\n"
+       "child = subprocess.run([sys.executable, '-c', 'import shaketable._jit as j; print(j.INTERPRETED)'],\n"
+       "                       capture_output=True, text=True, check=True).stdout.strip()\n"
+       "print('numba' in sys.modules, os.environ.get('SHAKETABLE_INTERPRETED', '-'), child, file=sys.stderr)\n")
 
 
-def _cli(args: list[str], **env: str) -> tuple[str, str]:
+def _cli(args: list[str], **env: str) -> tuple[str, list[str]]:
     environ = {k: v for k, v in os.environ.items() if k != "SHAKETABLE_INTERPRETED"} | env
     run = subprocess.run([sys.executable, "-c", CLI, *args], env=environ, capture_output=True, text=True, check=True)
-    return run.stdout, run.stderr.split()[-1]
+    return run.stdout, run.stderr.split()[-3:]
 
 
 def test_params_and_linearize_run_interpreted_with_the_compiled_output():
     for args in (["params", "--json", "--g", "20"], ["linearize", "--json", "--model", "laminar", "--g", "10"]):
-        interpreted, numba_loaded = _cli(args)
-        assert numba_loaded == "False"
-        compiled, numba_loaded = _cli(args, SHAKETABLE_INTERPRETED="0")
-        assert numba_loaded == "True"
+        interpreted, state = _cli(args)
+        assert state == ["False", "-", "False"]  # no numba here; nothing left for the children
+        compiled, state = _cli(args, SHAKETABLE_INTERPRETED="0")
+        assert state == ["True", "0", "False"]
         assert interpreted == compiled

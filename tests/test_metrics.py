@@ -266,3 +266,24 @@ def test_metric_names_asked_for_are_checked(accel):
         target.metrics(w, a, {"nrmsee"})
     with pytest.raises(ParameterError, match="not the string"):
         target.metrics(w, a, "nrmse")
+
+
+def test_band_limited_keeps_a_component_exactly_on_either_edge():
+    dt, n = 0.001, 1000
+    nfft = 2000  # the zero-padded length for n = 1000 (next_fast_len(2000) is 2000): bins of 0.5 Hz
+    t = dt * np.arange(n)
+    for f_edge in (5.0, 40.0):  # on a bin of the padded transform
+        x = np.cos(2 * math.pi * f_edge * t)
+        spec = np.fft.rfft(x, nfft)
+        f = np.fft.rfftfreq(nfft, dt)
+        for band in ((f_edge, 40.0 if f_edge < 40.0 else 60.0), (1.0, f_edge)):
+            kept = np.where((f >= band[0]) & (f <= band[1]), spec, 0.0)
+            np.testing.assert_allclose(band_limited(x, dt, band), np.fft.irfft(kept, nfft)[:n], atol=1e-12)
+        outside = np.where((f >= f_edge + 0.5) & (f <= 100.0), spec, 0.0)  # the edge bin just left out
+        np.testing.assert_allclose(band_limited(x, dt, (f_edge + 0.25, 100.0)), np.fft.irfft(outside, nfft)[:n],
+                                   atol=1e-12)
+
+
+def test_acceleration_needs_three_samples():
+    with pytest.raises(ParameterError, match="3 samples"):
+        acceleration_from_displacement(np.array([0.0, 1.0]), 0.01)

@@ -173,3 +173,10 @@ def test_warming_compiles_the_loop_every_run_uses(params10, controller10, model)
     simulate(plant, controller10, 1e-3 * np.sin(2 * np.pi * 5.0 * t), sample_time_s=dt,
              sensors=Sensors(displacement_m=1e-6), dither=Dither("sine", 1e-3, 200.0))
     assert set(kernel.signatures) == compiled
+
+
+def test_a_sample_time_that_is_not_a_time_step_is_refused(params10, controller10):
+    plant = build_plant(params10)
+    for bad in (0.0, -1e-3, float("nan"), float("inf")):
+        with pytest.raises(SimulationError, match="sample_time_s"):
+            simulate(plant, controller10, np.zeros(50), sample_time_s=bad)

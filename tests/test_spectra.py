@@ -196,3 +196,15 @@ def test_a_peak_at_a_block_edge_is_refined_as_anywhere(at):
     sampled = np.max(np.abs(sdof_response(acc, dt, period, 0.05)))
     assert dense > (1 + 1e-4) * sampled  # the peak lies between samples: only the refinement finds it
     assert sd == pytest.approx(dense, rel=1e-5)
+
+
+@pytest.mark.parametrize("n", [3, spectra.BLOCK - 1, spectra.BLOCK + 5, 3 * spectra.BLOCK + 17])
+@pytest.mark.parametrize("at", ["start", "end"])
+def test_a_pulse_in_the_first_or_the_last_partial_block(n, at):
+    # the first block starts from rest, the last one is cut short: both are replayed like any other
+    dt = 0.01
+    acc = np.zeros(n)
+    acc[slice(0, 2) if at == "start" else slice(n - 2, n)] = [1.0, 0.6] if at == "start" else [0.6, 1.0]
+    periods = np.array([0.03, 0.07, 0.2])
+    sd = response_spectrum(acc, dt, periods, 0.05).sd_m
+    np.testing.assert_allclose(sd, [_lfilter_peak(acc, dt, p) for p in periods], rtol=1e-10)

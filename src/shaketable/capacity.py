@@ -303,7 +303,8 @@ def _histories(params: ShakerParameters, displacement_m, velocity_m_s, accelerat
         current = v.rated_current * (spool + 2.0 * v.damping_ratio / wn * rate + np.gradient(rate, dt_s) / wn**2)
         nyquist = 0.5 / dt_s
         if v.natural_frequency < nyquist and current.size > 15:
-            current = signal.sosfiltfilt(_valve_filter(v.natural_frequency / nyquist), current)
+            # a copy of the kept design: scipy's filters take writable sections only
+            current = signal.sosfiltfilt(_valve_filter(v.natural_frequency / nyquist).copy(), current)
     else:
         current = np.full(flow.size, math.inf)
     return _Histories(force, flow, spool, current)
@@ -314,7 +315,9 @@ def _valve_filter(natural_frequency_over_nyquist: float) -> np.ndarray:
     """The second-order Butterworth low-pass at the valve's natural frequency, second-order sections (kept: a
     bisection of :func:`max_amplitude_scale` asks for the same at every step, and designing it took as long as
     filtering with it)."""
-    return signal.butter(2, natural_frequency_over_nyquist, output="sos")  # scipy's filters do not write to it
+    sos = signal.butter(2, natural_frequency_over_nyquist, output="sos")
+    sos.flags.writeable = False  # kept: nobody may change it
+    return sos
 
 
 def _amplitude_utilisation(params: ShakerParameters, cap: Capacity, displacement_m, velocity_m_s, acceleration_m_s2, dt_s: float):

@@ -99,6 +99,8 @@ def acceleration_from_displacement(displacement_m: np.ndarray, dt_s: float) -> n
     The two end values repeat their neighbours'.
     """
     d = np.asarray(displacement_m, dtype=float)
+    if d.ndim != 1 or d.size < 3:
+        raise ParameterError(f"an acceleration by second differences needs at least 3 samples, got shape {d.shape}")
     acc = np.empty_like(d)
     acc[1:-1] = (d[2:] - 2.0 * d[1:-1] + d[:-2]) / dt_s**2
     acc[0], acc[-1] = acc[1], acc[-2]

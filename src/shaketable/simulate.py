@@ -287,6 +287,8 @@ def reference_channels(reference, channels: tuple[str, ...], dt_s: float,
 def _loop_inputs(plant, controller: DiscreteController, reference, sample_time_s, sensors: Sensors, dither):
     """Checks, operating point, reference channels, noise and extra current shared by both loops."""
     dt = float(controller.Ts_s if sample_time_s is None else sample_time_s)
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise SimulationError(f"sample_time_s: must be a finite time step > 0 s, got {dt!r}")
     ratio = int(round(controller.Ts_s / dt))
     if ratio < 1 or abs(ratio * dt - controller.Ts_s) > 1e-9 * controller.Ts_s:
         raise SimulationError(

@@ -308,8 +308,11 @@ def _pass_coefficients(periods_s: tuple[float, ...], damping: float, dt_s: float
     omega = 2.0 * math.pi / np.array(periods_s)
     frac = np.arange(1, PEAK_SUBSTEPS) / PEAK_SUBSTEPS
     sub = _recursion(omega[:, None], damping, frac[None, :] * dt_s)  # each (P, S)
-    return (np.array(_recursion(omega, damping, dt_s)), np.stack(sub[:2], axis=-1), np.stack(sub[4:6], axis=-1), frac,
-            np.cos(np.minimum(omega * dt_s, math.pi)))
+    arrays = (np.array(_recursion(omega, damping, dt_s)), np.stack(sub[:2], axis=-1), np.stack(sub[4:6], axis=-1),
+              frac, np.cos(np.minimum(omega * dt_s, math.pi)))
+    for a in arrays:
+        a.flags.writeable = False  # kept: nobody may change them
+    return arrays
 
 
 def peak_response(acceleration_m_s2: np.ndarray, dt_s: float, period_s: float, damping: float = 0.05) -> float:

@@ -55,7 +55,10 @@ def worker_setup() -> None:
     of scoring and set-up per run on two workers, mostly in the metrics.
     With glibc (``mallopt``, Linux), blocks up to :data:`KEPT_BLOCK_BYTES`
     come from the heap and up to :data:`KEPT_TOP_BYTES` of its free top stay
-    mapped; elsewhere the allocator is left as it is.
+    mapped; elsewhere, or where glibc refuses a value (it returns 0), the
+    allocator is left as it is. It undoes Dask's nanny's own
+    ``MALLOC_TRIM_THRESHOLD_`` (64 KiB): a Dask worker counts the memory kept
+    as unmanaged, up to :data:`KEPT_TOP_BYTES` more than it would.
     """
     from threadpoolctl import threadpool_limits
 
@@ -66,8 +69,8 @@ def worker_setup() -> None:
         except AttributeError:  # a C library without glibc's tuning
             return
         mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
-        mallopt(_M_MMAP_THRESHOLD, KEPT_BLOCK_BYTES)
-        mallopt(_M_TRIM_THRESHOLD, KEPT_TOP_BYTES)
+        if mallopt(_M_MMAP_THRESHOLD, KEPT_BLOCK_BYTES):  # the trim threshold alone would make matters worse
+            mallopt(_M_TRIM_THRESHOLD, KEPT_TOP_BYTES)
 
 
 def run_all(fn: Callable[[Any], Any], items: Sequence[Any], *, executor: Executor | None = None,
