@@ -56,6 +56,7 @@ from .controllers.base import DiscreteController, preview_channel
 from .controllers.interop import as_controller
 from .errors import DivergedError, SimulationError
 from .metrics import acceleration_from_displacement, run_metrics
+from .params import ShakerParameters
 from .plants.base import FRICTION_REGULARIZATION, OUTPUTS, PlantModel, friction_magnitude_scale, state_kind
 from .plants.kernel import HISTORY_EXTRA
 from .plants.ode import integrate_constant_input
@@ -420,9 +421,9 @@ def _result(plant, setup: _LoopSetup, r, hist, wall, sensors: Sensors, info,
     )
 
 
-def warm_closed_loop(params, model: str = "rigid") -> None:
+def warm_closed_loop(params: ShakerParameters, model: str = "rigid") -> None:
     """Compile (or load from numba's cache) the closed loop of a plant model, by a 20-sample run of a
-    proportional loop (0.5 A/m) on ``params`` (a :class:`~shaketable.params.ShakerParameters`).
+    proportional loop (0.5 A/m) on ``params``.
 
     A process that then simulates finds it ready; run in parallel for several models (one each), the first
     compilation of a cold cache is shared out instead of repeated by every worker.
