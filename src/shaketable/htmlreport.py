@@ -31,7 +31,8 @@ from .figures.capacity import CURVE_FREQUENCIES_HZ
 from .metrics import PSA_TOLERANCE, acceleration_from_displacement, psa_pair
 from .output import write_text
 from .params import ShakerParameters
-from .report import EXTRA, ITERATED, _SCALE, _fmt, _name, capacity_text, iterated_run_text, verdicts
+from .report import (EXTRA, ITERATED, _SCALE, _fmt, _name, capacity_text, iterated_notes, iterated_run_text,
+                     verdicts)
 from .study.paper import StudyResult
 from .study.paper_data import PAPER_INDEX, TABLES, TITLES
 
@@ -287,7 +288,7 @@ def _iterated_table(doc: HtmlDocument, rows: list[dict]) -> None:
               [[r["record_label"], r["g_level"], (iterated_run_text(r), r.get("iteration")),
                 *[(_fmt(r.get(key), spec), r.get(key)) for key, _, spec in ITERATED],
                 (capacity_text(r), r.get("capacity_utilisation"))] for r in rows])
-    doc.items([f"{r['record_label']}, {r['g_level']:g} g: {r['note']}" for r in rows if r.get("note")])
+    doc.items(iterated_notes(rows))
 
 
 def _psa_spectra(result: StudyResult) -> list[dict]:

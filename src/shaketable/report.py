@@ -207,6 +207,11 @@ def iterated_run_text(row: dict) -> str:
     return str(row["iteration"]) + (" (back to best)" if row.get("reverted") else "")
 
 
+def iterated_notes(rows: list[dict]) -> list[str]:
+    """Why each iterated case that could not be run was not (its ``note``), record and g-level first."""
+    return [f"{r['record_label']}, {r['g_level']:g} g: {r['note']}" for r in rows if r.get("note")]
+
+
 def markdown_iterated(summary: dict) -> str:
     """The "beyond the paper" table: drive iteration on a further bench, run by run (:func:`~shaketable.study.paper.run_iterated`)."""
     rows = summary.get("iterated", [])
@@ -226,7 +231,7 @@ def markdown_iterated(summary: dict) -> str:
         vals = [_fmt(r.get(key), spec) for key, _, spec in ITERATED]
         lines.append(f"| {r['record_label']} | {r['g_level']:g} | {iterated_run_text(r)} | " + " | ".join(vals)
                      + f" | {capacity_text(r)} |")
-    notes = [f"{r['record_label']}, {r['g_level']:g} g: {r['note']}" for r in rows if r.get("note")]
+    notes = iterated_notes(rows)
     if notes:
         lines += [""] + [f"- {note}" for note in notes]
     return "\n".join(lines) + "\n"

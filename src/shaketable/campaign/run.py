@@ -17,6 +17,7 @@ on the workers or the chunking.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -196,12 +197,8 @@ def run_campaign(spec: CampaignSpec, out_dir: str | Path, *, executor: Executor 
     refs = references(spec, motions)
     targets = {key: reference_target(ref) for key, ref in refs.items()}
     if todo:
-        if executor is None:
-            with process_executor(workers) as pool:
-                stages, designs = _execute(spec, base, refs, targets, the_plan, todo, needed, store, pool, workers,
-                                           chunk_size, progress)
-        else:
-            stages, designs = _execute(spec, base, refs, targets, the_plan, todo, needed, store, executor, workers,
+        with process_executor(workers) if executor is None else contextlib.nullcontext(executor) as pool:
+            stages, designs = _execute(spec, base, refs, targets, the_plan, todo, needed, store, pool, workers,
                                        chunk_size, progress)
     results, timing = store.collect([r.run_id for r in the_plan.runs])
     tables = robustness_tables(results, list(spec.criteria), list(spec.metrics))

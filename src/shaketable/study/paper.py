@@ -153,6 +153,10 @@ class StudySettings:
                 return bench
         raise ShaketableError(f"no bench {name!r} in the study's settings ({', '.join(b.name for b in self.benches)})")
 
+    def dither_at(self, params: ShakerParameters) -> Dither:
+        """The study's dither for ``params`` at its g-level (:attr:`dither`, sized there when ``"auto"``)."""
+        return friction_dither(params, self.sample_time_s) if self.dither == "auto" else self.dither
+
     def settings_of(self, name: str):
         """The design settings of controller ``name`` in this study: given, else the paper's tuning, else its defaults."""
         given = dict(self.controller_settings)
@@ -210,9 +214,7 @@ def run_case(case: StudyCase, params: ShakerParameters, motion: ProcessedMotion 
     dt = settings.sample_time_s
     bench = settings.bench_named(case.bench) if case.bench else settings.benches[0]
     plant = bench.plant(p, friction=case.friction)
-    dither = None
-    if case.dither:
-        dither = friction_dither(p, dt) if settings.dither == "auto" else settings.dither
+    dither = settings.dither_at(p) if case.dither else None
     drive = ref.displacement_m
     if case.compensated:
         drive = InverseDrive(controller, p, dt, settings.inverse).next_drive(ref.displacement_m, None, None)
@@ -274,8 +276,8 @@ def run_iterated(work: tuple) -> list[dict]:
     try:
         ctrl = controller_type(settings.iteration_controller).design(p, settings.settings_of(settings.iteration_controller))
         plant = bench.plant(p, friction=True)
-        dither = friction_dither(p, dt) if settings.dither == "auto" else settings.dither
-        run, shaper = iterate_record(plant, ctrl, p, ref, settings.iterations, sensors=bench.sensors, dither=dither)
+        run, shaper = iterate_record(plant, ctrl, p, ref, settings.iterations, sensors=bench.sensors,
+                                     dither=settings.dither_at(p))
     except ShaketableError as exc:
         return [{**base, **verdict, "iteration": None, "note": str(exc)}]
     return [{**base, **verdict, "iteration": k, **{key: scores[key] for key in ITERATION_KEYS},
