@@ -234,23 +234,17 @@ _PREPARED = False
 
 def _prepare() -> None:
     """Once per process: a worker's settings (:func:`shaketable.study.runner.worker_setup`: one BLAS thread, freed
-    memory kept), the compiled loop loaded."""
+    memory kept), the rigid closed loop loaded (:func:`shaketable.simulate.warm_closed_loop`)."""
     global _PREPARED
     if _PREPARED:
         return
+    from ..params import default_parameters
+    from ..simulate import warm_closed_loop
     from ..study.runner import worker_setup
 
     worker_setup()
-    warm()
-    _PREPARED = True
-
-
-def warm() -> None:
-    """Compile (or load from numba's cache) the rigid closed loop (:func:`shaketable.simulate.warm_closed_loop`)."""
-    from ..params import default_parameters
-    from ..simulate import warm_closed_loop
-
     warm_closed_loop(default_parameters())
+    _PREPARED = True
 
 
 def prepare_worker() -> None:
