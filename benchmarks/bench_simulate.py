@@ -54,6 +54,8 @@ def _sign_step(v, f0, cs, vs, h):
     if f0 <= 0.0 or v == 0.0:
         return v
     a = abs(v)
+    if a - f0 * h > 40.0 * vs:  # the Stribeck term is below e^-40 at both ends: Coulomb friction alone
+        return a - f0 * h if v > 0.0 else f0 * h - a
     target = a + vs * math.log1p(cs * math.exp(-a / vs)) - f0 * h
     if target <= vs * math.log1p(cs):
         return 0.0
@@ -70,8 +72,9 @@ def _sign_step(v, f0, cs, vs, h):
 
 
 @njit(cache=True)
-def bare_loop(p, ac, bc, cc, dc, r, i0, x0, nf, hist):
-    """The rigid closed loop by hand: p = (wn2, 2zwn, 1/imax, kv, xlim, dp, dt, 2E/V, area, M, Cv, u2, 1/R, f0, cs, vs, ilim)."""
+def bare_loop(p, ac, bc, cc, dc, r, i0, x0, nf, sp, hist):
+    """The rigid closed loop by hand: p = (wn2, 2zwn, 1/imax, kv, xlim, dp, dt, 2E/V, area, M, Cv, u2, 1/R, f0, cs, vs, ilim);
+    sp = the spool's exact flow over one sub-step, (Φ11, Φ12, Φ21, Φ22, Γ1, Γ2) (:func:`_spool_flow`)."""
     wn2, zw, inv_imax, kv, xlim, dp, dtr, eh, area, m, cv, u2, inv_r, f0, cs, vs, ilim = p
     y, v, pl, xv, vv = x0[0], x0[1], x0[2], x0[3], x0[4]
     xc = np.zeros(ac.shape[0])
@@ -95,23 +98,18 @@ def bare_loop(p, ac, bc, cc, dc, r, i0, x0, nf, hist):
         cur = min(max(cmd + i0, -ilim), ilim)
         hist[k, 0], hist[k, 1], hist[k, 2], hist[k, 3], hist[k, 4], hist[k, 5] = y, v, acc_t, pl, xv, cur
         drive = wn2 * inv_imax * cur
-        # the spool alone, sub-cycled (friction h/2 - RK4 - friction h/2), opening kept at h/2 and h
+        # the spool alone, sub-cycled (friction hf/2 - exact linear flow - friction hf/2), opening kept at h/2 and h
+        gx, gv = sp[4] * cur, sp[5] * cur
+        vv = _sign_step(vv, f0, cs, vs, 0.5 * hf)
         xm = xv
         for q in range(nf):
-            vv = _sign_step(vv, f0, cs, vs, 0.5 * hf)
-            a1 = -wn2 * xv - zw * vv + drive
-            if not (vv == 0.0 and abs(a1) <= level):
-                x2, v2 = xv + 0.5 * hf * vv, vv + 0.5 * hf * a1
-                a2 = -wn2 * x2 - zw * v2 + drive
-                x3, v3 = xv + 0.5 * hf * v2, vv + 0.5 * hf * a2
-                a3 = -wn2 * x3 - zw * v3 + drive
-                x4, v4 = xv + hf * v3, vv + hf * a3
-                a4 = -wn2 * x4 - zw * v4 + drive
-                xv += hf / 6.0 * (vv + 2.0 * v2 + 2.0 * v3 + v4)
-                vv += hf / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-            vv = _sign_step(vv, f0, cs, vs, 0.5 * hf)
-            if q == nf // 2 - 1:
+            if not (vv == 0.0 and abs(drive - wn2 * xv) <= level):
+                xv, vv = sp[0] * xv + sp[1] * vv + gx, sp[2] * xv + sp[3] * vv + gv
+            if q == nf // 2 - 1:  # the two half-steps of friction that meet here, one at a time: x_v(h/2) between
+                vv = _sign_step(_sign_step(vv, f0, cs, vs, 0.5 * hf), f0, cs, vs, 0.5 * hf)
                 xm = xv
+            else:  # the half-steps that meet, as one (the last: a half-step)
+                vv = _sign_step(vv, f0, cs, vs, 0.5 * hf if q == nf - 1 else hf)
         # RK4 of table and oil with the spool opening at the stages
         k1y, k1v, k1p = _rigid(y, v, pl, hist[k, 4], kv, xlim, dp, dtr, eh, area, m, cv, u2, inv_r)
         k2y, k2v, k2p = _rigid(y + 0.5 * h * k1y, v + 0.5 * h * k1v, pl + 0.5 * h * k1p, xm, kv, xlim, dp, dtr,
@@ -123,6 +121,17 @@ def bare_loop(p, ac, bc, cc, dc, r, i0, x0, nf, hist):
         y += h / 6.0 * (k1y + 2.0 * k2y + 2.0 * k3y + k4y)
         v += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
         pl += h / 6.0 * (k1p + 2.0 * k2p + 2.0 * k3p + k4p)
+
+
+def _spool_flow(wn2, zw, inv_imax, hf):
+    """The smooth spool rows' flow over hf at a constant current (closed form, underdamped valve: ξ < 1)."""
+    a = 0.5 * zw
+    wd = math.sqrt(wn2 - a * a)
+    e, cw, sw = math.exp(-a * hf), math.cos(wd * hf), math.sin(wd * hf)
+    p11, p12 = e * (cw + a * sw / wd), e * sw / wd
+    p21, p22 = -wn2 * p12, e * (cw - a * sw / wd)
+    # the steady opening per ampere is inv_imax, so Γ = (I - Φ) (inv_imax, 0)
+    return np.array([p11, p12, p21, p22, (1.0 - p11) * inv_imax, -p21 * inv_imax])
 
 
 @njit(cache=True, inline="always")
@@ -146,13 +155,14 @@ def per_step(params, ctrl, r, repeat):
          ctrl.current_limit_a)
     hist = np.empty((r.size, 6), order="F")  # column by column, as the project records
     mats = [np.ascontiguousarray(m) for m in (ctrl.A, ctrl.B, ctrl.C, ctrl.D)]
-    bare_loop(p, *mats, r[:10], i0, x0, SPOOL_SUBSTEPS, hist)  # compile outside the timing
+    sp = _spool_flow(c[b.C_WN2], c[b.C_2ZWN], c[b.C_INV_IMAX], DT / SPOOL_SUBSTEPS)
+    bare_loop(p, *mats, r[:10], i0, x0, SPOOL_SUBSTEPS, sp, hist)  # compile outside the timing
     st.simulate(plant, ctrl, r[:10])
     res = None
     t_proj = t_bare = math.inf
     for _ in range(repeat):
         t0 = time.thread_time()
-        bare_loop(p, *mats, r, i0, x0, SPOOL_SUBSTEPS, hist)
+        bare_loop(p, *mats, r, i0, x0, SPOOL_SUBSTEPS, sp, hist)
         t_bare = min(t_bare, time.thread_time() - t0)
         res = st.simulate(plant, ctrl, r)
         t_proj = min(t_proj, res.info["kernel_cpu_time_s"])

@@ -11,6 +11,7 @@ from shaketable.errors import SimulationError
 from shaketable.linearize import linearize
 from shaketable.params import default_parameters
 from shaketable.plants import build_linear_plant, build_plant
+from shaketable.plants.kernel import spool_propagator
 from shaketable.sensors import Sensors
 from shaketable.controllers import Dither
 from shaketable.simulate import simulate, simulate_ode, substeps_for, warm_closed_loop
@@ -138,6 +139,29 @@ def test_subcycled_spool_agrees_with_fine_rk4_substeps(params10):
     assert default.info["spool_substeps"] == 32
     assert err < 1e-3 * np.max(np.abs(fine.displacement_m))
     assert err < 0.1 * np.max(np.abs(coarse.displacement_m - fine.displacement_m))
+
+
+@pytest.mark.parametrize("zeta", [0.3, 0.7, 1.0, 2.5])
+def test_spool_propagator_is_the_exact_flow_of_the_valve(params10, zeta):
+    """Φ, Γ of the spool's smooth rows against python-control's ZOH discretisation and, underdamped, the closed form."""
+    import dataclasses
+
+    p = dataclasses.replace(params10, valve=dataclasses.replace(params10.valve, damping_ratio=zeta))
+    c = build_plant(p).coeffs
+    wn, i_max, hf = 2 * np.pi * p.valve.natural_frequency, p.valve.rated_current, 2e-4 / 32
+    prop = spool_propagator(c, hf)
+    valve = control.ss([[0.0, 1.0], [-wn**2, -2 * zeta * wn]], [[0.0], [wn**2 / i_max]], np.eye(2), 0.0)
+    zoh = control.c2d(valve, hf, method="zoh")
+    np.testing.assert_allclose(prop[:4], zoh.A.ravel(), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(prop[4:], zoh.B.ravel(), rtol=1e-9)
+    if zeta < 1:
+        a, wd = zeta * wn, wn * np.sqrt(1 - zeta**2)
+        e = np.exp(-a * hf)
+        closed = e * np.array([np.cos(wd * hf) + a / wd * np.sin(wd * hf), np.sin(wd * hf) / wd,
+                               -wn**2 * np.sin(wd * hf) / wd, np.cos(wd * hf) - a / wd * np.sin(wd * hf)])
+        np.testing.assert_allclose(prop[:4], closed, rtol=1e-12)
+        # the steady opening is i / i_max: Γ = (I - Φ) (1 / i_max, 0)
+        np.testing.assert_allclose(prop[4:], [(1 - closed[0]) / i_max, -closed[2] / i_max], rtol=1e-8)
 
 
 def test_spool_subcycling_is_inert_without_friction(params10):

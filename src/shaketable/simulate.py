@@ -58,7 +58,7 @@ from .errors import DivergedError, SimulationError
 from .metrics import acceleration_from_displacement, run_metrics
 from .params import ShakerParameters
 from .plants.base import FRICTION_REGULARIZATION, OUTPUTS, PlantModel, friction_magnitude_scale, state_kind
-from .plants.kernel import HISTORY_EXTRA
+from .plants.kernel import HISTORY_EXTRA, spool_propagator
 from .plants.ode import integrate_constant_input
 from .sensors import Sensors
 
@@ -373,13 +373,14 @@ def simulate(
     f0 = float(friction_magnitude_scale(plant.inputs(0.0), plant.coeffs)) if plant.friction else 0.0
     meas_idx = np.array([OUTPUTS.index(m) for m in controller.measurements], dtype=np.int64)
     coeffs, state = plant.coeffs, setup.x0
+    prop = spool_propagator(coeffs, setup.dt / nsub / nf)
     setup_kernel = plant.definition.kernel_setup
     if setup_kernel is not None:
         coeffs, state = setup_kernel(plant, setup.x0, setup.dt / nsub)
     args = (coeffs, state, plant.u2, *_controller_arrays(controller), *_nonlinear_arrays(controller, r),
             setup.refs.held, setup.refs.column, setup.refs.shift,
             meas_idx, setup.sensor_error,
-            sensors.delay_samples, setup.extra, float(controller.current_limit_a), setup.ratio, nsub, nf, f0, setup.dt,
+            sensors.delay_samples, setup.extra, float(controller.current_limit_a), setup.ratio, nsub, nf, prop, f0, setup.dt,
             hist)
     start, start_cpu = time.perf_counter(), time.thread_time()
     plant.definition.closed_loop(args)

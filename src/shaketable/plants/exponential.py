@@ -193,9 +193,9 @@ def etd_friction_step(rhs, x, u, c, h, f0, k1, k2, k3, k4, xt):
 
 
 @jit_inline
-def etd_subcycled_spool_step(rhs, x, u, c, h, f0, nf, k1, k2, k3, k4, xt, reuse):
+def etd_subcycled_spool_step(rhs, x, u, c, h, f0, nf, prop, k1, k2, k3, k4, xt, reuse):
     """:func:`~shaketable.plants.kernel.rk4_subcycled_spool_step` with ETDRK4 stages for the rest."""
-    xm, vm, xv, vv = spool_subcycle(x[3], x[4], u, c, h, f0, nf)
+    xm, vm, xv, vv = spool_subcycle(x[3], x[4], u, c, h, f0, nf, prop)
     if not reuse:
         rhs(x, u, c, k1)
     _stage(x, k1, c, h, xt)

@@ -22,8 +22,8 @@ Per output sample ``k`` of the grid ``dt``:
 4. ``nsub`` substeps integrate the plant to ``t_{k+1}``: each is RK4 on the
    smooth right-hand side wrapped by Strang splitting in half-steps of the
    valve friction applied exactly (:func:`~shaketable.hydraulics.friction_velocity_step`);
-   with friction, the spool is sub-cycled ``nf`` times within each substep
-   (:func:`rk4_subcycled_spool_step`). A model may pass its own substeps with
+   with friction, the spool is sub-cycled ``nf`` times within each substep, its
+   smooth rows then advanced by their exact flow (:func:`rk4_subcycled_spool_step`). A model may pass its own substeps with
    the same friction treatment: the laminar box runs on its modes by ETDRK4
    (:mod:`shaketable.plants.exponential`).
 """
@@ -79,48 +79,65 @@ def rk4_friction_step(rhs, x, u, c, h, f0, k1, k2, k3, k4, xt):
     x[4] = friction_velocity_step(x[4], f0, c[C_STRIB], c[C_VS], 0.5 * h)
 
 
-@jit_inline
-def _spool_acceleration(xv, vv, u, c):
-    """ẍ_v of eq. 2 without friction (the spool's row of every plant: it depends on the spool and the current only)."""
-    return -c[C_WN2] * xv - c[C_2ZWN] * vv + c[C_WN2] * c[C_INV_IMAX] * u[0]
+def spool_propagator(c: np.ndarray, hf: float) -> np.ndarray:
+    """The exact flow of eq. 2's smooth spool rows over ``hf`` (s) at a constant current, for :func:`spool_subcycle`.
 
+    The spool's rows without friction, ``ẍ_v = -w_n² x_v - 2ξw_n ẋ_v + w_n² i / i_max``,
+    are linear with a constant input over a substep, so their flow is the
+    exponential of the augmented matrix ``[[A, b], [0, 0]] hf``
+    (:func:`scipy.linalg.expm`): ``(x_v, ẋ_v)(hf) = Φ (x_v, ẋ_v)(0) + Γ i``.
 
-@jit_inline
-def spool_step(xv, vv, u, c, h, f0):
-    """The spool alone over h: friction (h/2) - RK4 of the smooth spool rows (h) - friction (h/2).
-
-    The same splitting and stiction rule as :func:`rk4_friction_step`, on
-    the two spool states only (eq. 2 does not depend on the table or the oil).
+    Returns
+    -------
+    numpy.ndarray
+        ``(Φ11, Φ12, Φ21, Φ22, Γ1, Γ2)``: Γ per ampere (1/A, 1/(A s)).
     """
-    vv = friction_velocity_step(vv, f0, c[C_STRIB], c[C_VS], 0.5 * h)
-    a1 = _spool_acceleration(xv, vv, u, c)
-    if not (vv == 0.0 and abs(a1) <= friction_level(0.0, f0, c[C_STRIB], c[C_VS])):
-        x2, v2 = xv + 0.5 * h * vv, vv + 0.5 * h * a1
-        a2 = _spool_acceleration(x2, v2, u, c)
-        x3, v3 = xv + 0.5 * h * v2, vv + 0.5 * h * a2
-        a3 = _spool_acceleration(x3, v3, u, c)
-        x4, v4 = xv + h * v3, vv + h * a3
-        a4 = _spool_acceleration(x4, v4, u, c)
-        xv += h / 6.0 * (vv + 2.0 * v2 + 2.0 * v3 + v4)
-        vv += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    return xv, friction_velocity_step(vv, f0, c[C_STRIB], c[C_VS], 0.5 * h)
+    from scipy.linalg import expm  # here: the plants load for `shaketable params`, which has no use for scipy.linalg
+
+    m = np.zeros((3, 3))
+    m[0, 1] = 1.0
+    m[1, 0], m[1, 1], m[1, 2] = -c[C_WN2], -c[C_2ZWN], c[C_WN2] * c[C_INV_IMAX]
+    e = expm(m * hf)
+    return np.array([e[0, 0], e[0, 1], e[1, 0], e[1, 1], e[0, 2], e[1, 2]])
 
 
 @jit_inline
-def spool_subcycle(xv, vv, u, c, h, f0, nf):
-    """The spool over h in ``nf`` (even) :func:`spool_step` of h/nf: its state at h/2 and at h."""
+def spool_subcycle(xv, vv, u, c, h, f0, nf, prop):
+    """The spool over h in ``nf`` (even) steps of h/nf: its state at h/2 and at h.
+
+    Each step is friction (h/(2nf)) - the exact smooth flow ``prop``
+    (:func:`spool_propagator` of h/nf) - friction (h/(2nf)): Strang splitting
+    around the exact flow of the smooth rows, with the stiction rule of
+    :func:`rk4_friction_step` (a spool at rest whose applied force is within
+    the static friction level stays where it is). The friction's exact flow
+    composes (two half-steps are one whole step), so the half-steps that meet
+    between two steps are applied as one, except at h/2, whose state is returned.
+    """
     hf = h / nf
-    for _ in range(nf // 2):
-        xv, vv = spool_step(xv, vv, u, c, hf, f0)
+    c_s, v_s = c[C_STRIB], c[C_VS]
+    static = f0 * (1.0 + c_s)  # friction_level at rest
+    drive = c[C_WN2] * c[C_INV_IMAX] * u[0]
+    gx, gv = prop[4] * u[0], prop[5] * u[0]
+    vv = friction_velocity_step(vv, f0, c_s, v_s, 0.5 * hf)
     xm, vm = xv, vv
-    for _ in range(nf // 2):
-        xv, vv = spool_step(xv, vv, u, c, hf, f0)
+    mid = nf // 2 - 1
+    for i in range(nf):
+        if vv != 0.0 or abs(drive - c[C_WN2] * xv) > static:
+            xv, vv = prop[0] * xv + prop[1] * vv + gx, prop[2] * xv + prop[3] * vv + gv
+        if i == mid:
+            vv = friction_velocity_step(vv, f0, c_s, v_s, 0.5 * hf)
+            xm, vm = xv, vv
+            vv = friction_velocity_step(vv, f0, c_s, v_s, 0.5 * hf)
+        elif i == nf - 1:
+            vv = friction_velocity_step(vv, f0, c_s, v_s, 0.5 * hf)
+        else:
+            vv = friction_velocity_step(vv, f0, c_s, v_s, hf)
     return xm, vm, xv, vv
 
 
 @jit_inline
-def rk4_subcycled_spool_step(rhs, x, u, c, h, f0, nf, k1, k2, k3, k4, xt, reuse):
-    """One substep with the spool sub-cycled: ``nf`` (even) :func:`spool_step` of h/nf, then RK4 of the rest.
+def rk4_subcycled_spool_step(rhs, x, u, c, h, f0, nf, prop, k1, k2, k3, k4, xt, reuse):
+    """One substep with the spool sub-cycled: ``nf`` (even) steps of :func:`spool_subcycle`, then RK4 of the rest.
 
     The spool (eq. 2) is driven by the current alone, so its stick-slip can be
     integrated finely on its own; the table and oil rows then take RK4 with
@@ -130,7 +147,7 @@ def rk4_subcycled_spool_step(rhs, x, u, c, h, f0, nf, k1, k2, k3, k4, xt, reuse)
     already holds the rhs at ``x`` (its spool rows are not used here).
     """
     n = x.size
-    xm, vm, xv, vv = spool_subcycle(x[3], x[4], u, c, h, f0, nf)
+    xm, vm, xv, vv = spool_subcycle(x[3], x[4], u, c, h, f0, nf, prop)
     if not reuse:
         rhs(x, u, c, k1)
     for i in range(n):
@@ -160,16 +177,17 @@ def closed_loop_template(rhs, outputs, args, subcycled_step=rk4_subcycled_spool_
     :mod:`shaketable.plants.exponential`).
 
     ``args = (c, x0, u2, ac, bc, cc, dc, flow, adapt, r_held, r_column, r_shift, meas_idx, noise, delay, extra,
-    i_limit, ratio, nsub, nf, f0, dt, hist)`` (the reference channels: :class:`shaketable.simulate.ReferenceSources`);
+    i_limit, ratio, nsub, nf, prop, f0, dt, hist)`` (the reference channels: :class:`shaketable.simulate.ReferenceSources`);
     ``flow`` is empty or :meth:`FlowLinearisation.as_array
     <shaketable.controllers.flow_linearisation.FlowLinearisation.as_array>`, ``adapt`` empty or
     :meth:`FeedforwardAdaptation.as_array <shaketable.controllers.adaptation.FeedforwardAdaptation.as_array>`;
-    ``nf`` > 1 sub-cycles the spool (:func:`rk4_subcycled_spool_step`) when there is friction.
+    ``nf`` > 1 sub-cycles the spool (:func:`rk4_subcycled_spool_step`) when there is friction, ``prop`` its
+    smooth flow over ``dt / nsub / nf`` (:func:`spool_propagator`; any array when it is not sub-cycled).
     ``hist`` (N × (n_outputs + 4)) receives the outputs, the valve current,
     a saturation flag, the controller's command (before the delay) and θ per sample.
     """
     (c, x0, u2, ac, bc, cc, dc, flow, adapt, r_held, r_column, r_shift, meas_idx, noise, delay, extra, i_limit,
-     ratio, nsub, nf, f0, dt, hist) = args
+     ratio, nsub, nf, prop, f0, dt, hist) = args
     subcycle = f0 > 0.0 and nf > 1
     n = x0.size
     n_out = hist.shape[1] - 4
@@ -247,6 +265,6 @@ def closed_loop_template(rhs, outputs, args, subcycled_step=rk4_subcycled_spool_
             if subcycle:
                 # The first substep starts from the derivative the outputs were read from: it
                 # differs only in the spool's rows, which the sub-cycled step does not use.
-                subcycled_step(rhs, x, u, c, h, f0, nf, k1, k2, k3, k4, xt, j == 0)
+                subcycled_step(rhs, x, u, c, h, f0, nf, prop, k1, k2, k3, k4, xt, j == 0)
             else:
                 split_step(rhs, x, u, c, h, f0, k1, k2, k3, k4, xt)
