@@ -215,7 +215,8 @@ def test_a_study_summary_without_its_tables_is_a_clear_error(study, tmp_path):
         write_paper_report(tmp_path / "r.html", dataclasses.replace(study, summary=summary))
 
 
-def test_shaketable_paper_writes_report_html_beside_its_other_outputs(study, reports, tmp_path, monkeypatch):
+@pytest.mark.parametrize("jobs", [[], ["--jobs", "1"]], ids=["report-in-a-second-process", "one-process"])
+def test_shaketable_paper_writes_report_html_beside_its_other_outputs(study, reports, tmp_path, monkeypatch, jobs):
     from click.testing import CliRunner
 
     import shaketable.cli.paper as paper_command
@@ -225,7 +226,7 @@ def test_shaketable_paper_writes_report_html_beside_its_other_outputs(study, rep
     monkeypatch.setattr(paper_command, "run_paper_study", lambda *args, **kwargs: study)
     (tmp_path / "records").mkdir()
     res = CliRunner().invoke(main, ["paper", "--records", str(tmp_path / "records"), "--out", str(tmp_path / "out"),
-                                    "--no-progress", "--no-benches", "--json"])
+                                    "--no-progress", "--no-benches", "--json", *jobs])
     assert res.exit_code == 0, res.output
     report = tmp_path / "out" / "report.html"
     assert str(report) in json.loads(res.stdout)["files"] and (tmp_path / "out" / "tables.md").is_file()

@@ -268,3 +268,33 @@ def test_each_distinct_controller_and_reference_is_made_once(monkeypatch):
     alone, _ = run_case(cases[-1], default_parameters(), motions[cases[-1].record], settings)
     shared = next(r for r in result.summary["table4"] if r["column"] == cases[-1].column)
     assert shared["nrmse"] == alone["nrmse"] and shared["psa_ratio_min"] == alone["psa_ratio_min"]
+
+
+def test_the_iterated_cases_run_on_the_cells_design_of_their_controller(monkeypatch):
+    import dataclasses
+
+    from shaketable.controllers.registry import CONTROLLERS
+    from shaketable.study.paper import run_iterated
+
+    tvc = CONTROLLERS["three-variable"]
+    designed = []
+
+    def design(params, settings):
+        designed.append(params.centrifuge.g_level)
+        return tvc.design(params, settings)
+
+    monkeypatch.setitem(CONTROLLERS, "three-variable", dataclasses.replace(tvc, design=design))
+    settings = StudySettings(synthetic_duration_s=4.0, controllers=("three-variable",), beyond_paper=False,
+                             benches=(BENCHES["ideal"], BENCHES["realistic"]), iterations=1,
+                             iteration_g_levels=(10.0,))
+    motions, notes = load_motions(None, None, settings)
+    motions = {"mexico": motions["mexico"]}
+    with ThreadPoolExecutor(2) as pool:  # in this process, where the designs are counted
+        summary = run_paper_study(default_parameters(), motions, notes, settings=settings, executor=pool).summary
+    assert sorted(designed) == sorted({c.g_level for c in paper_cases(("three-variable",)) if c.record == "mexico"})
+    # the same rows as a case that designs its own controller
+    alone = run_iterated(("mexico", 10.0, default_parameters(), motions["mexico"], settings))
+    skip = {"wall_time_s", "correction_time_s"}
+    assert [r["iteration"] for r in summary["iterated"]] == [0, 1]
+    assert [{k: v for k, v in r.items() if k not in skip} for r in summary["iterated"]] == [
+        {k: v for k, v in r.items() if k not in skip} for r in alone]

@@ -16,6 +16,7 @@ from ..output import claim_folder
 from ..plants import PLANT_MODELS
 from ..report import render_tables, write_study
 from ..study import StudySettings, load_motions, run_paper_study
+from ..study.runner import process_pool
 from .options import echo_json, json_option, out_option, param_file_option, parameters, progress_bar
 
 
@@ -68,11 +69,21 @@ def command(records, umbria, model, benches, no_benches, peak_mm, require_record
         with progress_bar("paper study", "run", disable=no_progress) as progress:
             result = run_paper_study(params, motions, notes, settings=settings, records=folder, jobs=jobs,
                                      progress=progress)
-        files = write_study(result, out_dir)
-        files.append(write_paper_report(out_dir / "report.html", result, params=params))
+        files = _write_outputs(result, params, out_dir, jobs)
     if as_json:
         echo_json({**result.summary, "files": [str(f) for f in files]})
         return
     click.echo(render_tables(result.summary))
     for f in files:
         click.echo(str(f))
+
+
+def _write_outputs(result, params, out_dir: Path, jobs: int | None) -> list[Path]:
+    """The tables, figures and summary (:func:`write_study`) and the HTML report, the report drawn in a second
+    process meanwhile (each is several seconds of plotting) unless ``jobs`` is 1."""
+    if jobs == 1:
+        return [*write_study(result, out_dir), write_paper_report(out_dir / "report.html", result, params=params)]
+    with process_pool(2, 2) as pool:
+        report = pool.submit(write_paper_report, out_dir / "report.html", result, params=params)
+        files = write_study(result, out_dir)
+        return [*files, report.result()]

@@ -251,7 +251,9 @@ ITERATION_KEYS = ("nrmse", "acc_nrmse", "psa_ratio_min", "psa_ratio_max", "psa_w
 def run_iterated(work: tuple) -> list[dict]:
     """The iterated runs of one record at one g-level (module docstring): one row per run.
 
-    ``work = (record, g_level, params, motion, settings)``. Each row has the
+    ``work = (record, g_level, params, motion, settings[, controller])``, ``controller`` the design of
+    :attr:`StudySettings.iteration_controller` at ``g_level`` when the study already made it (default designed
+    here). Each row has the
     record, g-level, controller, bench, ``iteration`` (0: the record itself),
     the scores of :data:`ITERATION_KEYS`, whether the correction went back to
     the best run (``reverted``), the run's wall time (``wall_time_s``, its
@@ -260,7 +262,7 @@ def run_iterated(work: tuple) -> list[dict]:
     cannot be run (no rest state at that g-level, ...) is one row with its
     ``note``.
     """
-    record, g, params, motion, settings = work
+    record, g, params, motion, settings, *given = work
     p = params.at_g(g)
     dt = settings.sample_time_s
     bench = settings.bench_named(settings.iteration_bench)
@@ -274,7 +276,8 @@ def run_iterated(work: tuple) -> list[dict]:
     except ShaketableError as exc:
         return [{**base, "iteration": None, "note": str(exc)}]
     try:
-        ctrl = controller_type(settings.iteration_controller).design(p, settings.settings_of(settings.iteration_controller))
+        ctrl = given[0] if given else controller_type(settings.iteration_controller).design(
+            p, settings.settings_of(settings.iteration_controller))
         plant = bench.plant(p, friction=True)
         run, shaper = iterate_record(plant, ctrl, p, ref, settings.iterations, sensors=bench.sensors,
                                      dither=settings.dither_at(p))
@@ -403,18 +406,27 @@ def run_paper_study(params: ShakerParameters, motions: dict[str, ProcessedMotion
     cases.sort(key=lambda c: (-motions[c.record].duration_s / max(c.time_scale, 1.0), not c.bench))
     inputs = _make_inputs(cases, params, motions, settings, executor, jobs)
     keep = [not (c.compensated or c.bench) and c.key in FIGURE_CASES for c in cases]
-    if executor is None and FORKS:
-        # The study's own workers inherit the inputs at fork: none is pickled to them.
+    # The iterated cases (each several runs long) first, on the cells' design of their controller where there is one.
+    designed = {(c.g_level, c.controller): i.controller for c, i in zip(cases, inputs) if not c.settings_factors}
+    tvc = settings.iteration_controller
+    iterated = [functools.partial(run_iterated, (record, g, params, motions[record], settings)
+                                  + ((designed[(g, tvc)],) if (g, tvc) in designed else ()))
+                for record in PAPER_EARTHQUAKES if record in motions
+                for g in settings.iteration_g_levels] if settings.iterates() else []
+    forked = executor is None and FORKS  # the study's own workers then inherit the inputs at fork: none is pickled
+    work = [*iterated, *(functools.partial(run_and_keep, (c, params, None, settings, k, i if forked else given))
+                         for i, (c, k, given) in enumerate(zip(cases, keep, inputs)))]
+    if forked:
         _INHERITED[:] = inputs
         try:
-            with process_pool(jobs, len(cases)) as pool:
-                results = run_all(run_and_keep, [(c, params, None, settings, k, i) for i, (c, k) in
-                                                 enumerate(zip(cases, keep))], executor=pool, progress=progress)
+            with process_pool(jobs, len(work)) as pool:
+                results = run_all(_call, work, executor=pool, progress=progress)
         finally:
             _INHERITED.clear()
     else:
-        results = run_all(run_and_keep, [(c, params, None, settings, k, i) for c, k, i in zip(cases, keep, inputs)],
-                          executor=executor, jobs=jobs, progress=progress)
+        results = run_all(_call, work, executor=executor, jobs=jobs, progress=progress)
+    iterated_rows = [row for rows in results[:len(iterated)] for row in rows]
+    results = results[len(iterated):]
     order = {c: n for n, c in enumerate(wanted)}
     results.sort(key=lambda r: order[r.case])
     rows = [r.row for r in results]
@@ -432,10 +444,7 @@ def run_paper_study(params: ShakerParameters, motions: dict[str, ProcessedMotion
     summary["benches"] = {b.name: {t: [r for r in rows if r["bench"] == b.name and r["table"] == t] for t in TABLES}
                           for b in settings.benches[1:]}
     summary["notes"] = notes
-    iterated = [(name, g, params, motions[name], settings) for name in PAPER_EARTHQUAKES if name in motions
-                for g in settings.iteration_g_levels] if settings.iterates() else []
-    summary["iterated"] = [row for rows in run_all(run_iterated, iterated, executor=executor, jobs=jobs)
-                           for row in rows]
+    summary["iterated"] = iterated_rows
     first = settings.benches[0]
     summary["settings"] = {"peak_displacement_m": settings.peak_displacement_m, "model": first.model,
                            "dither": ("friction_dither" if settings.dither == "auto"
