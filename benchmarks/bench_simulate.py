@@ -10,7 +10,8 @@ Prints, side by side:
 2. **× real time** of the rigid and the 20-plate laminar models, against ``simulate_ode``
    (``solve_ivp`` RK45, the analogue of the paper's Simulink ODE45) on a short segment, and the
    accuracy against Radau (rtol 1e-8) on that segment;
-3. **scaling**: × real time against the record's duration, the laminar box's number of plates
+3. **scaling**, every run on the strong part of the record (from 1 s before its peak velocity, where the table
+   rests): × real time against the record's duration, the laminar box's number of plates
    (to 100, with the substeps each takes) and the sample rate;
 4. the **command line**: the median wall time of ``shaketable --help``, ``params`` and ``linearize``
    in fresh processes;
@@ -170,6 +171,14 @@ def per_step(params, ctrl, r, repeat):
     return 1e9 * t_proj / r.size, 1e9 * t_bare / r.size, diff
 
 
+def strong_part(ref, seconds, dt):
+    """``seconds`` of the reference's displacement from 1 s before its peak velocity, from where the table rests
+    (the record's quiet start would time a loop with nothing to do)."""
+    start = max(int(np.argmax(np.abs(ref.velocity_m_s))) - int(1.0 / dt), 0)
+    r = ref.displacement_m[start: start + int(round(seconds / dt))]
+    return r - r[0]
+
+
 def real_time(params, ctrl, r, model, repeat, dt=DT):
     """× real time of the compiled loop (kernel CPU time, best of ``repeat``), and its substeps per sample."""
     plant = st.build_plant(params, model)
@@ -230,10 +239,7 @@ def main() -> None:
     motion = st.process(st.synthetic_record(seed=0, duration_s=40.0))
     ref = st.prepare_reference(motion, g_level=10.0, length_scale=1.0, amplitude_scale=0.004 / motion.pgd_m,
                                sample_time_s=DT)
-    k_peak = int(np.argmax(np.abs(ref.velocity_m_s)))
-    start = max(k_peak - int(1.0 / DT), 0)
-    r = ref.displacement_m[start: start + int(args.seconds / DT)]  # the strong part, from where the table rests
-    r = r - r[0]
+    r = strong_part(ref, args.seconds, DT)
     print(f"LQG-LTR at 5 kHz, 10 g, friction on, spool sub-cycled {SPOOL_SUBSTEPS}x; {os.cpu_count()} cores, "
           f"load average {os.getloadavg()[0]:.1f}")
 
@@ -259,16 +265,19 @@ def main() -> None:
         base_rate = base.simulated_time_s / base_cpu
         print(f"   {model:8s} {fast:10.1f} {base_rate:10.4f} {fast / base_rate:8.0f} {err:22.2e}")
 
-    print("\n3. scaling (x real time, kernel CPU time, best of --repeat)")
+    print("\n3. scaling (x real time, kernel CPU time, best of --repeat; each from 1 s before the record's peak velocity)")
     durations = [1.0, 4.0, 16.0]
+    long_motion = st.process(st.synthetic_record(seed=0, duration_s=160.0))  # 40 s of model time: room for 16 s
+    long_ref = st.prepare_reference(long_motion, g_level=10.0, length_scale=1.0,
+                                    amplitude_scale=0.004 / long_motion.pgd_m, sample_time_s=DT)
     print("   duration, s   " + "  ".join(f"{d:8g}" for d in durations))
     print("   rigid         " + "  ".join(
-        f"{real_time(params, ctrl, ref.displacement_m[: int(d / DT)], 'rigid', args.repeat)[0]:8.1f}" for d in durations))
+        f"{real_time(params, ctrl, strong_part(long_ref, d, DT), 'rigid', args.repeat)[0]:8.1f}" for d in durations))
     plates = [10, 20, 40, 100]
     rates = []
     for n in plates:
         p = dataclasses.replace(params, laminar_box=dataclasses.replace(params.laminar_box, n_plates=n))
-        rates.append(real_time(p, ctrl, r[: int(1.0 / DT)], "laminar", args.repeat))
+        rates.append(real_time(p, ctrl, r, "laminar", args.repeat))
     print("   plates        " + "  ".join(f"{n:8d}" for n in plates))
     print("   laminar       " + "  ".join(f"{x:8.1f}" for x, _ in rates))
     print("   substeps      " + "  ".join(f"{m:8d}" for _, m in rates) + "  per sample")
@@ -276,9 +285,9 @@ def main() -> None:
     row = []
     for f in (2000.0, 5000.0, 10000.0):
         c = st.design_controller("lqg-ltr", params, dataclasses.replace(st.LqgLtrSettings(), sample_rate_hz=f))
-        rr = st.prepare_reference(motion, g_level=10.0, length_scale=1.0, amplitude_scale=0.004 / motion.pgd_m,
-                                  sample_time_s=1.0 / f).displacement_m[: int(1.0 * f)]
-        row.append(real_time(params, c, rr, "rigid", args.repeat, dt=1.0 / f)[0])
+        rf = st.prepare_reference(motion, g_level=10.0, length_scale=1.0, amplitude_scale=0.004 / motion.pgd_m,
+                                  sample_time_s=1.0 / f)
+        row.append(real_time(params, c, strong_part(rf, args.seconds, 1.0 / f), "rigid", args.repeat, dt=1.0 / f)[0])
     print("   rigid         " + "  ".join(f"{x:8.1f}" for x in row))
 
     print("\n4. command line, median wall time of 5 fresh processes")

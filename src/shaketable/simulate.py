@@ -162,6 +162,12 @@ def substeps_for(plant: PlantModel, sample_time_s: float, rest: tuple[np.ndarray
     the laminar box's modes) is left out: the eigenvalues are those of the
     explicitly integrated rest.
 
+    The laminar box's plate modes (up to 4-5 kHz) are then not resolved by
+    the step: its displacement and the acceleration of a run near its target
+    are converged at one substep a 5 kHz sample, but a noise-driven run's
+    acceleration scores need about 3 (``h · max|Im λ| ≤ 2``; README,
+    Performance, measured on the study's realistic bench).
+
     Raises
     ------
     SimulationError
