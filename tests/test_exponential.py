@@ -13,7 +13,7 @@ from designs_helper import fast_lqg_ltr
 from shaketable.params import default_parameters
 from shaketable.plants import build_plant, laminar
 from shaketable.plants.base import table_outputs
-from shaketable.plants.exponential import mode_coefficients
+from shaketable.plants.exponential import MODE_WIDTH, mode_coefficients, mode_sums
 from shaketable.plants.kernel import closed_loop_template
 from shaketable.simulate import simulate, simulate_ode, substeps_for
 
@@ -58,7 +58,7 @@ def test_box_modes_are_the_free_modes_of_the_chain(params10, g):
     c_s = 2 * box.damping_ratio * k / (2 * np.pi * box.first_mode_frequency)
     stiffness, shapes = scipy.linalg.eigh(k * lap - w2 * np.diag(m), np.diag(m))
     coeffs, _ = laminar.kernel_setup(plant, np.zeros(plant.n_states), 2e-4)
-    table = coeffs[laminar.N_COEFFS:].reshape(n, -1)
+    table = coeffs[-MODE_WIDTH * n:].reshape(n, MODE_WIDTH)
     assert table[:, 2] == pytest.approx(stiffness, rel=1e-9, abs=1e-9 * stiffness.max())
     damping = np.diag(shapes.T @ (c_s * lap) @ shapes)
     assert table[:, 3] == pytest.approx(damping, rel=1e-9, abs=1e-9 * damping.max())
@@ -116,6 +116,31 @@ def test_mode_coefficients_are_exponentials_and_phi_functions(a, b):
     assert got[18:20] == pytest.approx(h * (4 * p3 - p2)[:, 1], rel=1e-7, abs=tol)
     # under a constant force (k1 = k2 = k3 = k4) the weights add up to the exact response h φ1(Lh) e_2
     assert got[14:16] + 2 * got[16:18] + got[18:20] == pytest.approx(h * p1[:, 1], rel=1e-9, abs=tol)
+    # the stages' weights of the mode's state towards ẏ_1: φ times the second rows of e^{Lh/2} and e^{Lh}
+    assert got[20:22] == pytest.approx(0.3 * e2[1], abs=1e-10 * scale)
+    assert got[22:24] == pytest.approx(0.3 * e[1], abs=1e-10 * scale)
+
+
+def test_stage_velocity_from_the_mode_sums_is_the_stages_own(params10):
+    """ẏ_1 of ETDRK4's stages (Cox & Matthews eq. 26) mode by mode, against the kernel's weighted sums."""
+    n, h = 20, 2e-4
+    plant = build_plant(with_plates(params10, n), "laminar")
+    coeffs, _ = laminar.kernel_setup(plant, np.zeros(plant.n_states), h)
+    rows = coeffs[-MODE_WIDTH * n:].reshape(n, MODE_WIDTH)
+    sums = coeffs[-MODE_WIDTH * n - 4: -MODE_WIDTH * n]
+    assert sums == pytest.approx(mode_sums(rows), rel=1e-15)
+    rng = np.random.default_rng(1)
+    q = rng.normal(size=(n, 2)) * [1e-4, 1e-1]
+    f1, f3 = 3e3, -2e3  # forces of the first and third stages, N
+    phi, g = rows[:, 0], rows[:, 1]
+    e_half, w_half = rows[:, 4:8].reshape(n, 2, 2), rows[:, 8:10]
+    second = np.einsum("nij,nj->ni", e_half, q) + w_half * (phi * f1 + g)[:, None]
+    last = np.einsum("nij,nj->ni", e_half, second) + w_half * (phi * (2 * f3 - f1) + g)[:, None]
+    s1, s0, s3, s2 = mode_sums(rows)
+    by_sums = np.sum(rows[:, 20] * q[:, 0] + rows[:, 21] * q[:, 1]) + s1 * f1 + s0
+    assert by_sums == pytest.approx(np.sum(phi * second[:, 1]), rel=1e-12)
+    by_sums = np.sum(rows[:, 22] * q[:, 0] + rows[:, 23] * q[:, 1]) + s3 * f1 + s2 + s1 * (2 * f3 - f1) + s0
+    assert by_sums == pytest.approx(np.sum(phi * last[:, 1]), rel=1e-9)
 
 
 # --- the loop --------------------------------------------------------------------------------------------------

@@ -24,11 +24,14 @@ forcing (the φ-functions weight it), so the modes the step does not resolve
 cost no accuracy.
 
 The kernel's state is ``[y_1, ẏ_1, p_L, x_v, ẋ_v, q_1, q̇_1, ..., q_n, q̇_n]``:
-the table's position and velocity are kept as the modes' sums (each stage
-updates them), and the coefficient vector ends with :data:`MODE_WIDTH`
-numbers per mode (:func:`mode_coefficients`). The explicit part
-(:func:`modal_rhs`) writes the valve and oil rows and, in the row of ``ẏ_1``,
-the force ``F``.
+the table's position and velocity are kept as the modes' sums, and the
+coefficient vector ends with :data:`MODE_SUMS` numbers (:func:`mode_sums`)
+and :data:`MODE_WIDTH` numbers per mode (:func:`mode_coefficients`). The
+explicit part (:func:`modal_rhs`) writes the valve and oil rows and, in the
+row of ``ẏ_1``, the force ``F``; it reads of a stage only the valve and oil
+rows and ``ẏ_1``, so the stages form ``ẏ_1`` directly, one weighted sum of the
+modes' states (:func:`mode_sums`), and only the step's update advances the
+modes themselves.
 """
 
 from __future__ import annotations
@@ -41,8 +44,12 @@ from .base import C_AREA, C_CV, C_STRIB, C_VS, valve_and_oil
 from .kernel import freeze_spool, spool_subcycle
 
 #: Numbers per mode at the end of the kernel's coefficient vector: φ_j, g_j, a_j, b_j; e^{L h/2} (4,
-#: row-major) and (h/2) φ1(L h/2) e_2 (2); e^{L h} (4) and the weights of k1, k2 + k3 and k4 (2 each).
-MODE_WIDTH = 20
+#: row-major) and (h/2) φ1(L h/2) e_2 (2); e^{L h} (4) and the weights of k1, k2 + k3 and k4 (2 each);
+#: φ_j times the second rows of e^{L h/2} and e^{L h} (2 each: how the mode's state reaches ẏ_1 at the stages).
+MODE_WIDTH = 24
+
+#: Numbers just before the modes' (:func:`mode_sums`): how the forcing of the stages reaches ẏ_1, summed over the modes.
+MODE_SUMS = 4
 
 #: Index of a mode's first state: mode j at ``MODES + 2 j`` (position) and ``MODES + 2 j + 1`` (velocity).
 MODES = 5
@@ -83,7 +90,31 @@ def mode_coefficients(phi: np.ndarray, g: np.ndarray, a: np.ndarray, b: np.ndarr
             out[:, 14:16] = tau * (phi1 - 3.0 * phi2 + 4.0 * phi3)
             out[:, 16:18] = 2.0 * tau * (phi2 - 2.0 * phi3)
             out[:, 18:20] = tau * (4.0 * phi3 - phi2)
+    out[:, 20:22] = phi[:, None] * out[:, 6:8]
+    out[:, 22:24] = phi[:, None] * out[:, 12:14]
     return out
+
+
+def mode_sums(rows: np.ndarray) -> np.ndarray:
+    """What the kernel's stages need of the modes besides their states, from :func:`mode_coefficients`' rows.
+
+    A stage's modal state enters the explicit part only through
+    ``ẏ_1 = Σ_j φ_j q̇_j``, which is linear in the modes' states and forcing
+    ``φ_j F + g_j``: the second and third stages give ``ẏ_1 = Σ_j φ_j (e^{L h/2} q_j)_2 + S_1 F + S_0``
+    and the fourth (``e^{L h/2} a + (h/2) φ1 (2 k_3 − k_1)``, ``a`` the second stage)
+    ``Σ_j φ_j (e^{L h} q_j)_2 + S_3 F_1 + S_2 + S_1 (2 F_3 − F_1) + S_0``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(S_1, S_0, S_3, S_2)``: ``Σ φ_j² w_j`` and ``Σ φ_j g_j w_j`` with ``w_j = ((h/2) φ1(L h/2) e_2)_2``,
+        then with ``w_j = (e^{L h/2} (h/2) φ1(L h/2) e_2)_2``.
+    """
+    phi, g = rows[:, 0], rows[:, 1]
+    w_half = rows[:, 9]
+    w_last = rows[:, 6] * rows[:, 8] + rows[:, 7] * rows[:, 9]
+    return np.array([np.sum(phi * phi * w_half), np.sum(phi * g * w_half),
+                     np.sum(phi * phi * w_last), np.sum(phi * g * w_last)])
 
 
 @jit
@@ -111,41 +142,35 @@ def modal_outputs(z, dz, c, y):
 
 
 @jit_inline
-def _half_step(c, t, qy, qv, f):
-    """One mode (coefficients at ``c[t]``) over h/2 from ``(qy, qv)`` under the forcing ``f``."""
-    return (c[t + 4] * qy + c[t + 5] * qv + c[t + 8] * f,
-            c[t + 6] * qy + c[t + 7] * qv + c[t + 9] * f)
-
-
-@jit_inline
 def _stage(x, k, c, h, out):
-    """``out = e^{L h/2} x + (h/2) φ1(L h/2) k``, and ẏ_1 of it: classical RK4's stage where L is zero."""
+    """``out = e^{L h/2} x + (h/2) φ1(L h/2) k``, of which the explicit part reads the valve and oil rows and ẏ_1
+    only (:func:`mode_sums`): classical RK4's stage where L is zero. The stage's modal states are not written."""
     n_modes = (x.size - MODES) // 2
     t = c.size - MODE_WIDTH * n_modes
     for r in range(2, 5):
         out[r] = x[r] + 0.5 * h * k[r]
-    v1 = 0.0
+    s = t - MODE_SUMS
+    v1 = c[s] * k[1] + c[s + 1]
     for j in range(n_modes):
         iy = MODES + 2 * j
-        out[iy], out[iy + 1] = _half_step(c, t, x[iy], x[iy + 1], c[t] * k[1] + c[t + 1])
-        v1 += c[t] * out[iy + 1]
+        v1 += c[t + 20] * x[iy] + c[t + 21] * x[iy + 1]
         t += MODE_WIDTH
     out[1] = v1
 
 
 @jit_inline
 def _last_stage(x, k1, k3, c, h, out):
-    """ETDRK4's fourth stage, ``e^{L h/2} a + (h/2) φ1(L h/2) (2 k3 − k1)``, ``a`` the second stage (rebuilt)."""
+    """ETDRK4's fourth stage, ``e^{L h/2} a + (h/2) φ1(L h/2) (2 k3 − k1)``, ``a`` the second stage: its valve and
+    oil rows and ẏ_1 (:func:`mode_sums`)."""
     n_modes = (x.size - MODES) // 2
     t = c.size - MODE_WIDTH * n_modes
     for r in range(2, 5):
         out[r] = (x[r] + 0.5 * h * k1[r]) + 0.5 * h * (2.0 * k3[r] - k1[r])
-    v1 = 0.0
+    s = t - MODE_SUMS
+    v1 = c[s + 2] * k1[1] + c[s + 3] + c[s] * (2.0 * k3[1] - k1[1]) + c[s + 1]
     for j in range(n_modes):
         iy = MODES + 2 * j
-        ay, av = _half_step(c, t, x[iy], x[iy + 1], c[t] * k1[1] + c[t + 1])
-        out[iy], out[iy + 1] = _half_step(c, t, ay, av, c[t] * (2.0 * k3[1] - k1[1]) + c[t + 1])
-        v1 += c[t] * out[iy + 1]
+        v1 += c[t + 22] * x[iy] + c[t + 23] * x[iy + 1]
         t += MODE_WIDTH
     out[1] = v1
 

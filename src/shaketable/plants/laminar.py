@@ -31,7 +31,7 @@ from .._jit import jit, jit_inline
 from .base import (C_AREA, C_AXIS, C_CV, C_INV_R, C_M1, N_SHARED, TABLE_STATES, PlantDefinition, pack_shared,
                    table_outputs, valve_and_oil, valve_and_oil_jacobian)
 from .exponential import (MODES, etd_friction_step, etd_subcycled_spool_step, modal_outputs, modal_rhs,
-                          mode_coefficients)
+                          mode_coefficients, mode_sums)
 from .kernel import closed_loop_template
 
 C_NB = N_SHARED  # number of bodies n
@@ -153,7 +153,8 @@ def exact_part(plant):
 
 
 def kernel_setup(plant, x0, h):
-    """The kernel's coefficients (``plant.coeffs``, then :func:`~.exponential.mode_coefficients`) and modal state of ``x0``."""
+    """The kernel's coefficients (``plant.coeffs``, :func:`~.exponential.mode_sums`, then
+    :func:`~.exponential.mode_coefficients`) and modal state of ``x0``."""
     c = plant.coeffs
     n = int(c[C_NB])
     s, phi, sq = modes(c)
@@ -164,7 +165,8 @@ def kernel_setup(plant, x0, h):
     z[:MODES] = x0[:MODES]
     z[MODES::2] = phi.T @ (sq * x0[iy])
     z[MODES + 1::2] = phi.T @ (sq * x0[iv])
-    return np.concatenate([c, mode_coefficients(phi[0] / sq[0], g, a, c[C_CS] * s, h).ravel()]), z
+    rows = mode_coefficients(phi[0] / sq[0], g, a, c[C_CS] * s, h)
+    return np.concatenate([c, mode_sums(rows), rows.ravel()]), z
 
 
 DEFINITION = PlantDefinition("laminar", "laminar box of n sand plates on the table (eq. 6)", pack, rhs, jacobian,
