@@ -13,7 +13,8 @@ from designs_helper import fast_lqg_ltr
 from shaketable.params import default_parameters
 from shaketable.plants import build_plant, laminar
 from shaketable.plants.base import table_outputs
-from shaketable.plants.exponential import MODE_WIDTH, mode_coefficients, mode_sums
+from shaketable._jit import python
+from shaketable.plants.exponential import MODE_WIDTH, MODES, _last_stage, _stage, mode_coefficients, mode_sums
 from shaketable.plants.kernel import closed_loop_template
 from shaketable.simulate import simulate, simulate_ode, substeps_for
 
@@ -141,6 +142,17 @@ def test_stage_velocity_from_the_mode_sums_is_the_stages_own(params10):
     assert by_sums == pytest.approx(np.sum(phi * second[:, 1]), rel=1e-12)
     by_sums = np.sum(rows[:, 22] * q[:, 0] + rows[:, 23] * q[:, 1]) + s3 * f1 + s2 + s1 * (2 * f3 - f1) + s0
     assert by_sums == pytest.approx(np.sum(phi * last[:, 1]), rel=1e-9)
+    # and the kernel's own stages on that state
+    x = np.concatenate([rng.normal(size=MODES), q.ravel()])
+    k1, k3 = rng.normal(size=x.size), rng.normal(size=x.size)
+    k1[1], k3[1] = f1, f3
+    out = np.zeros(x.size)
+    python(_stage)(x, k1, coeffs, h, out)
+    assert out[1] == pytest.approx(np.sum(phi * second[:, 1]), rel=1e-12)
+    assert out[2:5] == pytest.approx(x[2:5] + h / 2 * k1[2:5], rel=1e-15)
+    python(_last_stage)(x, k1, k3, coeffs, h, out)
+    assert out[1] == pytest.approx(np.sum(phi * last[:, 1]), rel=1e-9)
+    assert out[2:5] == pytest.approx(x[2:5] + h / 2 * (2 * k3[2:5]), rel=1e-12)
 
 
 # --- the loop --------------------------------------------------------------------------------------------------

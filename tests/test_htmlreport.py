@@ -14,6 +14,7 @@ import json
 import os
 import warnings
 import struct
+import sys
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -215,6 +216,16 @@ def test_a_study_summary_without_its_tables_is_a_clear_error(study, tmp_path):
         write_paper_report(tmp_path / "r.html", dataclasses.replace(study, summary=summary))
 
 
+#: Where :func:`_report_noting_its_process` writes the id of the process that drew the report.
+_DRAWN_BY = None
+
+
+def _report_noting_its_process(*args, **kwargs):
+    """:func:`write_paper_report`, noting which process ran it (module level: the command pickles it)."""
+    _DRAWN_BY.write_text(str(os.getpid()))
+    return write_paper_report(*args, **kwargs)
+
+
 @pytest.mark.parametrize("jobs", [[], ["--jobs", "1"]], ids=["report-in-a-second-process", "one-process"])
 def test_shaketable_paper_writes_report_html_beside_its_other_outputs(study, reports, tmp_path, monkeypatch, jobs):
     from click.testing import CliRunner
@@ -224,6 +235,9 @@ def test_shaketable_paper_writes_report_html_beside_its_other_outputs(study, rep
 
     # The command's own study is 70 s: it is handed the fixture's (real, smaller) one instead.
     monkeypatch.setattr(paper_command, "run_paper_study", lambda *args, **kwargs: study)
+    drawn_by = tmp_path / "pid"
+    monkeypatch.setattr(sys.modules[__name__], "_DRAWN_BY", drawn_by)
+    monkeypatch.setattr(paper_command, "write_paper_report", _report_noting_its_process)
     (tmp_path / "records").mkdir()
     res = CliRunner().invoke(main, ["paper", "--records", str(tmp_path / "records"), "--out", str(tmp_path / "out"),
                                     "--no-progress", "--no-benches", "--json", *jobs])
@@ -231,6 +245,8 @@ def test_shaketable_paper_writes_report_html_beside_its_other_outputs(study, rep
     report = tmp_path / "out" / "report.html"
     assert str(report) in json.loads(res.stdout)["files"] and (tmp_path / "out" / "tables.md").is_file()
     assert report.read_text(encoding="utf-8") == reports["paper"].read_text(encoding="utf-8")
+    second_process = not jobs and len(os.sched_getaffinity(0)) > 1
+    assert (int(drawn_by.read_text()) != os.getpid()) == second_process
 
 
 def test_the_campaign_report_holds_every_run_table_and_figure(campaign, reports):

@@ -56,6 +56,28 @@ def test_no_writable_cache_at_all_compiles_without_one(tmp_path):
     assert len(notices) == 1 and "not cached" in notices[0]
 
 
+def test_an_edited_compiled_module_clears_the_package_s_caches(tmp_path):
+    """numba keys a cache on its function's own file: an edit of a file the closed loops inline (here
+    plants/kernel.py) must still clear the cached code of the others (here hydraulics.signed_sqrt)."""
+    pkg = tmp_path / "site"
+    shutil.copytree(Path(shaketable.__file__).parent, pkg / "shaketable", ignore=shutil.ignore_patterns("__pycache__"))
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"} | {"PYTHONPATH": str(pkg),
+                                                                          "PYTHONDONTWRITEBYTECODE": "1"}
+
+    def cached() -> dict[str, int]:
+        run = subprocess.run([sys.executable, "-c", PROBE], env=env, cwd=tmp_path, capture_output=True, text=True)
+        assert run.returncode == 0 and run.stdout.split()[:2] == ["2.0", "True"], run.stderr
+        return {p.name: p.stat().st_mtime_ns for p in (pkg / "shaketable" / "__pycache__").glob("hydraulics.*.nb?")}
+
+    first = cached()
+    assert first and cached() == first  # loaded, not written again
+    with open(pkg / "shaketable" / "plants" / "kernel.py", "a", encoding="utf-8") as f:
+        f.write("# edited\n")
+    again = cached()
+    assert again.keys() == first.keys() and all(again[k] != first[k] for k in first)  # compiled afresh
+    assert cached() == again
+
+
 # A command run in a fresh process, then (on stderr) whether numba was loaded, the setting left in the
 # environment, and whether a child process runs interpreted.
 CLI = ("import os, subprocess, sys\nfrom shaketable.cli import main\nmain(sys.argv[1:], standalone_mode=False)\n"

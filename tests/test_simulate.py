@@ -164,6 +164,39 @@ def test_spool_propagator_is_the_exact_flow_of_the_valve(params10, zeta):
         np.testing.assert_allclose(prop[4:], [(1 - closed[0]) / i_max, -closed[2] / i_max], rtol=1e-8)
 
 
+@pytest.mark.parametrize("nf", [2, 4, 32])
+def test_spool_subcycle_is_the_split_scheme_half_step_by_half_step(params10, nf):
+    """The merged friction half-steps against every half-step applied on its own, the state at h/2 included."""
+    from shaketable._jit import python
+    from shaketable.hydraulics import friction_level, friction_velocity_step
+    from shaketable.plants.base import C_STRIB, C_VS, C_WN2, C_INV_IMAX, friction_magnitude_scale
+    from shaketable.plants.kernel import spool_subcycle
+
+    plant = build_plant(params10)
+    c = plant.coeffs
+    f0 = float(friction_magnitude_scale(plant.inputs(0.0), c))
+    h = 2e-4
+    hf = h / nf
+    prop = spool_propagator(c, hf)
+    rng = np.random.default_rng(4)
+    stuck = 0
+    for _ in range(300):
+        xv, vv = rng.normal(0.0, 0.3), rng.choice([0.0, rng.normal(0.0, 30.0), rng.normal(0.0, 0.05)])
+        u = np.array([rng.normal(0.0, 0.02), plant.u2])
+        x, v, mid = xv, vv, None
+        for i in range(nf):  # friction (hf/2) - exact flow, unless the spool sticks - friction (hf/2)
+            v = friction_velocity_step(v, f0, c[C_STRIB], c[C_VS], 0.5 * hf)
+            if not (v == 0.0 and abs(c[C_WN2] * (c[C_INV_IMAX] * u[0] - x)) <= friction_level(0.0, f0, c[C_STRIB], c[C_VS])):
+                x, v = prop[0] * x + prop[1] * v + prop[4] * u[0], prop[2] * x + prop[3] * v + prop[5] * u[0]
+            v = friction_velocity_step(v, f0, c[C_STRIB], c[C_VS], 0.5 * hf)
+            if i == nf // 2 - 1:
+                mid = (x, v)
+        got = python(spool_subcycle)(xv, vv, u, c, h, f0, nf, prop)
+        stuck += got[3] == 0.0
+        np.testing.assert_allclose(got, [*mid, x, v], rtol=1e-9, atol=1e-12)
+    assert 10 < stuck < 290  # both sticking and sliding ends were tried
+
+
 def test_spool_subcycling_is_inert_without_friction(params10):
     ctrl = fast_lqg_ltr(params10)
     plant = build_plant(params10, "rigid", friction=False)

@@ -13,6 +13,12 @@ or in the user's cache folder. When none of them is writable (an installed
 package, a read-only home), the cache goes to a folder of the system's
 temporary directory, and if even that fails compiled code is not cached;
 either way one notice line on stderr says so (:func:`_cache_enabled`).
+Numba keys a cached function on its own source file, but the closed loops
+inline code from other files (:mod:`shaketable.hydraulics`,
+:mod:`shaketable.plants.kernel`, ...): after an edit of one of those alone, a
+stale loop would load. So when any of the package's compiled modules has
+changed since the package's ``__pycache__`` caches were written, they are
+deleted first (:func:`_purge_stale_cache`; a cache elsewhere is left as it is).
 
 With ``SHAKETABLE_INTERPRETED`` set (to anything but ``""`` or ``"0"``)
 before the package is imported, :data:`jit` and :data:`jit_inline` leave the
@@ -23,9 +29,11 @@ code costs more than interpreting. ``shaketable params`` runs so
 :func:`python` gives a decorated function's plain Python version either way.
 """
 
+import hashlib
 import os
 import sys
 import tempfile
+from pathlib import Path
 
 #: Whether the kernels run as plain Python (module docstring).
 INTERPRETED = os.environ.get("SHAKETABLE_INTERPRETED", "") not in ("", "0")
@@ -67,6 +75,37 @@ def _cache_enabled() -> bool:
     return False
 
 
+#: The file in the package's ``__pycache__`` that records which compiled sources its caches were written from.
+SOURCES_STAMP = "shaketable-numba-sources.txt"
+
+
+def _purge_stale_cache(root: Path = Path(__file__).parent) -> None:
+    """Delete the package's cached compiled code (``__pycache__/*.nbi, *.nbc`` under ``root``) when a module of it
+    that numba compiles (its source has ``@jit``) changed, was added or removed since they were written."""
+    sources = []
+    for path in sorted(root.rglob("*.py")):
+        try:
+            if "@jit" in path.read_text(encoding="utf-8"):
+                st = path.stat()
+                sources.append(f"{path.relative_to(root)} {st.st_mtime_ns} {st.st_size}")
+        except (OSError, UnicodeDecodeError):
+            continue
+    stamp = hashlib.sha256("\n".join(sources).encode()).hexdigest()
+    marker = root / "__pycache__" / SOURCES_STAMP
+    try:
+        if marker.read_text(encoding="ascii") == stamp:
+            return
+    except OSError:
+        pass
+    try:
+        for cached in [*root.rglob("__pycache__/*.nbi"), *root.rglob("__pycache__/*.nbc")]:
+            cached.unlink(missing_ok=True)
+        marker.parent.mkdir(exist_ok=True)
+        marker.write_text(stamp, encoding="ascii")
+    except OSError:  # a read-only install: its sources do not change, and its caches are elsewhere
+        pass
+
+
 if INTERPRETED:
     def jit(fn):
         """Interpreted (module docstring): ``fn`` as it is."""
@@ -76,6 +115,7 @@ if INTERPRETED:
 else:
     from numba import njit
 
+    _purge_stale_cache()
     _CACHE = _cache_enabled()
     jit = njit(cache=_CACHE, error_model="numpy")
     jit_inline = njit(cache=_CACHE, error_model="numpy", inline="always")

@@ -379,7 +379,7 @@ def simulate(
     f0 = float(friction_magnitude_scale(plant.inputs(0.0), plant.coeffs)) if plant.friction else 0.0
     meas_idx = np.array([OUTPUTS.index(m) for m in controller.measurements], dtype=np.int64)
     coeffs, state = plant.coeffs, setup.x0
-    prop = spool_propagator(coeffs, setup.dt / nsub / nf)
+    prop = spool_propagator(coeffs, setup.dt / nsub / nf) if f0 > 0.0 and nf > 1 else np.zeros(6)  # not read then
     setup_kernel = plant.definition.kernel_setup
     if setup_kernel is not None:
         coeffs, state = setup_kernel(plant, setup.x0, setup.dt / nsub)

@@ -69,7 +69,7 @@ def command(records, umbria, model, benches, no_benches, peak_mm, require_record
         with progress_bar("paper study", "run", disable=no_progress) as progress:
             result = run_paper_study(params, motions, notes, settings=settings, records=folder, jobs=jobs,
                                      progress=progress)
-        files = _write_outputs(result, params, out_dir, jobs)
+        files = _write_outputs(result, params, out_dir, jobs or cores)
     if as_json:
         echo_json({**result.summary, "files": [str(f) for f in files]})
         return
@@ -80,10 +80,10 @@ def command(records, umbria, model, benches, no_benches, peak_mm, require_record
 
 def _write_outputs(result, params, out_dir: Path, jobs: int | None) -> list[Path]:
     """The tables, figures and summary (:func:`write_study`) and the HTML report, the report drawn in a second
-    process meanwhile (each is several seconds of plotting) unless ``jobs`` is 1."""
+    process meanwhile (each is several seconds of plotting) unless ``jobs`` (processes allowed) is 1."""
     if jobs == 1:
         return [*write_study(result, out_dir), write_paper_report(out_dir / "report.html", result, params=params)]
-    with process_pool(2, 2) as pool:
+    with process_pool(1, 1) as pool:
         report = pool.submit(write_paper_report, out_dir / "report.html", result, params=params)
         files = write_study(result, out_dir)
         return [*files, report.result()]

@@ -115,7 +115,7 @@ def spool_subcycle(xv, vv, u, c, h, f0, nf, prop):
     """
     hf = h / nf
     c_s, v_s = c[C_STRIB], c[C_VS]
-    static = f0 * (1.0 + c_s)  # friction_level at rest
+    static = friction_level(0.0, f0, c_s, v_s)
     drive = c[C_WN2] * c[C_INV_IMAX] * u[0]
     gx, gv = prop[4] * u[0], prop[5] * u[0]
     vv = friction_velocity_step(vv, f0, c_s, v_s, 0.5 * hf)

@@ -165,10 +165,15 @@ class StudySettings:
         return PAPER_TUNINGS[name] if name in PAPER_TUNINGS else controller_type(name).settings()
 
 
+def design_at(name: str, g_level: float, params: ShakerParameters, settings: StudySettings,
+              factors: tuple = ()) -> DiscreteController:
+    """Controller ``name`` designed at ``g_level`` with the study's settings, scaled by ``factors`` (name, factor)."""
+    return controller_type(name).design(params.at_g(g_level), scaled_settings(settings.settings_of(name), dict(factors)))
+
+
 def case_controller(case: StudyCase, params: ShakerParameters, settings: StudySettings) -> DiscreteController:
     """The cell's controller, designed at its g-level with the study's settings and the cell's factors."""
-    design_settings = scaled_settings(settings.settings_of(case.controller), dict(case.settings_factors))
-    return controller_type(case.controller).design(params.at_g(case.g_level), design_settings)
+    return design_at(case.controller, case.g_level, params, settings, case.settings_factors)
 
 
 def case_reference(case: StudyCase, motion: ProcessedMotion, settings: StudySettings
@@ -276,8 +281,7 @@ def run_iterated(work: tuple) -> list[dict]:
     except ShaketableError as exc:
         return [{**base, "iteration": None, "note": str(exc)}]
     try:
-        ctrl = given[0] if given else controller_type(settings.iteration_controller).design(
-            p, settings.settings_of(settings.iteration_controller))
+        ctrl = given[0] if given else design_at(settings.iteration_controller, g, params, settings)
         plant = bench.plant(p, friction=True)
         run, shaper = iterate_record(plant, ctrl, p, ref, settings.iterations, sensors=bench.sensors,
                                      dither=settings.dither_at(p))
