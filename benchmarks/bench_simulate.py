@@ -127,6 +127,8 @@ def bare_loop(p, ac, bc, cc, dc, r, i0, x0, nf, sp, hist):
 def _spool_flow(wn2, zw, inv_imax, hf):
     """The smooth spool rows' flow over hf at a constant current (closed form, underdamped valve: ξ < 1)."""
     a = 0.5 * zw
+    if a * a >= wn2:
+        raise ValueError("the benchmark's bare loop takes an underdamped valve (damping_ratio < 1)")
     wd = math.sqrt(wn2 - a * a)
     e, cw, sw = math.exp(-a * hf), math.cos(wd * hf), math.sin(wd * hf)
     p11, p12 = e * (cw + a * sw / wd), e * sw / wd
