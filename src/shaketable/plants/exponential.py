@@ -142,37 +142,43 @@ def modal_outputs(z, dz, c, y):
 
 
 @jit_inline
+def _weighted_modes(x, c, col, start):
+    """``start + Σ_j (c_j[col] q_j + c_j[col + 1] q̇_j)`` over the modes of ``x``, ``c_j`` mode j's coefficients
+    (:func:`mode_coefficients`)."""
+    n_modes = (x.size - MODES) // 2
+    t = c.size - MODE_WIDTH * n_modes
+    total = start
+    for j in range(n_modes):
+        iy = MODES + 2 * j
+        total += c[t + col] * x[iy] + c[t + col + 1] * x[iy + 1]
+        t += MODE_WIDTH
+    return total
+
+
+@jit_inline
+def _sums(x, c):
+    """Where :func:`mode_sums` starts in the coefficient vector ``c`` of a modal state ``x``."""
+    return c.size - MODE_WIDTH * ((x.size - MODES) // 2) - MODE_SUMS
+
+
+@jit_inline
 def _stage(x, k, c, h, out):
     """``out = e^{L h/2} x + (h/2) φ1(L h/2) k``, of which the explicit part reads the valve and oil rows and ẏ_1
     only (:func:`mode_sums`): classical RK4's stage where L is zero. The stage's modal states are not written."""
-    n_modes = (x.size - MODES) // 2
-    t = c.size - MODE_WIDTH * n_modes
     for r in range(2, 5):
         out[r] = x[r] + 0.5 * h * k[r]
-    s = t - MODE_SUMS
-    v1 = c[s] * k[1] + c[s + 1]
-    for j in range(n_modes):
-        iy = MODES + 2 * j
-        v1 += c[t + 20] * x[iy] + c[t + 21] * x[iy + 1]
-        t += MODE_WIDTH
-    out[1] = v1
+    s = _sums(x, c)
+    out[1] = _weighted_modes(x, c, 20, c[s] * k[1] + c[s + 1])
 
 
 @jit_inline
 def _last_stage(x, k1, k3, c, h, out):
     """ETDRK4's fourth stage, ``e^{L h/2} a + (h/2) φ1(L h/2) (2 k3 − k1)``, ``a`` the second stage: its valve and
     oil rows and ẏ_1 (:func:`mode_sums`)."""
-    n_modes = (x.size - MODES) // 2
-    t = c.size - MODE_WIDTH * n_modes
     for r in range(2, 5):
         out[r] = (x[r] + 0.5 * h * k1[r]) + 0.5 * h * (2.0 * k3[r] - k1[r])
-    s = t - MODE_SUMS
-    v1 = c[s + 2] * k1[1] + c[s + 3] + c[s] * (2.0 * k3[1] - k1[1]) + c[s + 1]
-    for j in range(n_modes):
-        iy = MODES + 2 * j
-        v1 += c[t + 22] * x[iy] + c[t + 23] * x[iy + 1]
-        t += MODE_WIDTH
-    out[1] = v1
+    s = _sums(x, c)
+    out[1] = _weighted_modes(x, c, 22, c[s + 2] * k1[1] + c[s + 3] + c[s] * (2.0 * k3[1] - k1[1]) + c[s + 1])
 
 
 @jit_inline
