@@ -1,5 +1,5 @@
 """A new controller is one file: a PI on displacement, registered from this test file alone, runs
-through the design command, ``simulate`` and the study runner."""
+through the design command, ``simulate`` (its JSON), the study runner and a campaign."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from shaketable.campaign import parse_campaign_spec, run_campaign
 from shaketable.cli import main
 from shaketable.controllers import CONTROLLERS, ControllerType, DiscreteController, analyze, register_controller
 from shaketable.controllers.registry import design, field_docs, scaled_settings, settings_fields
@@ -100,6 +101,44 @@ def test_the_study_runner_runs_it_on_any_executor(registered):
     assert all(r["paper_index_eq17"] is None and r["in_paper"] is False for r in rows)
     assert all(np.isfinite(r["nrmse"]) for r in rows)
     assert seen[-1] == (9, 9)
+
+
+def test_simulate_json_names_it_and_scores_its_run(registered, tmp_path):
+    res = CliRunner().invoke(main, ["simulate", "synthetic", "--g", "10", "--controller", "pi-test", "--no-friction",
+                                    "--json", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["controller"] == "pi-test" and out["controller_ts_s"] == pytest.approx(1 / 5000.0)
+    # The capacity block checks the PI's own closed-loop bandwidth (its analysis, about its 4 Hz crossover).
+    bandwidth = out["capacity"]["capacity"]["closed_loop_bandwidth_hz"]
+    assert list(bandwidth) == ["pi-test"] and 2.0 < bandwidth["pi-test"] < 12.0
+    assert 0.0 < out["metrics"]["nrmse"] < 1.0
+
+
+def test_a_campaign_runs_it_with_the_settings_it_reads(registered, tmp_path):
+    rows = {}
+    for crossover in (2.0, 8.0):
+        spec = parse_campaign_spec(f"""
+[campaign]
+name = "pi"
+samples = 1
+g_levels = [10]
+friction = false
+metrics = ["nrmse"]
+[records]
+synthetic_duration_s = 3.0
+[controllers.pi-test]
+crossover_hz = {crossover}
+[[criteria]]
+metric = "nrmse"
+op = "<="
+threshold = 1.0
+""", "pi.toml")
+        with ThreadPoolExecutor(1) as pool:
+            result = run_campaign(spec, tmp_path / f"{crossover:g}", executor=pool, workers=1).results
+        assert list(result["controller"]) == ["pi-test"] and list(result["status"]) == ["ok"]
+        rows[crossover] = result["nrmse"].iloc[0]
+    assert rows[8.0] < rows[2.0]  # the campaign designed the PI with the crossover its spec gave
 
 
 def test_field_docs_and_option_types():

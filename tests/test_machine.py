@@ -55,5 +55,5 @@ def test_own_parameter_set_is_taken_at_the_design_g_level():
 def test_bad_bench_is_refused(kwargs, words):
     with pytest.raises(ParameterError, match=words):
         Bench("bad", **kwargs)
-    with pytest.raises(ParameterError, match="bench must be one of"):
+    with pytest.raises(ParameterError, match="unknown bench 'perfect'; registered: ideal, realistic"):
         bench_preset("perfect")

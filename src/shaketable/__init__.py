@@ -16,7 +16,7 @@ reference → controller ↔ plant → metrics → tables/figures):
   :class:`FeedforwardDrive` and :class:`IterativeDrive` (from the machine's identified loop:
   :func:`identify_for_reference`), :func:`iterate`, :func:`iterate_record`;
 - the closed loop: :func:`simulate` (compiled), :func:`simulate_ode` (solve_ivp), :class:`Sensors`;
-- the simulated machine: :class:`Bench`, :data:`BENCHES` (ideal, realistic), :func:`bench_preset`;
+- the simulated machine: :class:`Bench`, :data:`BENCHES` (ideal, realistic), :func:`bench_preset`, :func:`register_bench`;
 - metrics: :func:`index_eq17`, :func:`run_metrics`, :func:`acceleration_scores`, :func:`prepare_target`
   and :func:`reference_target` (the reference's side once, for many runs);
 - the paper's study: :func:`run_paper_study`, :func:`write_study`;
@@ -56,7 +56,7 @@ _API = {
     "acceleration_scores": "metrics",
     "prepare_target": "metrics",
     "reference_target": "metrics",
-    **dict.fromkeys(("BENCHES", "Bench", "bench_preset"), "machine"),
+    **dict.fromkeys(("BENCHES", "Bench", "bench_preset", "register_bench"), "machine"),
     **dict.fromkeys(("PAPER_EARTHQUAKES", "ProcessedMotion", "ProcessingSettings", "Record", "Reference",
                      "fourier_amplitude", "load_record", "paper_record", "prepare_reference", "process",
                      "records_dir", "response_spectrum", "synthetic_record"), "motion"),

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 from .errors import ParameterError
 from .params import ShakerParameters
 from .plants import PLANT_MODELS, PlantModel, build_plant
+from .registry import Registry
 from .sensors import Sensors
 
 
@@ -115,17 +116,21 @@ class Bench:
                 "rated_flow_factor": self.rated_flow_factor, "model": self.model, "sensors": self.sensors.as_dict()}
 
 
-#: The bench presets (module docstring).
-BENCHES: dict[str, Bench] = {
-    "ideal": Bench("ideal"),
-    "realistic": Bench("realistic", bulk_modulus_factor=0.8, mass_factor=1.2, rated_flow_factor=0.9, model="laminar",
-                       sensors=Sensors(displacement_m=2e-6, acceleration_m_s2=0.05, load_pressure_pa=20e3,
-                                       delay_samples=1)),
-}
+#: The bench presets (module docstring), by name; :func:`register_bench` adds a lab's own machine, which every
+#: command, the study and a campaign then offer by that name.
+BENCHES: Registry[Bench] = Registry("bench", ParameterError, [
+    Bench("ideal"),
+    Bench("realistic", bulk_modulus_factor=0.8, mass_factor=1.2, rated_flow_factor=0.9, model="laminar",
+          sensors=Sensors(displacement_m=2e-6, acceleration_m_s2=0.05, load_pressure_pa=20e3, delay_samples=1)),
+])
+
+
+def register_bench(bench: Bench) -> None:
+    """Add ``bench`` to :data:`BENCHES` under its ``name`` (which must be new): ``simulate --bench``, ``paper
+    --bench``, the study's settings and a campaign's ``campaign.benches`` then offer it."""
+    BENCHES.add(bench)
 
 
 def bench_preset(name: str) -> Bench:
-    """The preset bench ``name`` of :data:`BENCHES`."""
-    if name not in BENCHES:
-        raise ParameterError(f"bench must be one of {', '.join(BENCHES)}, got {name!r}")
-    return BENCHES[name]
+    """The bench registered as ``name`` in :data:`BENCHES`."""
+    return BENCHES.entry(name)

@@ -20,16 +20,17 @@ if TYPE_CHECKING:
 
 
 class RegistryChoice(click.Choice):
-    """A choice among the names of a registry (controllers, plant models, drives), read when the command line is
-    parsed: an entry registered after the command was imported is offered too."""
+    """A choice among the names of a registry (controllers, plant models, drives, benches), read when the command
+    line is parsed: an entry registered after the command was imported is offered too; ``exclude`` names the
+    entries a command does not offer (``paper --bench`` leaves out the paper's own ``ideal``)."""
 
-    def __init__(self, registry: Mapping[str, object]):
-        self.registry = registry
+    def __init__(self, registry: Mapping[str, object], exclude: tuple[str, ...] = ()):
+        self.registry, self.exclude = registry, exclude
         self.case_sensitive = True
 
     @property
     def choices(self) -> tuple[str, ...]:  # type: ignore[override]  # click's is an attribute; this one is live
-        return tuple(self.registry)
+        return tuple(name for name in self.registry if name not in self.exclude)
 
 
 class RenamedOption(click.Option):

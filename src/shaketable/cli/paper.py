@@ -27,7 +27,7 @@ from .options import RegistryChoice, echo_json, json_option, out_option, param_f
               help="Your own record of Umbria 1984 (none is shipped or found).")
 @click.option("--model", type=RegistryChoice(PLANT_MODELS), default="rigid", show_default=True,
               help="Plant model of the paper's bench (the paper: rigid).")
-@click.option("--bench", "benches", type=click.Choice([b for b in BENCHES if b != "ideal"]), multiple=True,
+@click.option("--bench", "benches", type=RegistryChoice(BENCHES, exclude=("ideal",)), multiple=True,
               default=("realistic",), show_default=True,
               help="Further bench the same tables are run on (repeat for several; see shaketable.machine).")
 @click.option("--no-benches", is_flag=True, help="Only the paper's bench.")

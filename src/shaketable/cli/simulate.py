@@ -76,7 +76,7 @@ DEFAULT_CORRECTIONS = 3
                    "the measured acceleration.")
 @click.option("--iterate-gain", type=float, default=1.0, show_default=True,
               help="Gain of each drive correction, 0 < G <= 2.")
-@click.option("--bench", "bench_name", type=click.Choice(list(BENCHES)), default="ideal", show_default=True,
+@click.option("--bench", "bench_name", type=RegistryChoice(BENCHES), default="ideal", show_default=True,
               help="The simulated machine: ideal (the design model, perfect sensors: the paper's) or realistic "
                    "(bulk modulus x 0.8, moving mass x 1.2, rated flow x 0.9, laminar payload, noisy sensors, one "
                    "sample of delay; see shaketable.machine). --model and the sensor options override it.")

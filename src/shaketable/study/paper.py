@@ -240,10 +240,10 @@ def run_case(case: StudyCase, params: ShakerParameters, motion: ProcessedMotion 
            "dither_amplitude_a": dither.amplitude_a if dither else 0.0,
            "dither_frequency_hz": dither.frequency_hz if dither else None,
            "closed_loop_bandwidth_hz": controller.design.get("analysis", {}).get("closed_loop_bandwidth_hz")}
-    if not case.compensated and not case.bench:  # the cell's capacity verdict, on the design machine
+    if not case.compensated:  # the cell's capacity verdict, on the machine simulated (its parameters, its model)
         loop = at_delay(controller, p, bench.sensors.delay_samples)  # the loop as run, its analysis at the bench's delay
-        cap = check_capacity(p, ref, controllers={case.controller: lambda _p: loop}, search_g_level=False,
-                             search_amplitude=False)
+        cap = check_capacity(bench.machine(p), ref, controllers={case.controller: lambda _p: loop}, search_g_level=False,
+                             search_amplitude=False, model=bench.model)
         row.update(zip(CAPACITY_KEYS, (cap.feasible, cap.binding, cap.utilisation[cap.binding],
                                        cap.friction_limited and case.friction)))  # Table 3 runs without friction
     return row, res
@@ -276,7 +276,8 @@ def run_iterated(work: tuple) -> list[dict]:
     try:
         ref = prepare_reference(motion, g_level=g, sample_time_s=dt, trim=settings.trim)
         machine = bench.machine(p)  # every check and limit is the simulated machine's; p designs
-        cap = check_capacity(machine, ref, controllers={}, search_g_level=False, search_amplitude=False)
+        cap = check_capacity(machine, ref, controllers={}, search_g_level=False, search_amplitude=False,
+                             model=bench.model)
         verdict = dict(zip(CAPACITY_KEYS, (cap.feasible, cap.binding, cap.utilisation[cap.binding],
                                            cap.friction_limited)))
     except ShaketableError as exc:
@@ -439,12 +440,6 @@ def run_paper_study(params: ShakerParameters, motions: dict[str, ProcessedMotion
     rows += [{**dataclasses.asdict(c), "index_eq17": None, "nrmse": None, "note": notes[c.record]}
              for c in wanted if c.record not in motions]
     paper = [r for r in rows if not r["bench"]]
-    # The capacity verdict is the design machine's for the cell's reference: the same on every bench.
-    verdict = {(r["table"], r["column"], r["controller"]): {k: r[k] for k in CAPACITY_KEYS if k in r}
-               for r in paper if not r["compensated"]}
-    for r in rows:
-        if r["bench"]:
-            r.update(verdict.get((r["table"], r["column"], r["controller"]), {}))
     summary: dict = {t: [r for r in paper if r["table"] == t and not r["compensated"]] for t in TABLES}
     summary["beyond_paper"] = [r for r in paper if r["compensated"]]
     summary["benches"] = {b.name: {t: [r for r in rows if r["bench"] == b.name and r["table"] == t] for t in TABLES}
