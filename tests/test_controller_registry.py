@@ -14,44 +14,34 @@ from click.testing import CliRunner
 
 from shaketable.cli import main
 from shaketable.controllers import CONTROLLERS, ControllerType, DiscreteController, analyze, register_controller
-from shaketable.controllers.registry import design, field_docs, scaled_settings, settings_fields
-from shaketable.errors import DesignError
+from shaketable.controllers.registry import design, scaled_settings
+from shaketable.errors import DesignError, SettingsError
 from shaketable.linearize import velocity_gain
 from shaketable.params import default_parameters
 from shaketable.plants import build_plant
+from shaketable.settings import Settings, setting, setting_fields
 from shaketable.simulate import simulate
 from shaketable.study import StudySettings, load_motions, run_paper_study
 
 
 @dataclass(frozen=True)
-class PiSettings:
-    """Settings of the test's PI controller.
+class PiSettings(Settings):
+    """Settings of the test's PI controller."""
 
-    Attributes
-    ----------
-    crossover_hz : float
-        Loop crossover the proportional gain is set for, Hz.
-    integral_hz : float
-        Corner of the integral action, Hz.
-    sample_rate_hz : float
-        Sample rate, Hz.
-    """
-
-    crossover_hz: float = 4.0
-    integral_hz: float = 0.4
-    sample_rate_hz: float = 5000.0
+    crossover_hz: float = setting(4.0, low=0.0, low_open=True,
+                                  doc="Loop crossover the proportional gain is set for, Hz.")
+    integral_hz: float = setting(0.4, low=0.0, doc="Corner of the integral action, Hz.")
+    sample_rate_hz: float = setting(5000.0, low=0.0, low_open=True, doc="Sample rate, Hz.")
 
 
 def design_pi(params, settings: PiSettings) -> DiscreteController:
-    """u = kp (e + wi ∫e), e = r − y; kp from the plant's velocity gain (an integrator, K_v / s)."""
+    """u = kp (e + wi ∫e), e = r − y; kp from the plant's velocity gain (an integrator, K_v / s). The registry
+    attaches the g-level and the analysis."""
     ts = 1.0 / settings.sample_rate_hz
     kp = 2 * math.pi * settings.crossover_hz / velocity_gain(params)
     ki = kp * 2 * math.pi * settings.integral_hz
-    ctrl = DiscreteController("pi-test", ts, np.eye(1), np.array([[ts, -ts]]), np.array([[ki]]),
+    return DiscreteController("pi-test", ts, np.eye(1), np.array([[ts, -ts]]), np.array([[ki]]),
                               np.array([[kp, -kp]]), params.valve.current_limit, {"kp": kp, "ki": ki})
-    return DiscreteController("pi-test", ts, ctrl.A, ctrl.B, ctrl.C, ctrl.D, ctrl.current_limit_a,
-                              {"kp": kp, "ki": ki, "g_level": params.centrifuge.g_level,
-                               "analysis": analyze(ctrl, params).as_dict()})
 
 
 PI = ControllerType("pi-test", "a PI on table displacement (a test controller)", PiSettings, design_pi,
@@ -68,6 +58,7 @@ def registered():
 def test_registry_designs_and_simulates_it(registered):
     params = default_parameters().at_g(10)
     ctrl = design("pi-test", params)
+    assert ctrl.design["g_level"] == 10.0 and ctrl.design["analysis"] == analyze(ctrl, params).as_dict()
     assert ctrl.design["analysis"]["stable"]
     assert ctrl.design["analysis"]["crossover_hz"] == pytest.approx(4.0, rel=0.15)
     t = np.arange(0.0, 1.0, ctrl.Ts_s)
@@ -81,10 +72,10 @@ def test_design_command_is_generated_from_the_settings(registered):
     res = CliRunner().invoke(main, ["design", "pi-test", "--crossover-hz", "3", "--json"])
     assert res.exit_code == 0, res.output
     data = json.loads(res.output)
-    assert data["name"] == "pi-test" and data["analysis"]["stable"]
+    assert data["name"] == "pi-test" and data["analysis"]["stable"] and data["g_level"] == 10.0
     assert data["controller"]["inputs"] == ["reference_displacement_m", "measured_displacement_m"]
     help_text = CliRunner().invoke(main, ["design", "pi-test", "--help"]).output
-    assert "Loop crossover the proportional gain is set for, Hz." in help_text
+    assert "Loop crossover the proportional gain is set for, Hz. Must be > 0." in " ".join(help_text.split())
     assert "kp = " in CliRunner().invoke(main, ["design", "pi-test"]).output
 
 
@@ -102,11 +93,15 @@ def test_the_study_runner_runs_it_on_any_executor(registered):
     assert seen[-1] == (9, 9)
 
 
-def test_field_docs_and_option_types():
-    docs = field_docs(PiSettings)
-    assert docs["integral_hz"] == "Corner of the integral action, Hz."
-    assert [(n, t) for n, t, _, _ in settings_fields(PiSettings)] == [
-        ("crossover_hz", float), ("integral_hz", float), ("sample_rate_hz", float)]
+def test_options_and_docstring_are_the_field_metadata():
+    assert [(f.name, f.kind, f.default, f.help) for f in setting_fields(PiSettings)] == [
+        ("crossover_hz", float, 4.0, "Loop crossover the proportional gain is set for, Hz. Must be > 0."),
+        ("integral_hz", float, 0.4, "Corner of the integral action, Hz. Must be >= 0."),
+        ("sample_rate_hz", float, 5000.0, "Sample rate, Hz. Must be > 0.")]
+    assert "    integral_hz : float\n        Corner of the integral action, Hz. (>= 0; default 0.4)" in PiSettings.__doc__
+    with pytest.raises(SettingsError, match=r"PiSettings.crossover_hz: must be > 0, got -1"):
+        PiSettings(crossover_hz=-1)
+    assert PiSettings(sample_rate_hz=4000).sample_rate_hz.__class__ is float  # a whole number taken as a float
 
 
 def test_scaled_settings_multiplies_named_fields_only():
@@ -126,3 +121,10 @@ def test_names_are_unique_and_settings_frozen(registered):
 
     with pytest.raises(DesignError, match="frozen"):
         register_controller(ControllerType("loose", "", Loose, design_pi, lambda c: []))
+
+    @dataclass(frozen=True)
+    class Undocumented(Settings):
+        x: float = 1.0
+
+    with pytest.raises(SettingsError, match="Undocumented.x: not declared with shaketable.settings.setting"):
+        register_controller(ControllerType("undocumented", "", Undocumented, design_pi, lambda c: []))

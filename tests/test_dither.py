@@ -7,7 +7,7 @@ import pytest
 
 from shaketable.controllers import Dither, breakaway_current_a, friction_dither
 from shaketable.controllers.dither import BREAKAWAY_MARGIN
-from shaketable.errors import DesignError
+from shaketable.errors import DesignError, SettingsError
 from shaketable.plants import build_plant
 from shaketable.plants.base import C_STRIB, C_WN2, friction_magnitude_scale
 
@@ -72,5 +72,5 @@ def test_friction_dither_fits_the_sample_rate(default):
 
 def test_bad_dither_settings():
     for args in (("saw", 1e-3, 100.0), ("sine", -1e-3, 100.0), ("sine", 1e-3, 0.0)):
-        with pytest.raises(DesignError):
+        with pytest.raises(SettingsError, match="Dither"):
             Dither(*args)

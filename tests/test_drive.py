@@ -16,7 +16,7 @@ from shaketable.controllers import Dither, design_controller
 from shaketable.controllers.dither import ValveCurrent
 from shaketable.drive import DRIVES, DriveType, NoShaping, compensate_reference, iterate, play, register_drive
 from shaketable.drive.friction import friction_feedforward
-from shaketable.errors import SimulationError
+from shaketable.errors import SettingsError, SimulationError
 from shaketable.motion import prepare_reference, synthetic_record
 from shaketable.params import default_parameters
 from shaketable.plants import build_plant
@@ -81,7 +81,7 @@ def test_the_study_runner_plays_it_in_the_beyond_paper_cells(registered):
     assert len(linear) >= 3
     for key in linear:
         assert shaped[key]["pga_ratio"] / paper[key]["pga_ratio"] == pytest.approx(0.5, abs=0.05), key
-    with pytest.raises(SimulationError, match="unknown drive 'nothing'; registered: none, inverse"):
+    with pytest.raises(SettingsError, match="StudySettings.drive: must be one of none, inverse"):
         StudySettings(drive="nothing")
 
 

@@ -145,11 +145,11 @@ def simulate_line(draw, folder: str):
 def design_line(draw, folder: str):
     """``design NAME`` with drawn values for its generated options."""
     from shaketable.controllers import CONTROLLERS
-    from shaketable.controllers.registry import settings_fields
+    from shaketable.settings import setting_fields
 
     name = draw(st.sampled_from(sorted(CONTROLLERS)))
-    fields = ["--" + f.replace("_", "-") for f, kind, _, _ in settings_fields(CONTROLLERS[name].settings)
-              if kind is not bool]
+    fields = ["--" + f.name.replace("_", "-") for f in setting_fields(CONTROLLERS[name].settings)
+              if f.kind is not bool]
     return ["design", name, *draw(parameter_file(folder)), *_options(draw, ["--g", *fields], {}), "--json"]
 
 

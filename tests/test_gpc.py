@@ -10,7 +10,7 @@ import pytest
 
 from shaketable.controllers import GpcSettings, analyze, closed_loop, design_gpc_rst
 from shaketable.controllers.gpc import carima_model, diophantine, gpc_rst, lambda_si
-from shaketable.errors import DesignError
+from shaketable.errors import DesignError, SettingsError
 from shaketable.linearize import linearize
 
 G_LEVELS = (1.0, 10.0, 20.0, 40.0)
@@ -162,7 +162,7 @@ def test_fast_rate_with_papers_lambda_is_rejected_naming_the_rate(default):
 def test_settings_are_validated():
     for bad in (dict(n2=0), dict(n1=3, n2=2), dict(nu=30), dict(lam=-1.0), dict(lam_si=-1.0), dict(n1=1.5),
                 dict(delay_samples=-1), dict(delay_samples=4, n2=4)):
-        with pytest.raises(DesignError):
+        with pytest.raises(SettingsError, match="GpcSettings"):
             GpcSettings(**bad)
 
 
@@ -178,7 +178,7 @@ def test_horizons_are_bounded():
     from shaketable.controllers.gpc import MAX_HORIZON
 
     GpcSettings(n2=MAX_HORIZON)
-    with pytest.raises(DesignError, match=f"n2: must be <= {MAX_HORIZON}"):
+    with pytest.raises(SettingsError, match=rf"n2: must be in \[1, {MAX_HORIZON}\]"):
         GpcSettings(n2=MAX_HORIZON + 1)
 
 

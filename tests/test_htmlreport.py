@@ -24,9 +24,8 @@ from scipy import stats
 
 from shaketable.machine import BENCHES
 from shaketable.controllers import design_controller
-from shaketable.errors import ShaketableError
-from shaketable.htmlreport import (MAX_RUN_ROWS, HtmlDocument, ReportError, write_campaign_report,
-                                   write_paper_report)
+from shaketable.errors import ReportError, ShaketableError
+from shaketable.htmlreport import MAX_RUN_ROWS, HtmlDocument, write_campaign_report, write_paper_report
 from shaketable.metrics import psa_pair
 from shaketable.motion import prepare_reference, process, synthetic_record
 from shaketable.params import default_parameters

@@ -9,7 +9,7 @@ import pytest
 from designs_helper import fast_gpc_rst, fast_lqg_ltr
 from shaketable.controllers import closed_loop
 from shaketable.drive.inverse import InverseSettings, compensate_reference, compensation_filter, reference_response
-from shaketable.errors import DesignError
+from shaketable.errors import SettingsError
 from shaketable.linearize import linearize
 from shaketable.params import default_parameters
 from shaketable.plants import build_linear_plant
@@ -73,5 +73,5 @@ def test_gain_is_limited_and_out_of_band_untouched(params):
 
 @pytest.mark.parametrize("kwargs", [{"cutoff_hz": 0.0}, {"cutoff_hz": float("nan")}, {"max_gain": 0.5}])
 def test_bad_settings(kwargs):
-    with pytest.raises(DesignError):
+    with pytest.raises(SettingsError, match="InverseSettings"):
         InverseSettings(**kwargs)

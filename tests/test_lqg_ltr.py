@@ -14,7 +14,7 @@ import scipy.linalg
 from shaketable.controllers import DiscreteController, LqgLtrSettings, analyze, closed_loop, design_lqg_ltr
 from shaketable.controllers.figures import figure3, figure4
 from shaketable.controllers.lqg_ltr import continuous_design
-from shaketable.errors import DesignError
+from shaketable.errors import DesignError, SettingsError
 from shaketable.linearize import linearize
 
 G_LEVELS = (1.0, 10.0, 20.0, 40.0)
@@ -178,9 +178,9 @@ def test_design_error_names_the_parameter(default):
         design_lqg_ltr(default, LqgLtrSettings(discretization="zoh", sample_rate_hz=1000.0, rho=1e-10))
     with pytest.raises(DesignError, match="sample_rate_hz"):
         design_lqg_ltr(default, LqgLtrSettings(sample_rate_hz=40.0))
-    with pytest.raises(DesignError, match="rho"):
+    with pytest.raises(SettingsError, match="LqgLtrSettings.rho: must be > 0, got 0.0"):
         LqgLtrSettings(rho=0.0)
-    with pytest.raises(DesignError, match="integrator"):
+    with pytest.raises(SettingsError, match="integrator"):
         LqgLtrSettings(integrator="output")
 
 

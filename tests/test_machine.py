@@ -51,7 +51,7 @@ def test_own_parameter_set_is_taken_at_the_design_g_level():
 
 @pytest.mark.parametrize("kwargs, words", [({"mass_factor": 0.0}, "mass_factor"),
                                            ({"bulk_modulus_factor": float("nan")}, "bulk_modulus_factor"),
-                                           ({"model": "nope"}, "plant model")])
+                                           ({"model": "nope"}, "Bench.model: must be one of rigid")])
 def test_bad_bench_is_refused(kwargs, words):
     with pytest.raises(ParameterError, match=words):
         Bench("bad", **kwargs)

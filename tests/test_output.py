@@ -12,7 +12,8 @@ import pytest
 from click.testing import CliRunner
 
 from shaketable.cli import main
-from shaketable.output import LOCK_NAME, OutputError, atomic_path, claim_folder, write_text
+from shaketable.errors import OutputError
+from shaketable.output import LOCK_NAME, atomic_path, claim_folder, write_text
 
 
 def test_an_interrupted_write_leaves_the_old_file_and_no_partial_one(tmp_path):

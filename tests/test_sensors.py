@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from shaketable.controllers import DiscreteController, Dither
-from shaketable.errors import DesignError, SimulationError
+from shaketable.errors import DesignError, SettingsError, SimulationError
 from shaketable.params import default_parameters
 from shaketable.plants import OUTPUTS, build_plant
 from shaketable.sensors import Sensors
@@ -107,7 +107,7 @@ def test_delayed_noisy_loop_agrees_with_the_solve_ivp_loop(plant):
     ({"seed": -3}, "seed"),
 ])
 def test_bad_sensor_settings_are_errors(kwargs, match):
-    with pytest.raises(SimulationError, match=match):
+    with pytest.raises(SettingsError, match=f"Sensors.{match}"):
         Sensors(**kwargs)
 
 

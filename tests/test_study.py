@@ -13,7 +13,7 @@ from shaketable.motion import PAPER_EARTHQUAKES, process, synthetic_record
 from shaketable.params import default_parameters
 from shaketable.metrics import control_effort
 from shaketable.report import markdown_table, render_tables, verdicts, write_study
-from shaketable.errors import ShaketableError
+from shaketable.errors import SettingsError, ShaketableError
 from shaketable.htmlreport import write_paper_report
 from shaketable.study import PAPER_INDEX, StudySettings, load_motions, paper_cases, run_case, run_paper_study
 from shaketable.study.paper_data import PAPER_CONTROLLERS as CONTROLLERS
@@ -200,11 +200,11 @@ def test_iterated_rows_say_which_limit_binds_where_infeasible():
 
 
 def test_bad_iteration_settings_are_refused():
-    with pytest.raises(ShaketableError, match="iterations"):
+    with pytest.raises(SettingsError, match="StudySettings.iterations: must be >= 0"):
         StudySettings(iterations=-1)
-    with pytest.raises(ShaketableError, match="unknown controller"):
+    with pytest.raises(SettingsError, match="StudySettings.iteration_controller: must be one of lqg-ltr"):
         StudySettings(iteration_controller="nope")
-    with pytest.raises(ShaketableError, match="iteration_g_levels"):
+    with pytest.raises(SettingsError, match="StudySettings.iteration_g_levels"):
         StudySettings(iteration_g_levels=(0.0,))
 
 

@@ -10,7 +10,7 @@ import pytest
 from shaketable.controllers import analyze, design_controller
 from shaketable.controllers.analysis import loop_systems
 from shaketable.controllers.three_variable import ThreeVariableSettings, design_three_variable
-from shaketable.errors import DesignError
+from shaketable.errors import SettingsError
 from shaketable.linearize import hydraulic_natural_frequency_hz, velocity_gain
 from shaketable.plants import build_plant
 from shaketable.simulate import simulate
@@ -84,7 +84,7 @@ def test_settings_are_validated():
     for bad in (dict(sample_rate_hz=0.0), dict(gain_margin_db=-1.0), dict(acceleration_feedback_s=-1e-3),
                 dict(notch_hz=1e5), dict(feedforward="zpetc"), dict(preview_s=0.0), dict(adaptation_s=-1.0),
                 dict(feedforward_band=-0.5)):
-        with pytest.raises(DesignError):
+        with pytest.raises(SettingsError, match="ThreeVariableSettings"):
             ThreeVariableSettings(**bad)
 
 

@@ -6,7 +6,8 @@ import math
 
 import pytest
 
-from shaketable.units import STANDARD_GRAVITY, UNITS, UnitError, si_unit, to_si
+from shaketable.errors import UnitError
+from shaketable.units import STANDARD_GRAVITY, UNITS, si_unit, to_si
 
 # Factors recomputed from the definitions of the units (not copied from the module).
 POUND_KG = 0.45359237  # international pound, exact

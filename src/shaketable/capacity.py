@@ -109,7 +109,7 @@ from scipy import signal
 
 from ._jit import jit
 from .controllers import CONTROLLERS, DiscreteController, breakaway_current_a, design_controller, friction_dither
-from .errors import ShaketableError
+from .errors import CapacityError, ShaketableError
 from .hydraulics import signed_sqrt
 from .linearize import hydraulic_natural_frequency_hz, no_load_flow
 from .motion import Reference, prepare_reference
@@ -169,10 +169,6 @@ def _finite(x: float) -> float | None:
     """``x``, or None where it is not finite (JSON's null)."""
     return float(x) if math.isfinite(x) else None
 
-
-class CapacityError(ShaketableError):
-    """A capacity check that cannot be made as asked (a motion without displacement, a peak beyond the
-    stroke at every scale, a g-level that is not a number)."""
 
 
 @dataclass(frozen=True)

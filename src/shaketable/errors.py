@@ -19,6 +19,15 @@ class ParameterError(ShaketableError):
     """A parameter file or value that is unknown, missing, mis-united or nonphysical."""
 
 
+class SettingsError(ParameterError):
+    """A setting (of a controller, a drive shaper, the sensors, a bench, the study, ...) of the wrong type or
+    outside its documented bounds (:mod:`shaketable.settings`): one class wherever the settings class lives."""
+
+
+class UnitError(ShaketableError):
+    """A unit that is unknown or that does not fit the quantity."""
+
+
 class RecordError(ShaketableError):
     """A strong-motion record that cannot be read as it stands."""
 
@@ -33,6 +42,23 @@ class SimulationError(ShaketableError):
 
 class DivergedError(SimulationError):
     """A closed loop whose state became non-finite: the design is unstable on that plant."""
+
+
+class CapacityError(ShaketableError):
+    """A capacity check that cannot be made as asked (a motion without displacement, a peak beyond the
+    stroke at every scale, a g-level that is not a number)."""
+
+
+class SpecError(ShaketableError):
+    """A campaign spec that cannot be run as written."""
+
+
+class OutputError(ShaketableError):
+    """An output folder that cannot be written, or that another run is writing."""
+
+
+class ReportError(ShaketableError):
+    """Input an HTML report cannot be made from (a missing column, an unknown status, a malformed criterion)."""
 
 
 class NumericalFailure:

@@ -27,7 +27,7 @@ import numpy as np
 from scipy.fft import next_fast_len
 
 from .capacity import equivalent_sine_m_s2, sine_capacity_m_s2
-from .errors import ShaketableError
+from .errors import ReportError
 from .figures.capacity import CURVE_FREQUENCIES_HZ
 from .metrics import PSA_TOLERANCE, acceleration_from_displacement, psa_pair, shown_metrics
 from .output import write_text
@@ -111,9 +111,6 @@ _JS = """
 }());
 """
 
-
-class ReportError(ShaketableError):
-    """Input an HTML report cannot be made from (a missing column, an unknown status, a malformed criterion)."""
 
 
 def _sort_value(x) -> str:

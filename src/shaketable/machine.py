@@ -38,55 +38,31 @@ Presets (:data:`BENCHES`):
 from __future__ import annotations
 
 import dataclasses
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from .errors import ParameterError
 from .params import ShakerParameters
 from .plants import PLANT_MODELS, PlantModel, build_plant
 from .sensors import Sensors
+from .settings import Settings, setting
 
 
 @dataclass(frozen=True)
-class Bench:
-    """The simulated machine (module docstring).
+class Bench(Settings):
+    """The simulated machine (module docstring)."""
 
-    Attributes
-    ----------
-    name : str
-        Label of the bench (``ideal``, ``realistic``, or the user's).
-    params : ShakerParameters or None
-        The machine's own parameter set (e.g. from ``--plant-file``), taken at
-        the design's g-level; None: the design parameter set.
-    bulk_modulus_factor : float
-        Factor on ``actuator.bulk_modulus``.
-    mass_factor : float
-        Factor on every moving mass: ``table.table_mass``,
-        ``laminar_box.plate_mass`` and ``laminar_box.sand_density``.
-    rated_flow_factor : float
-        Factor on ``valve.rated_flow``.
-    model : str
-        Plant model of the machine (a name of :data:`~shaketable.plants.PLANT_MODELS`).
-    sensors : Sensors
-        Sensor noise and computation delay.
-    """
-
-    name: str = "ideal"
-    params: ShakerParameters | None = None
-    bulk_modulus_factor: float = 1.0
-    mass_factor: float = 1.0
-    rated_flow_factor: float = 1.0
-    model: str = "rigid"
-    sensors: Sensors = field(default_factory=Sensors)
-
-    def __post_init__(self) -> None:
-        for name in ("bulk_modulus_factor", "mass_factor", "rated_flow_factor"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
-                raise ParameterError(f"bench {self.name}: {name} must be a positive number, got {value!r}")
-        if self.model not in PLANT_MODELS:
-            raise ParameterError(f"bench {self.name}: plant model must be one of {', '.join(PLANT_MODELS)}, "
-                                 f"got {self.model!r}")
+    name: str = setting("ideal", doc="Label of the bench (ideal, realistic, or the user's).")
+    params: ShakerParameters | None = setting(
+        None, doc="The machine's own parameter set (e.g. from --plant-file), taken at the design's g-level; None: the "
+                  "design parameter set.")
+    bulk_modulus_factor: float = setting(1.0, low=0.0, low_open=True, doc="Factor on actuator.bulk_modulus.")
+    mass_factor: float = setting(1.0, low=0.0, low_open=True,
+                                 doc="Factor on every moving mass: table.table_mass, laminar_box.plate_mass and "
+                                     "laminar_box.sand_density.")
+    rated_flow_factor: float = setting(1.0, low=0.0, low_open=True, doc="Factor on valve.rated_flow.")
+    model: str = setting("rigid", choices=PLANT_MODELS,
+                         doc="Plant model of the machine (a name of shaketable.plants.PLANT_MODELS).")
+    sensors: Sensors = setting(default_factory=Sensors, doc="Sensor noise and computation delay.")
 
     def machine(self, design: ShakerParameters) -> ShakerParameters:
         """The machine's parameter set, at the g-level of the ``design`` set."""

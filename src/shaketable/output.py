@@ -19,13 +19,10 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from .errors import ShaketableError
+from .errors import OutputError
 
 LOCK_NAME = ".shaketable.lock"
 
-
-class OutputError(ShaketableError):
-    """An output folder that cannot be written, or that another run is writing."""
 
 
 #: Mode a new output file is created with, before the user's umask (0o022: ``rw-r--r--``, as any program's).

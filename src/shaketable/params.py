@@ -36,10 +36,10 @@ from pathlib import Path
 from typing import Any
 
 from ._jit import python
-from .errors import ParameterError
+from .errors import ParameterError, UnitError
 from .hydraulics import signed_sqrt
 from .similitude import centrifugal_acceleration
-from .units import UnitError, si_unit, to_si
+from .units import si_unit, to_si
 
 # Value rules: name -> (test, reason shown when it fails)
 _RULES = {

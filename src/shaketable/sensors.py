@@ -15,56 +15,28 @@ noisy channel does not change another channel's noise.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 
 import numpy as np
 
 from .errors import SimulationError
 from .plants.base import OUTPUTS
+from .settings import Settings, setting
 
 
 @dataclass(frozen=True)
-class Sensors:
-    """Noise RMS on each named output channel (its unit) and the controller's output delay.
+class Sensors(Settings):
+    """Noise RMS on each named output channel (its unit) and the controller's output delay."""
 
-    Attributes
-    ----------
-    displacement_m : float
-        Displacement sensor noise RMS, m.
-    velocity_m_s : float
-        Velocity channel noise RMS, m/s.
-    acceleration_m_s2 : float
-        Accelerometer noise RMS, m/s².
-    load_pressure_pa : float
-        Load-pressure transducer noise RMS, Pa.
-    spool : float
-        Spool-position (LVDT of the valve) noise RMS, normalised opening.
-    delay_samples : int
-        Computation delay: the controller's command reaches the valve this
-        many controller samples after the measurements it used.
-    seed : int
-        Seed of the noise generator.
-    """
-
-    displacement_m: float = 0.0
-    velocity_m_s: float = 0.0
-    acceleration_m_s2: float = 0.0
-    load_pressure_pa: float = 0.0
-    spool: float = 0.0
-    delay_samples: int = 0
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        for name in OUTPUTS:
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
-                raise SimulationError(f"sensor noise {name}: must be an RMS >= 0, got {value!r}")
-        if not (isinstance(self.delay_samples, int) and 0 <= self.delay_samples <= 1000):
-            raise SimulationError(f"delay_samples: must be a whole number of controller samples in 0..1000, "
-                                  f"got {self.delay_samples!r}")
-        if not (isinstance(self.seed, int) and self.seed >= 0):
-            raise SimulationError(f"sensor noise seed: must be an integer >= 0, got {self.seed!r}")
+    displacement_m: float = setting(0.0, low=0.0, doc="Displacement sensor noise RMS, m.")
+    velocity_m_s: float = setting(0.0, low=0.0, doc="Velocity channel noise RMS, m/s.")
+    acceleration_m_s2: float = setting(0.0, low=0.0, doc="Accelerometer noise RMS, m/s^2.")
+    load_pressure_pa: float = setting(0.0, low=0.0, doc="Load-pressure transducer noise RMS, Pa.")
+    spool: float = setting(0.0, low=0.0, doc="Spool-position (LVDT of the valve) noise RMS, normalised opening.")
+    delay_samples: int = setting(0, low=0, high=1000,
+                                 doc="Computation delay: the controller's command reaches the valve this many "
+                                     "controller samples after the measurements it used.")
+    seed: int = setting(0, low=0, doc="Seed of the noise generator.")
 
     def noise_rms(self, channel: str) -> float:
         """Noise RMS of a named channel (:data:`~shaketable.plants.base.OUTPUTS`)."""

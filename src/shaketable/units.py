@@ -13,7 +13,7 @@ for, which is how a parameter file with a wrong unit is rejected.
 
 from __future__ import annotations
 
-from .errors import ShaketableError
+from .errors import UnitError
 
 #: Standard acceleration of gravity, m/s² (CGPM 1901, exact).
 STANDARD_GRAVITY = 9.80665
@@ -45,9 +45,6 @@ UNITS: dict[str, dict[str, float]] = {
     "leakage": {"m^3/(s*Pa)": 1.0},
 }
 
-
-class UnitError(ShaketableError):
-    """A unit that is unknown or that does not fit the quantity."""
 
 
 def to_si(value: float, unit: str, dimension: str) -> float:

@@ -12,7 +12,8 @@ meeting each criterion, worst case, rank sensitivity, instabilities).
 
 from .robustness import robustness_tables
 from .run import CampaignResult, run_campaign
-from .spec import CampaignSpec, SpecError, load_campaign_spec, parse_campaign_spec
+from ..errors import SpecError
+from .spec import CampaignSpec, load_campaign_spec, parse_campaign_spec
 
 __all__ = ["CampaignResult", "CampaignSpec", "SpecError", "load_campaign_spec", "parse_campaign_spec",
            "robustness_tables",

@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from ..machine import bench_preset
-from ..errors import ShaketableError
+from ..errors import ShaketableError, SpecError
 from ..metrics import reference_target
 from ..motion import ProcessedMotion, load_record, paper_record, prepare_reference, process, synthetic_record
 from ..motion.processing import trim_quiet
@@ -42,8 +42,7 @@ from ..study.runner import run_all
 from .executors import process_executor, share
 from .robustness import robustness_tables
 from .sampling import draw, noise_seed
-from .spec import (MAX_CAMPAIGN_SAMPLES, MAX_REFERENCE_SAMPLES, CampaignSpec, RecordSource, SpecError,
-                   model_time_scale)
+from .spec import MAX_CAMPAIGN_SAMPLES, MAX_REFERENCE_SAMPLES, CampaignSpec, RecordSource, model_time_scale
 from .spectra import report_spectra
 from .store import Store
 from .worker import DesignTask, RunTask, Shared, design, design_params, run_chunk

@@ -84,15 +84,16 @@ from pathlib import Path
 from typing import Any
 
 from ..machine import BENCHES
-from ..controllers.registry import CONTROLLERS, settings_fields
-from ..errors import ShaketableError
+from ..controllers.registry import CONTROLLERS
+from ..errors import ShaketableError, SpecError, UnitError
 from ..metrics import PSA_TOLERANCE, metric_names, metric_spec
 from ..motion import PAPER_EARTHQUAKES
 from ..motion.records import MAX_SAMPLES, acceleration_unit, check_time_step
 from ..motion.scaling import default_time_scale
 from ..params import parameter_fields, parameter_ranges
 from ..sensors import Sensors
-from ..units import UnitError, si_unit, to_si
+from ..settings import setting_fields
+from ..units import si_unit, to_si
 
 #: Dimension of each sensor field that a campaign may vary (``sensors.<field>``).
 SENSOR_DIMENSIONS = {"displacement_m": "length", "velocity_m_s": "velocity", "acceleration_m_s2": "acceleration",
@@ -144,9 +145,6 @@ _DIST_FIELDS = {"fixed": ("value",), "list": ("values",), "uniform": ("low", "hi
 
 _KIND_NAMES = {float: "a number", int: "a whole number", str: "a string", bool: "true or false"}
 
-
-class SpecError(ShaketableError):
-    """A campaign spec that cannot be run as written."""
 
 
 @dataclass(frozen=True)
@@ -636,7 +634,7 @@ def _controllers(table: dict, origin: str) -> tuple[tuple[str, Any], ...]:
             raise SpecError(f"{origin}: controllers.{name}: not a registered controller ({', '.join(CONTROLLERS)})")
         if not isinstance(given, dict):
             raise SpecError(f"{origin}: controllers.{name}: must be a table of settings")
-        kinds = {f[0]: f[1] for f in settings_fields(entry.settings)}
+        kinds = {f.name: f.kind for f in setting_fields(entry.settings)}
         for key, value in given.items():
             if key not in kinds:
                 raise SpecError(f"{origin}: controllers.{name}.{key}: unknown setting (known: {', '.join(kinds)})")

@@ -101,14 +101,14 @@ def design_params(task_values: dict[str, float], spec: CampaignSpec, base: Shake
 
 def design(task: DesignTask):
     """A controller design, or the one-line reason it cannot be made (a string)."""
-    from ..controllers.registry import controller_type
+    from ..controllers.registry import design as design_controller
 
     params = task.params
     if task.error or params is None:  # no design model (params is None exactly when error says why)
         return task.error
     _prepare()
     try:
-        return controller_type(task.controller).design(params, task.settings)
+        return design_controller(task.controller, params, task.settings)
     except (ShaketableError, ArithmeticError, np.linalg.LinAlgError) as exc:
         return f"design of {task.controller} at {params.centrifuge.g_level:g} g: {exc}"
 

@@ -8,9 +8,10 @@ from pathlib import Path
 
 import click
 
-from ..capacity import CapacityError, CapacityReport, check_capacity, max_g_level, registered_controllers
+from ..capacity import CapacityReport, check_capacity, max_g_level, registered_controllers
 from ..controllers import CONTROLLERS
 from ..controllers.saved import at_delay
+from ..errors import CapacityError
 from ..motion import prepare_reference, process
 from ..output import claim_folder
 from ..plants import PLANT_MODELS

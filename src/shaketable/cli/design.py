@@ -11,7 +11,8 @@ import re
 
 import click
 
-from ..controllers.registry import CONTROLLERS, settings_fields
+from ..controllers.registry import CONTROLLERS, design
+from ..settings import setting_fields
 from ..controllers.robustness import check_robustness
 from ..serialization import dumps
 from .options import g_option, json_option, param_file_option, parameters
@@ -76,14 +77,15 @@ def plain_text(rst: str) -> str:
 def settings_options(settings_type):
     """Decorator adding one click option per field of a settings dataclass."""
     def decorate(func):
-        for name, kind, default, help_text in reversed(settings_fields(settings_type)):
-            flag = "--" + name.replace("_", "-")
-            if kind is bool:
-                func = click.option(f"{flag}/--no-{name.replace('_', '-')}", name, default=default,
-                                    show_default=True, help=plain_text(help_text))(func)
+        for f in reversed(setting_fields(settings_type)):
+            flag = "--" + f.name.replace("_", "-")
+            if f.kind is bool:
+                func = click.option(f"{flag}/--no-{f.name.replace('_', '-')}", f.name, default=f.default,
+                                    show_default=True, help=plain_text(f.help))(func)
             else:
-                func = click.option(flag, name, type=kind, default=default, show_default=default is not None,
-                                    help=plain_text(help_text))(func)
+                kind = click.Choice(f.choices) if f.choices else f.kind
+                func = click.option(flag, f.name, type=kind, default=f.default, show_default=f.default is not None,
+                                    help=plain_text(f.help))(func)
         return func
     return decorate
 
@@ -98,7 +100,7 @@ def _design_command(entry) -> click.Command:
     @settings_options(entry.settings)
     def run(g_level, param_file, as_json, with_robustness, **fields):
         params = parameters(param_file, g_level)
-        ctrl = entry.design(params, entry.settings(**fields))
+        ctrl = design(entry.name, params, entry.settings(**fields))
         report = check_robustness(ctrl, params) if with_robustness else None
         if as_json:
             out = ctrl.as_dict()

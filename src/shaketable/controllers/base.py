@@ -350,13 +350,14 @@ class ControllerType:
     summary : str
         One line for help texts.
     settings : type
-        Frozen dataclass of the design's settings; its numpydoc
-        ``Attributes`` section documents every field (the command line's
-        options are generated from it).
+        Frozen dataclass of the design's settings (:class:`~shaketable.settings.Settings`): every field
+        declared with :func:`~shaketable.settings.setting`, whose metadata documents and bounds it (the
+        command line's options and their help are generated from it).
     design : callable
         ``design(params, settings) -> DiscreteController`` at
         ``params.centrifuge.g_level``; raises
-        :class:`~shaketable.errors.DesignError` for a design without margin.
+        :class:`~shaketable.errors.DesignError` for a design without margin. Called through
+        :func:`shaketable.controllers.registry.design`, which attaches the design's g-level and analysis.
     describe : callable
         ``describe(controller) -> list[str]``: the design's own quantities as
         lines of text (``shaketable design NAME`` prints them).

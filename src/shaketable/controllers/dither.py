@@ -51,6 +51,7 @@ import numpy as np
 
 from ..errors import DesignError
 from ..params import ShakerParameters
+from ..settings import Settings, setting
 from ..similitude import centrifugal_acceleration
 
 WAVEFORMS = ("sine", "square", "triangle")
@@ -81,30 +82,12 @@ FREQUENCY_PER_VALVE_FREQUENCY = 2.5
 
 
 @dataclass(frozen=True)
-class Dither(ValveCurrent):
-    """Additive dither on the valve current (a :class:`ValveCurrent`).
+class Dither(Settings, ValveCurrent):
+    """Additive dither on the valve current (a :class:`ValveCurrent`)."""
 
-    Attributes
-    ----------
-    waveform : {"sine", "square", "triangle"}
-        Shape, cosine phase (value ``+amplitude`` at t = 0).
-    amplitude_a : float
-        Peak current, A (0 disables the dither).
-    frequency_hz : float
-        Frequency, Hz.
-    """
-
-    waveform: str = "sine"
-    amplitude_a: float = 0.0
-    frequency_hz: float = 200.0
-
-    def __post_init__(self) -> None:
-        if self.waveform not in WAVEFORMS:
-            raise DesignError(f"dither waveform: must be one of {', '.join(WAVEFORMS)}, got {self.waveform!r}")
-        if not (math.isfinite(self.amplitude_a) and self.amplitude_a >= 0.0):
-            raise DesignError(f"dither amplitude_a: must be >= 0 A, got {self.amplitude_a!r}")
-        if not (math.isfinite(self.frequency_hz) and self.frequency_hz > 0.0):
-            raise DesignError(f"dither frequency_hz: must be > 0 Hz, got {self.frequency_hz!r}")
+    waveform: str = setting("sine", choices=WAVEFORMS, doc="Shape, cosine phase (value +amplitude at t = 0).")
+    amplitude_a: float = setting(0.0, low=0.0, doc="Peak current, A (0 disables the dither).")
+    frequency_hz: float = setting(200.0, low=0.0, low_open=True, doc="Frequency, Hz.")
 
     def current(self, t_s: np.ndarray) -> np.ndarray:
         """Dither current (A) at times ``t_s`` (s)."""

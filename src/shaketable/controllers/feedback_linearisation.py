@@ -122,13 +122,13 @@ stays closer to the target's (97 % of the periods within ±10 % at 10 g,
 from __future__ import annotations
 
 import math
-import numbers
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
 from ..errors import DesignError
 from ..params import ShakerParameters
+from ..settings import Settings, refuse, setting
 from ..similitude import centrifugal_acceleration
 from .analysis import analyze, require_margins
 from .base import ControllerType, DiscreteController
@@ -142,62 +142,37 @@ BANDWIDTH_RANGE_HZ = (0.05, 200.0)
 
 
 @dataclass(frozen=True)
-class FeedbackLinearisationSettings:
-    """Settings of the feedback-linearisation controller (module docstring).
+class FeedbackLinearisationSettings(Settings):
+    """Settings of the feedback-linearisation controller (module docstring)."""
 
-    Attributes
-    ----------
-    sample_rate_hz : float
-        Controller sample rate, Hz. Default 5000.
-    bandwidth_hz : float or None
-        ω_d / 2π, the displacement pole, Hz; default none: the largest that
-        keeps the margins over the robustness box (module docstring).
-    oil_column_damping : float or None
-        ζ of the closed loop's oil-column pair, placed at the design model's
-        oil-column frequency; default none: the model's own damping.
-    integral_fraction : float
-        ω_i / ω_d, the integral action's real pole; 0 turns the integral off. Default 0.1.
-    gain_margin_db, phase_margin_deg : float
-        Margins, with one sample of delay, at the nominal point and the four
-        corners of the robustness box, that fix ω_d when ``bandwidth_hz`` is
-        none. Defaults 8 dB and 50° (as the three-variable controller).
-    preview_s : float or None
-        How far ahead the model inverse reads the reference, s; default none:
-        the valve's group delay ``2ζ/ω_n`` plus one sample (module docstring).
-    flow_linearisation : bool
-        Step 3's orifice inversion at the measured load pressure. Default on;
-        off, the current is ``Q_d / K_i`` (the valve's mean gain at rest).
-    """
+    sample_rate_hz: float = setting(5000.0, low=0.0, low_open=True, doc="Controller sample rate, Hz.")
+    bandwidth_hz: float | None = setting(None, low=0.0, low_open=True,
+                                         doc="w_d / 2 pi, the displacement pole, Hz, below a tenth of the sample "
+                                             "rate; default none: the largest that keeps the margins over the "
+                                             "robustness box (module docstring).")
+    oil_column_damping: float | None = setting(None, low=0.0, high=1.0, low_open=True, high_open=True,
+                                               doc="zeta of the closed loop's oil-column pair, placed at the design "
+                                                   "model's oil-column frequency; default none: the model's own "
+                                                   "damping.")
+    integral_fraction: float = setting(0.1, low=0.0, high=1.0, high_open=True,
+                                       doc="w_i / w_d, the integral action's real pole; 0 turns the integral off.")
+    gain_margin_db: float = setting(8.0, low=0.0, low_open=True,
+                                    doc="Gain margin, dB, with one sample of delay, at the nominal point and the four "
+                                        "corners of the robustness box, that fixes w_d when bandwidth_hz is none "
+                                        "(as the three-variable controller).")
+    phase_margin_deg: float = setting(50.0, low=0.0, low_open=True,
+                                      doc="Phase margin, deg, required with the gain margin (gain_margin_db).")
+    preview_s: float | None = setting(None, low=0.0,
+                                      doc="How far ahead the model inverse reads the reference, s; default none: the "
+                                          "valve's group delay 2 zeta / w_n plus one sample (module docstring).")
+    flow_linearisation: bool = setting(True, doc="Step 3's orifice inversion at the measured load pressure; off, the "
+                                                 "current is Q_d / K_i (the valve's mean gain at rest).")
 
-    sample_rate_hz: float = 5000.0
-    bandwidth_hz: float | None = None
-    oil_column_damping: float | None = None
-    integral_fraction: float = 0.1
-    gain_margin_db: float = 8.0
-    phase_margin_deg: float = 50.0
-    preview_s: float | None = None
-    flow_linearisation: bool = True
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if not (v is None or isinstance(v, numbers.Real)):
-                raise DesignError(f"{f.name}: must be a number, got {v!r}")
-        for name in ("sample_rate_hz", "gain_margin_db", "phase_margin_deg"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
-                raise DesignError(f"{name}: must be a positive number, got {v!r}")
-        if self.bandwidth_hz is not None and not (math.isfinite(self.bandwidth_hz)
-                                                  and 0.0 < self.bandwidth_hz < self.sample_rate_hz / 10):
-            raise DesignError(f"bandwidth_hz: must be between 0 and a tenth of the sample rate, "
-                              f"got {self.bandwidth_hz!r}")
-        if self.oil_column_damping is not None and not (math.isfinite(self.oil_column_damping)
-                                                        and 0.0 < self.oil_column_damping < 1.0):
-            raise DesignError(f"oil_column_damping: must be in (0, 1), got {self.oil_column_damping!r}")
-        if not (math.isfinite(self.integral_fraction) and 0.0 <= self.integral_fraction < 1.0):
-            raise DesignError(f"integral_fraction: must be in [0, 1), got {self.integral_fraction!r}")
-        if self.preview_s is not None and not (math.isfinite(self.preview_s) and self.preview_s >= 0.0):
-            raise DesignError(f"preview_s: must be >= 0 s, got {self.preview_s!r}")
+    def check_settings(self) -> None:
+        """The displacement pole below a tenth of the sample rate."""
+        if self.bandwidth_hz is not None and not self.bandwidth_hz < self.sample_rate_hz / 10:
+            raise refuse(self, "bandwidth_hz", f"must be below a tenth of the sample rate, "
+                                               f"{self.sample_rate_hz / 10:g} Hz, got {self.bandwidth_hz!r}")
 
 
 @dataclass(frozen=True)
@@ -318,7 +293,7 @@ def _build(params: ShakerParameters, settings: FeedbackLinearisationSettings, w_
     b = np.zeros((1, len(refs) + len(MEASUREMENTS)))
     b[0, 0], b[0, len(refs)] = ts, -ts
     d = np.concatenate([d_ref, meas[:4]])[None, :]
-    info = {"Ts_s": ts, "g_level": params.centrifuge.g_level, "displacement_pole_rad_s": w_d,
+    info = {"Ts_s": ts, "displacement_pole_rad_s": w_d,
             "oil_column_rad_s": w_h, "oil_column_damping": zeta_h, "integral_pole_rad_s": settings.integral_fraction * w_d,
             "error_polynomial": k, "pressure_pole_rad_s": k_p, "preview_samples": preview,
             "flow_per_current_m3_s_a": model.flow_per_current_m3_s_a,

@@ -99,7 +99,6 @@ above the 45° required at the box's soft, heavy corner. Its noise gain is
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -107,6 +106,7 @@ import scipy.signal
 
 from ..errors import DesignError, NumericalFailure
 from ..params import ShakerParameters
+from ..settings import Settings, refuse, setting
 from .analysis import analyze, require_margins
 from .base import ControllerType, DiscreteController
 from .design_plant import check_sample_rate, design_plant
@@ -118,63 +118,34 @@ MAX_HORIZON = 1000
 
 
 @dataclass(frozen=True)
-class GpcSettings:
-    """Settings of the GPC-RST design (defaults justified in the module docstring).
+class GpcSettings(Settings):
+    """Settings of the GPC-RST design (defaults justified in the module docstring); horizons are at most
+    :data:`MAX_HORIZON` samples."""
 
-    Attributes
-    ----------
-    sample_rate_hz : float
-        GPC sample rate, Hz. Default 200.
-    n1, n2 : int
-        Prediction horizon, samples (eq. 15). ``n1`` default: the computation
-        delay plus one (the first output the current computed now can move);
-        ``n2`` default 25 (the paper: N1 = 1, N2 = 5).
-    nu : int
-        Control horizon, samples. Default 1 (the paper's).
-    lam : float
-        Relative move weight, dimensionless: ``λ = lam · tr(GᵀG)/Nu`` m²/A².
-        Default 4.
-    lam_si : float or None
-        Absolute λ, m²/A²; overrides ``lam`` when given (``1e-6`` is the
-        paper's number taken in SI).
-    delay_samples : int
-        Computation delay the design model includes, GPC samples: the current
-        computed at t reaches the valve at t + d (``B → z⁻ᵈ B``). Default 1.
-    preview : bool
-        Use the known future reference ``w(t+j)``, j = n1 … n2, in eq. 15
-        (the record is known before the test) instead of a constant future
-        reference ``w(t)``. Default on.
+    sample_rate_hz: float = setting(200.0, low=0.0, low_open=True, doc="GPC sample rate, Hz.")
+    n1: int | None = setting(None, low=1, high=MAX_HORIZON,
+                             doc="First sample of the prediction horizon (eq. 15); default the computation delay "
+                                 "plus one (the first output the current computed now can move).")
+    n2: int = setting(25, low=1, high=MAX_HORIZON,
+                      doc="Last sample of the prediction horizon (eq. 15); the paper: N1 = 1, N2 = 5.")
+    nu: int = setting(1, low=1, doc="Control horizon, samples (the paper's 1).")
+    lam: float = setting(4.0, low=0.0,
+                         doc="Relative move weight, dimensionless: lambda = lam tr(G^T G) / Nu m^2/A^2.")
+    lam_si: float | None = setting(None, unit="m^2/A^2", low=0.0,
+                                   doc="Absolute lambda; overrides lam when given (1e-6 is the paper's number taken "
+                                       "in SI).")
+    delay_samples: int = setting(1, low=0,
+                                 doc="Computation delay the design model includes, GPC samples: the current "
+                                     "computed at t reaches the valve at t + d (B -> z^-d B).")
+    preview: bool = setting(True, doc="Use the known future reference w(t+j), j = n1 ... n2, in eq. 15 (the record "
+                                      "is known before the test) instead of a constant future reference w(t).")
 
-    Horizons are at most 1000 samples (:data:`MAX_HORIZON`).
-    """
-
-    sample_rate_hz: float = 200.0
-    n1: int | None = None
-    n2: int = 25
-    nu: int = 1
-    lam: float = 4.0
-    lam_si: float | None = None
-    delay_samples: int = 1
-    preview: bool = True
-
-    def __post_init__(self) -> None:
-        for name in ("n2", "nu") + (("n1",) if self.n1 is not None else ()):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-                raise DesignError(f"{name}: must be a whole number >= 1, got {v!r}")
-        d = self.delay_samples
-        if isinstance(d, bool) or not isinstance(d, (int, np.integer)) or d < 0:
-            raise DesignError(f"delay_samples: must be a whole number >= 0, got {d!r}")
-        if self.n2 > MAX_HORIZON:
-            raise DesignError(f"n2: must be <= {MAX_HORIZON} samples, got {self.n2}")
+    def check_settings(self) -> None:
+        """The horizons together: ``n1 <= n2`` and ``nu <= n2 - n1 + 1``."""
         if self.n2 < self.first:
-            raise DesignError(f"n2: must be >= n1 ({self.first}), got {self.n2}")
+            raise refuse(self, "n2", f"must be >= n1 ({self.first}), got {self.n2}")
         if self.nu > self.n2 - self.first + 1:
-            raise DesignError(f"nu: must be <= n2 - n1 + 1 = {self.n2 - self.first + 1}, got {self.nu}")
-        if not (math.isfinite(self.lam) and self.lam >= 0.0):
-            raise DesignError(f"lam: must be >= 0, got {self.lam!r}")
-        if self.lam_si is not None and not (math.isfinite(self.lam_si) and self.lam_si >= 0.0):
-            raise DesignError(f"lam_si: must be >= 0 m^2/A^2, got {self.lam_si!r}")
+            raise refuse(self, "nu", f"must be <= n2 - n1 + 1 = {self.n2 - self.first + 1}, got {self.nu}")
 
     @property
     def first(self) -> int:
@@ -345,7 +316,7 @@ def design_gpc_rst(
     info = {
         "Ts_s": ts, "plant": {"A": a, "B": b}, "R": r, "S": s, "T": np.array([k.sum()]),
         "preview_gains": k if settings.preview else None, "n1": n1,
-        "lambda_si": lam, "g_level": params.centrifuge.g_level,
+        "lambda_si": lam,
         "step_coefficients": step_coefficients(a, b, settings.n2),
         "controller_state": "observable canonical form of u = (T w - R y)/S"
                             + (", T w = sum of preview_gains[i] w(t + n1 + i)" if settings.preview else ""),

@@ -111,6 +111,7 @@ from scipy.optimize import brentq
 
 from ..errors import DesignError, NumericalFailure
 from ..params import ShakerParameters
+from ..settings import Settings, setting
 from .analysis import analyze, bandwidth_rad_s, frequency_grid, frequency_response, loop_margins, require_margins
 from .base import ControllerType, DiscreteController
 from .design_plant import DesignPlant, check_sample_rate, design_plant
@@ -120,50 +121,27 @@ DISCRETIZATIONS = ("tustin", "zoh")
 
 
 @dataclass(frozen=True)
-class LqgLtrSettings:
-    """Settings of the LQG-LTR design (defaults justified in the module docstring).
+class LqgLtrSettings(Settings):
+    """Settings of the LQG-LTR design (defaults justified in the module docstring)."""
 
-    Attributes
-    ----------
-    target_bandwidth_hz : float
-        Closed-loop −3 dB bandwidth of the Kalman filter loop that q is tuned
-        to, Hz. Default 5 Hz, robust over the bulk-modulus × mass box (the
-        paper: ≈ 100 rad/s = 16 Hz).
-    rho : float
-        LQ input weight R = ρ, m²/A² (cost ``∫ y² + ρ i² dt``). Default 10⁻⁷
-        (limited recovery: noise gain 44 A/m).
-    sample_rate_hz : float
-        Controller sample rate, Hz. Default 5000.
-    integrator : {"input", "paper"}
-        Placement of the eq. 11 integrator (module docstring, step 1).
-    integrator_pole_rad_s : float
-        ε of eq. 11, rad/s (the integrator pole is at −ε). Default 10⁻³.
-    integrator_noise_a_per_m : float
-        Last entry of G = [C_p g₆]ᵀ, A/m. Default 1 (the paper's G = [C_p 1]ᵀ in SI).
-    discretization : {"tustin", "zoh"}
-        Method of discretising K(s). Default Tustin, prewarped at the Kalman
-        loop's crossover.
-    """
-
-    target_bandwidth_hz: float = 5.0
-    rho: float = 1e-7
-    sample_rate_hz: float = 5000.0
-    integrator: str = "input"
-    integrator_pole_rad_s: float = 1e-3
-    integrator_noise_a_per_m: float = 1.0
-    discretization: str = "tustin"
-
-    def __post_init__(self) -> None:
-        for name in ("target_bandwidth_hz", "rho", "sample_rate_hz", "integrator_pole_rad_s"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
-                raise DesignError(f"{name}: must be a positive number, got {v!r}")
-        if not (math.isfinite(self.integrator_noise_a_per_m) and self.integrator_noise_a_per_m >= 0.0):
-            raise DesignError(f"integrator_noise_a_per_m: must be >= 0, got {self.integrator_noise_a_per_m!r}")
-        if self.integrator not in PLACEMENTS:
-            raise DesignError(f"integrator: must be one of {', '.join(PLACEMENTS)}, got {self.integrator!r}")
-        if self.discretization not in DISCRETIZATIONS:
-            raise DesignError(f"discretization: must be one of {', '.join(DISCRETIZATIONS)}, got {self.discretization!r}")
+    target_bandwidth_hz: float = setting(
+        5.0, low=0.0, low_open=True,
+        doc="Closed-loop -3 dB bandwidth of the Kalman filter loop that q is tuned to, Hz. Default 5 Hz, robust "
+            "over the bulk-modulus x mass box (the paper: about 100 rad/s = 16 Hz).")
+    rho: float = setting(1e-7, unit="m^2/A^2", low=0.0, low_open=True,
+                         doc="LQ input weight R = rho (cost integral of y^2 + rho i^2). Default 1e-7 (limited "
+                             "recovery: noise gain 44 A/m).")
+    sample_rate_hz: float = setting(5000.0, low=0.0, low_open=True, doc="Controller sample rate, Hz.")
+    integrator: str = setting("input", choices=PLACEMENTS,
+                              doc="Placement of the eq. 11 integrator (module docstring, step 1).")
+    integrator_pole_rad_s: float = setting(1e-3, low=0.0, low_open=True,
+                                           doc="epsilon of eq. 11, rad/s (the integrator pole is at -epsilon).")
+    integrator_noise_a_per_m: float = setting(1.0, low=0.0,
+                                              doc="Last entry of G = [C_p g6]^T, A/m (1: the paper's G = [C_p 1]^T "
+                                                  "in SI).")
+    discretization: str = setting("tustin", choices=DISCRETIZATIONS,
+                                  doc="Method of discretising K(s); Tustin is prewarped at the Kalman loop's "
+                                      "crossover.")
 
 
 def augmented_model(plant: DesignPlant, settings: LqgLtrSettings) -> tuple[np.ndarray, ...]:
@@ -433,7 +411,6 @@ def design_lqg_ltr(
     info = {
         "Aa": design.Aa, "Ba": design.Ba, "Ca": design.Ca, "G": design.G,
         "Kf": design.Kf, "Kc": design.Kc, "q": design.q, "R": 1.0, "rho": s.rho, "Ts_s": ts,
-        "g_level": params.centrifuge.g_level,
         "integrator": s.integrator,
         "augmented_states": ["y", "y_dot", "p_L", "x_v", "x_v_dot",
                              "current_offset" if s.integrator == "input" else "error_integral"],

@@ -3,7 +3,8 @@
 The study, the command line (``design``, ``simulate``, ``paper``) and the
 tests iterate :data:`CONTROLLERS`; nothing outside a controller's own module
 knows which controllers exist. A new controller is one module defining a
-settings dataclass, a design function returning a
+settings dataclass (:class:`~shaketable.settings.Settings`, every field declared with
+:func:`~shaketable.settings.setting`), a design function returning a
 :class:`~shaketable.controllers.base.DiscreteController` and a
 :class:`~shaketable.controllers.base.ControllerType`, plus one line here (or
 :func:`register_controller` from the user's own code).
@@ -12,14 +13,14 @@ settings dataclass, a design function returning a
 from __future__ import annotations
 
 import dataclasses
-import math
-import re
 from collections.abc import Mapping
 
 from ..errors import DesignError
 from ..params import ShakerParameters
 from ..registry import Registry
+from ..settings import Settings, setting_fields
 from . import feedback_linearisation, gpc, lqg_ltr, three_variable
+from .analysis import analyze
 from .base import ControllerType, DiscreteController
 
 #: Registered controller designs by name, the paper's first.
@@ -34,8 +35,11 @@ CONTROLLERS: Registry[ControllerType] = Registry("controller", DesignError, [
 def register_controller(entry: ControllerType) -> None:
     """Add a controller design to :data:`CONTROLLERS` (its name must be new)."""
     # typeshed's DataclassInstance declares __dataclass_fields__ only, though every dataclass has __dataclass_params__
-    if not (dataclasses.is_dataclass(entry.settings) and entry.settings.__dataclass_params__.frozen):  # type: ignore[attr-defined]
-        raise DesignError(f"controller {entry.name!r}: settings must be a frozen dataclass")
+    if not (dataclasses.is_dataclass(entry.settings) and entry.settings.__dataclass_params__.frozen  # type: ignore[attr-defined]
+            and issubclass(entry.settings, Settings)):
+        raise DesignError(f"controller {entry.name!r}: settings must be a frozen dataclass of "
+                          "shaketable.settings.Settings")
+    setting_fields(entry.settings)  # every field documented and a command-line type
     CONTROLLERS.add(entry)
 
 
@@ -45,9 +49,19 @@ def controller_type(name: str) -> ControllerType:
 
 
 def design(name: str, params: ShakerParameters, settings=None) -> DiscreteController:
-    """Design controller ``name`` at ``params.centrifuge.g_level`` (default settings if None)."""
+    """Design controller ``name`` at ``params.centrifuge.g_level`` (default settings if None).
+
+    Every design the package makes comes from here, and its ``design`` dict carries the design's ``g_level`` and
+    its closed-loop ``analysis`` (:func:`~shaketable.controllers.analysis.analyze`) whatever its module returned:
+    the analysis a module made for its own margin check (at its computation delay) is kept, any other design gets
+    the analysis of its sampled loop on the design model.
+    """
     entry = controller_type(name)
-    return entry.design(params, entry.settings() if settings is None else settings)
+    ctrl = entry.design(params, entry.settings() if settings is None else settings)
+    facts: dict = {"g_level": params.centrifuge.g_level}
+    if "analysis" not in ctrl.design:
+        facts["analysis"] = analyze(ctrl, params).as_dict()
+    return dataclasses.replace(ctrl, design={**ctrl.design, **facts})
 
 
 def scaled_settings(settings, factors: Mapping[str, float]):
@@ -63,47 +77,3 @@ def scaled_settings(settings, factors: Mapping[str, float]):
         value = getattr(settings, key)
         changes[key] = None if value is None else value * factor
     return dataclasses.replace(settings, **changes)
-
-
-def field_docs(settings_type: type) -> dict[str, str]:
-    """Each field's description from the numpydoc ``Attributes`` section of a settings class.
-
-    A line ``a, b : type`` documents both fields with the text below it.
-    """
-    doc = settings_type.__doc__ or ""
-    match = re.search(r"Attributes\n\s*-+\n(.*)", doc, re.S)
-    out: dict[str, str] = {}
-    if not match:
-        return out
-    names: list[str] = []
-    for line in match.group(1).splitlines():
-        head = re.match(r"^\s{4}(\w[\w, ]*) : ", line)
-        if head:
-            names = [n.strip() for n in head.group(1).split(",")]
-            for n in names:
-                out[n] = ""
-        elif line.strip() and names:
-            for n in names:
-                out[n] = (out[n] + " " + line.strip()).strip()
-    return out
-
-
-def settings_fields(settings_type: type) -> list[tuple[str, type, object, str]]:
-    """``(name, python type, default, help)`` of each field of a settings dataclass (for the CLI).
-
-    Types are read from the annotations: ``float``, ``int``, ``str``,
-    ``bool`` and ``X | None``.
-    """
-    kinds = {"float": float, "int": int, "str": str, "bool": bool}
-    docs = field_docs(settings_type)
-    out = []
-    for f in dataclasses.fields(settings_type):
-        ann = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
-        base = ann.replace(" | None", "").strip()
-        if base not in kinds:
-            raise DesignError(f"{settings_type.__name__}.{f.name}: type {ann!r} cannot be a command-line option")
-        default = f.default if f.default is not dataclasses.MISSING else None
-        if isinstance(default, float) and not math.isfinite(default):
-            default = None
-        out.append((f.name, kinds[base], default, docs.get(f.name, "")))
-    return out

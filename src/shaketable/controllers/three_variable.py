@@ -114,6 +114,7 @@ from scipy.optimize import minimize_scalar
 from ..errors import DesignError
 from ..linearize import hydraulic_natural_frequency_hz, velocity_gain
 from ..params import ShakerParameters
+from ..settings import Settings, refuse, setting
 from .analysis import analyze, frequency_response, loop_systems, require_margins
 from .adaptation import FeedforwardAdaptation, sensitivity_biquad
 from .base import ControllerType, DiscreteController
@@ -130,85 +131,55 @@ DP_GAIN_RANGE = (1e-11, 1e-6)
 
 
 @dataclass(frozen=True)
-class ThreeVariableSettings:
-    """Settings of the three-variable controller (defaults justified in the module docstring).
+class ThreeVariableSettings(Settings):
+    """Settings of the three-variable controller (defaults justified in the module docstring)."""
 
-    Attributes
-    ----------
-    sample_rate_hz : float
-        Controller sample rate, Hz. Default 5000.
-    gain_margin_db, phase_margin_deg : float
-        Margins, with one sample of delay, at the nominal point and the four
-        corners of the robustness box, that fix K_ΔP and K_p. Defaults 8 dB
-        and 50° (the box's interior then keeps 6 dB and 45°).
-    acceleration_feedback_s : float
-        τ_a of the acceleration feedback ``K_a = τ_a / K_v``, s. Default 0.
-    pressure_highpass_hz : float
-        Corner of the high-pass on the ΔP feedback, Hz. Default 200: below
-        it the feedback is on dp_L/dt, whose lead makes up for the valve's
-        lag at the oil column (module docstring).
-    pressure_feedback : bool
-        Use the ΔP feedback (the oil-column damping). Default on.
-    notch_hz : float or None
-        Centre of an optional notch on the command, Hz (e.g. a payload
-        resonance). Default none.
-    notch_width : float
-        Damping ratio of the notch's poles (its zeros are undamped). Default 0.3.
-    feedforward : str
-        ``"inverse"`` (default): the preview FIR inverse of the loop on the design model
-        (step 3 of the module docstring); ``"first-order"``: ``K_vf ṙ + K_af r̈``.
-    preview_s : float
-        Span of the inverse's preview, s. Default 0.008 (40 samples at 5 kHz).
-    feedforward_band : float
-        Pass band of the inverse as a fraction of the design model's
-        oil-column frequency (:func:`~shaketable.linearize.hydraulic_natural_frequency_hz`).
-        Default 0.65 (40 Hz on the default shaker).
-    flow_linearisation : bool
-        Correct the command for the measured load pressure
-        (:mod:`~shaketable.controllers.flow_linearisation`). Default on.
-    integral_fraction : float
-        Corner of the displacement loop's integral action ``K_p (1 + ω_i/s)``
-        as a fraction of its crossover ``K_p K_v``: ``ω_i = integral_fraction
-        K_p K_v``. Default 0.1 (it costs about 6° of phase margin); 0 turns it
-        off. It removes the constant flow errors a proportional loop leaves as
-        a displacement offset: valve null bias, and the net flow of a dither
-        through a valve whose one-sided gains differ under load.
-    adaptation_s : float
-        Time constant of the adaptive gain on the inverse feedforward, s
-        (:mod:`~shaketable.controllers.adaptation`); 0 turns it off. Default 1.
-    """
+    sample_rate_hz: float = setting(5000.0, low=0.0, low_open=True, doc="Controller sample rate, Hz.")
+    gain_margin_db: float = setting(8.0, low=0.0, low_open=True,
+                                    doc="Gain margin, dB, with one sample of delay, at the nominal point and the "
+                                        "four corners of the robustness box, that fixes K_dP and K_p (with 8 dB and "
+                                        "50 deg the box's interior keeps 6 dB and 45 deg).")
+    phase_margin_deg: float = setting(50.0, low=0.0, low_open=True,
+                                      doc="Phase margin, deg, required with the gain margin (gain_margin_db).")
+    acceleration_feedback_s: float = setting(0.0, low=0.0,
+                                             doc="tau_a of the acceleration feedback K_a = tau_a / K_v, s.")
+    pressure_highpass_hz: float = setting(200.0, low=0.0, low_open=True,
+                                          doc="Corner of the high-pass on the dP feedback, Hz: below it the feedback "
+                                              "is on dp_L/dt, whose lead makes up for the valve's lag at the oil "
+                                              "column (module docstring).")
+    pressure_feedback: bool = setting(True, doc="Use the dP feedback (the oil-column damping).")
+    notch_hz: float | None = setting(None, low=0.0, low_open=True,
+                                     doc="Centre of an optional notch on the command, Hz (e.g. a payload resonance), "
+                                         "below the Nyquist frequency; default none.")
+    notch_width: float = setting(0.3, low=0.0, low_open=True,
+                                 doc="Damping ratio of the notch's poles (its zeros are undamped).")
+    feedforward: str = setting("inverse", choices=FEEDFORWARDS,
+                               doc="'inverse': the preview FIR inverse of the loop on the design model (step 3 of "
+                                   "the module docstring); 'first-order': the reference-derivative gains "
+                                   "K_vf r' + K_af r''.")
+    preview_s: float = setting(0.008, low=0.0, low_open=True,
+                               doc="Span of the inverse's preview, s (0.008: 40 samples at 5 kHz).")
+    feedforward_band: float = setting(0.65, low=0.0, low_open=True,
+                                      doc="Pass band of the inverse as a fraction of the design model's oil-column "
+                                          "frequency (0.65: 40 Hz on the default shaker).")
+    flow_linearisation: bool = setting(True, doc="Correct the command for the measured load pressure "
+                                                 "(shaketable.controllers.flow_linearisation).")
+    integral_fraction: float = setting(0.1, low=0.0, high=1.0, high_open=True,
+                                       doc="Corner of the displacement loop's integral action K_p (1 + w_i/s) as a "
+                                           "fraction of its crossover K_p K_v; 0 turns it off. 0.1 costs about "
+                                           "6 deg of phase margin and removes the constant flow errors a "
+                                           "proportional loop leaves as a displacement offset (valve null bias, the "
+                                           "net flow of a dither through a valve whose one-sided gains differ "
+                                           "under load).")
+    adaptation_s: float = setting(1.0, low=0.0,
+                                  doc="Time constant of the adaptive gain on the inverse feedforward, s "
+                                      "(shaketable.controllers.adaptation); 0 turns it off.")
 
-    sample_rate_hz: float = 5000.0
-    gain_margin_db: float = 8.0
-    phase_margin_deg: float = 50.0
-    acceleration_feedback_s: float = 0.0
-    pressure_highpass_hz: float = 200.0
-    pressure_feedback: bool = True
-    notch_hz: float | None = None
-    notch_width: float = 0.3
-    feedforward: str = "inverse"
-    preview_s: float = 0.008
-    feedforward_band: float = 0.65
-    flow_linearisation: bool = True
-    integral_fraction: float = 0.1
-    adaptation_s: float = 1.0
-
-    def __post_init__(self) -> None:
-        for name in ("sample_rate_hz", "gain_margin_db", "phase_margin_deg", "pressure_highpass_hz", "notch_width",
-                     "preview_s", "feedforward_band"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
-                raise DesignError(f"{name}: must be a positive number, got {v!r}")
-        if not (math.isfinite(self.acceleration_feedback_s) and self.acceleration_feedback_s >= 0.0):
-            raise DesignError(f"acceleration_feedback_s: must be >= 0 s, got {self.acceleration_feedback_s!r}")
-        if not (math.isfinite(self.integral_fraction) and 0.0 <= self.integral_fraction < 1.0):
-            raise DesignError(f"integral_fraction: must be in [0, 1), got {self.integral_fraction!r}")
-        if not (math.isfinite(self.adaptation_s) and self.adaptation_s >= 0.0):
-            raise DesignError(f"adaptation_s: must be >= 0 s, got {self.adaptation_s!r}")
-        if self.feedforward not in FEEDFORWARDS:
-            raise DesignError(f"feedforward: must be one of {', '.join(FEEDFORWARDS)}, got {self.feedforward!r}")
-        if self.notch_hz is not None and not (math.isfinite(self.notch_hz) and 0.0 < self.notch_hz < self.sample_rate_hz / 2):
-            raise DesignError(f"notch_hz: must be between 0 and the Nyquist frequency, got {self.notch_hz!r}")
+    def check_settings(self) -> None:
+        """The notch below the Nyquist frequency."""
+        if self.notch_hz is not None and not self.notch_hz < self.sample_rate_hz / 2:
+            raise refuse(self, "notch_hz", f"must be below the Nyquist frequency {self.sample_rate_hz / 2:g} Hz, "
+                                           f"got {self.notch_hz!r}")
 
 
 def _continuous_controller(kp, kvf, kaf, ka, kdp, w_hp, w_i, settings: ThreeVariableSettings) -> control.StateSpace:
@@ -287,7 +258,7 @@ def design_three_variable(params: ShakerParameters, settings: ThreeVariableSetti
         w_i = settings.integral_fraction * kp * kv
         kd = control.c2d(_continuous_controller(kp, kvf, kaf, ka, kdp, w_hp, w_i, settings), ts, "tustin",
                          prewarp_frequency=None if settings.notch_hz is None else 2.0 * math.pi * settings.notch_hz)
-        info = {"Ts_s": ts, "g_level": params.centrifuge.g_level, "kp_a_per_m": kp, "kvf_a_s_per_m": kvf,
+        info = {"Ts_s": ts, "kp_a_per_m": kp, "kvf_a_s_per_m": kvf,
                 "kaf_a_s2_per_m": kaf, "ka_a_s2_per_m": ka, "integral_corner_rad_s": w_i, "kdp_a_per_pa": kdp,
                 "velocity_gain_m_s_per_a": kv,
                 "pressure_highpass_rad_s": w_hp, "oil_column_damping": {"open_loop": zeta0,

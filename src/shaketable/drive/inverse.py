@@ -22,40 +22,25 @@ remain for the feedback to handle.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..controllers.analysis import closed_loop, reference_weights
 from ..controllers.base import DiscreteController
-from ..errors import DesignError
 from ..params import ShakerParameters
+from ..settings import Settings, setting
 
 
 @dataclass(frozen=True)
-class InverseSettings:
-    """Settings of the inverse compensation.
+class InverseSettings(Settings):
+    """Settings of the inverse compensation."""
 
-    Attributes
-    ----------
-    cutoff_hz : float or None
-        Upper end of the compensated band, Hz: the taper runs from half of it
-        to it. Default: twice the hydraulic (oil-column) resonance of the
-        default shaker's class, 120 Hz, capped at 80 % of the controller's
-        Nyquist frequency.
-    max_gain : float
-        Largest amplification ``g_max`` of the inverse.
-    """
-
-    cutoff_hz: float | None = 120.0
-    max_gain: float = 4.0
-
-    def __post_init__(self) -> None:
-        if self.cutoff_hz is not None and not (math.isfinite(self.cutoff_hz) and self.cutoff_hz > 0.0):
-            raise DesignError(f"cutoff_hz: must be > 0 Hz, got {self.cutoff_hz!r}")
-        if not (math.isfinite(self.max_gain) and self.max_gain >= 1.0):
-            raise DesignError(f"max_gain: must be >= 1, got {self.max_gain!r}")
+    cutoff_hz: float | None = setting(120.0, low=0.0, low_open=True,
+                                      doc="Upper end of the compensated band, Hz: the taper runs from half of it to "
+                                          "it. Default: twice the hydraulic (oil-column) resonance of the default "
+                                          "shaker's class, capped at 80 % of the controller's Nyquist frequency.")
+    max_gain: float = setting(4.0, low=1.0, doc="Largest amplification g_max of the inverse.")
 
 
 def reference_response(controller: DiscreteController, params: ShakerParameters, f_hz: np.ndarray) -> np.ndarray:

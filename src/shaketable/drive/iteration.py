@@ -80,6 +80,7 @@ from ..motion.scaling import Reference
 from ..params import ShakerParameters
 from ..plants.base import PlantModel
 from ..sensors import Sensors
+from ..settings import Settings, setting
 from ..simulate import SimulationResult, simulate
 from .base import DriveShaper
 from .identification import CHANNELS, FrequencyResponse, measured_channels, update_from_runs
@@ -102,36 +103,20 @@ def _fft_length(n: int) -> int:
 
 
 @dataclass(frozen=True)
-class Regularisation:
-    """Where and how the measured response is inverted.
+class Regularisation(Settings):
+    """Where and how the measured response is inverted."""
 
-    Attributes
-    ----------
-    coherence_min : float
-        Least coherence ``γ²`` of the identification at which a frequency is
-        corrected. The default 0.05 goes with the many averages of
-        :func:`shaketable.drive.identification.identify_for_reference` (smoothed
-        spectra): next to the oil column the drive's own distortion holds the
-        true coherence at 0.05-0.4, and 0.5 left the PSA ratio at 50 Hz at
-        1.47 on Mexico City at 20 g (realistic bench); with a few Welch
-        averages alone, a band without excitation can reach it.
-    min_gain : float
-        ``ε`` of ``H* / (|H|² + ε²)`` (on the displacement-normalised response).
-    cutoff_hz : float or None
-        Highest corrected frequency, Hz (default: the identification's band).
-    """
-
-    coherence_min: float = 0.05
-    min_gain: float = 0.1
-    cutoff_hz: float | None = None
-
-    def __post_init__(self) -> None:
-        if not 0.0 <= self.coherence_min <= 1.0:
-            raise SimulationError(f"coherence_min: must be in [0, 1], got {self.coherence_min!r}")
-        if not (math.isfinite(self.min_gain) and self.min_gain >= 0.0):
-            raise SimulationError(f"min_gain: must be >= 0, got {self.min_gain!r}")
-        if self.cutoff_hz is not None and not self.cutoff_hz > 0.0:
-            raise SimulationError(f"cutoff_hz: must be > 0 Hz, got {self.cutoff_hz!r}")
+    coherence_min: float = setting(
+        0.05, low=0.0, high=1.0,
+        doc="Least coherence gamma^2 of the identification at which a frequency is corrected. 0.05 goes with the "
+            "many averages of shaketable.drive.identification.identify_for_reference (smoothed spectra): next to "
+            "the oil column the drive's own distortion holds the true coherence at 0.05-0.4, and 0.5 left the PSA "
+            "ratio at 50 Hz at 1.47 on Mexico City at 20 g (realistic bench); with a few Welch averages alone, a "
+            "band without excitation can reach it.")
+    min_gain: float = setting(0.1, low=0.0,
+                              doc="epsilon of H* / (|H|^2 + epsilon^2) (on the displacement-normalised response).")
+    cutoff_hz: float | None = setting(None, low=0.0, low_open=True,
+                                      doc="Highest corrected frequency, Hz (default: the identification's band).")
 
     def inverse(self, frf: FrequencyResponse, f_hz: np.ndarray, channel: str) -> np.ndarray:
         """``W H⁻¹`` at ``f_hz`` from ``channel``'s error to drive displacement (module docstring)."""
@@ -236,7 +221,7 @@ def limited_step(params: ShakerParameters, reference: Reference, base_m: np.ndar
 
 
 @dataclass
-class IterativeDrive:
+class IterativeDrive(Settings):
     """Drive shaper (:class:`~shaketable.drive.DriveShaper`, registered as ``iteration``): inverse-FRF drive
     iteration (module docstring).
 
@@ -297,13 +282,14 @@ class IterativeDrive:
     frf: FrequencyResponse
     params: ShakerParameters
     reference: Reference
-    gain: float = 1.0
-    domain: str = "acceleration"
+    gain: float = setting(1.0, low=0.0, high=2.0, low_open=True, doc="Iteration gain g.")
+    domain: str = setting("acceleration", choices=DOMAINS, doc="The error that is corrected.")
     sensors: Sensors = field(default_factory=Sensors)
     regularisation: Regularisation = field(default_factory=Regularisation)
-    first_level: float = 1.0
-    guard: bool = True
-    update: bool = True
+    first_level: float = setting(1.0, low=0.0, high=1.0, low_open=True,
+                                 doc="Level of the first run (1: the full target).")
+    guard: bool = setting(True, doc="Go back to the best run when a run's error exceeds it (class docstring).")
+    update: bool = setting(True, doc="Update the response from the last two runs (class docstring).")
     frf_: FrequencyResponse = field(init=False, repr=False)
     gain_: float = field(init=False)
     steps_: list[float] = field(default_factory=list, init=False)
@@ -315,12 +301,9 @@ class IterativeDrive:
     _last: tuple | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
-        self.gain_ = check_gain(self.gain)
+        super().__post_init__()
+        self.gain_ = self.gain
         self.frf_ = self.frf
-        if self.domain not in DOMAINS:
-            raise SimulationError(f"iteration domain: must be one of {', '.join(DOMAINS)}, got {self.domain!r}")
-        if not 0.0 < self.first_level <= 1.0:
-            raise SimulationError(f"first_level: must be in (0, 1], got {self.first_level!r}")
 
     def next_drive(self, desired_m: np.ndarray, previous_drive_m: np.ndarray | None,
                    previous_result: SimulationResult | None) -> np.ndarray:

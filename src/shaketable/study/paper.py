@@ -40,7 +40,7 @@ import dataclasses
 import functools
 from collections.abc import Callable
 from concurrent.futures import Executor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
@@ -49,15 +49,16 @@ import numpy as np
 from ..machine import BENCHES, Bench
 from ..capacity import check_capacity
 from ..controllers import DiscreteController, Dither, friction_dither
-from ..controllers.registry import CONTROLLERS, controller_type, scaled_settings
+from ..controllers.registry import CONTROLLERS, controller_type, design, scaled_settings
 from ..controllers.saved import at_delay
-from ..drive import IterativeDrive, drive_type, iterate_record, play
+from ..drive import DRIVES, IterativeDrive, drive_type, iterate_record, play
 from ..errors import RecordError, ShaketableError
 from ..metrics import TrackingTarget, reference_target, score_run
 from ..motion import (PAPER_EARTHQUAKES, ProcessedMotion, ProcessingSettings, Reference, paper_record, prepare_reference,
                       process)
 from ..motion import synthetic_record
 from ..params import ShakerParameters
+from ..settings import Settings, refuse, setting
 from ..simulate import SimulationResult, warm_closed_loop
 from .paper_data import (FIGURE_CASES, FIGURE_HISTORIES, PAPER_TUNINGS, TABLES, StudyCase, beyond_paper_cases,
                          other_bench_cases, paper_cases)
@@ -65,82 +66,54 @@ from .runner import FORKS, process_pool, run_all
 
 
 @dataclass(frozen=True)
-class StudySettings:
-    """How the study is run.
+class StudySettings(Settings):
+    """How the study is run."""
 
-    Attributes
-    ----------
-    peak_displacement_m : float
-        Peak of every reference displacement, m (see module docstring).
-    sample_time_s : float
-        Grid of the reference and of the scored output, s (5 kHz): every
-        controller is judged on it, each running at its own rate (a whole
-        multiple of it).
-    benches : tuple of Bench
-        The simulated machines (:mod:`shaketable.machine`): the first runs the
-        paper's tables (default ``ideal``: the design model, rigid, eqs. 2, 5,
-        7, perfect sensors, as the paper), each further one (e.g.
-        ``realistic``; ``shaketable paper`` adds it) the same cells again, in
-        tables of its own.
-    dither : Dither or "auto"
-        The dither of Table 4's last column; ``"auto"``: sized from the
-        valve's break-away current at the case's g-level
-        (:func:`~shaketable.controllers.friction_dither`).
-    processing : ProcessingSettings
-        Record processing before scaling.
-    controllers : tuple of str or None
-        Registered controllers to run (None: every registered one).
-    controller_settings : tuple of (name, settings) pairs
-        Settings of the named controllers (the others: their defaults).
-    synthetic_duration_s : float
-        Length of the synthetic motion used when no records are found, s.
-    trim : float or None
-        Cut the quiet ends of the processed record's pads below this fraction
-        of the peak (:func:`~shaketable.motion.prepare_reference`); None keeps them.
-    drive : str
-        The drive shaper of the ``beyond_paper`` runs, a name of :data:`shaketable.drive.DRIVES` (default
-        ``inverse``: offline inverse compensation; one that corrects itself plays :attr:`iterations` corrections).
-    drive_settings : object or None
-        That shaper's own settings (e.g. :class:`~shaketable.drive.InverseSettings`); None: its defaults.
-    beyond_paper : bool
-        Also run every cell with the drive shaped by :attr:`drive` (summary key ``beyond_paper``).
-    iterations : int
-        Drive iterations of the iterated runs (module docstring; summary key
-        ``iterated``): run 0 and this many corrections. Default 3; 0 runs none.
-    iteration_bench : str
-        The bench of :attr:`benches` the iterated runs are made on; none are
-        made when the study does not run that bench. Default ``realistic``.
-    iteration_controller : str
-        Controller of the iterated runs. Default ``three-variable``.
-    iteration_g_levels : tuple of float
-        g-levels of the iterated runs. Default 10 and 20.
-    """
+    peak_displacement_m: float = setting(0.005, low=0.0, low_open=True,
+                                         doc="Peak of every reference displacement, m (see module docstring).")
+    sample_time_s: float = setting(2e-4, low=0.0, low_open=True,
+                                   doc="Grid of the reference and of the scored output, s (5 kHz): every controller "
+                                       "is judged on it, each running at its own rate (a whole multiple of it).")
+    benches: tuple[Bench, ...] = setting(
+        (BENCHES["ideal"],),
+        doc="The simulated machines (shaketable.machine): the first runs the paper's tables (default ideal: the "
+            "design model, rigid, eqs. 2, 5, 7, perfect sensors, as the paper), each further one (e.g. realistic; "
+            "shaketable paper adds it) the same cells again, in tables of its own.")
+    dither: Dither | Literal["auto"] = setting(
+        "auto", doc="The dither of Table 4's last column; 'auto': sized from the valve's break-away current at the "
+                    "case's g-level (shaketable.controllers.friction_dither).")
+    processing: ProcessingSettings = setting(default_factory=ProcessingSettings,
+                                             doc="Record processing before scaling.")
+    controllers: tuple[str, ...] | None = setting(None, doc="Registered controllers to run (None: every registered "
+                                                            "one).")
+    controller_settings: tuple[tuple[str, object], ...] = setting(
+        (), doc="Settings of the named controllers, (name, settings) pairs (the others: their defaults).")
+    synthetic_duration_s: float = setting(30.0, low=0.0, low_open=True,
+                                          doc="Length of the synthetic motion used when no records are found, s.")
+    trim: float | None = setting(1e-3, low=0.0, high=1.0,
+                                 doc="Cut the quiet ends of the processed record's pads below this fraction of the "
+                                     "peak (shaketable.motion.prepare_reference); None keeps them.")
+    drive: str = setting("inverse", choices=DRIVES,
+                         doc="The drive shaper of the beyond_paper runs, a name of shaketable.drive.DRIVES (inverse: "
+                             "offline inverse compensation; one that corrects itself plays `iterations` "
+                             "corrections).")
+    drive_settings: object = setting(None, doc="That shaper's own settings (e.g. shaketable.drive.InverseSettings); "
+                                               "None: its defaults.")
+    beyond_paper: bool = setting(True, doc="Also run every cell with the drive shaped by `drive` (summary key "
+                                           "beyond_paper).")
+    iterations: int = setting(3, low=0,
+                              doc="Drive iterations of the iterated runs (module docstring; summary key iterated): "
+                                  "run 0 and this many corrections; 0 runs none.")
+    iteration_bench: str = setting("realistic", doc="The bench of `benches` the iterated runs are made on; none are "
+                                                    "made when the study does not run that bench.")
+    iteration_controller: str = setting("three-variable", choices=CONTROLLERS,
+                                        doc="Controller of the iterated runs.")
+    iteration_g_levels: tuple[float, ...] = setting((10.0, 20.0), doc="g-levels of the iterated runs (each > 0).")
 
-    peak_displacement_m: float = 0.005
-    sample_time_s: float = 2e-4
-    benches: tuple[Bench, ...] = (BENCHES["ideal"],)
-    dither: Dither | Literal["auto"] = "auto"
-    processing: ProcessingSettings = field(default_factory=ProcessingSettings)
-    controllers: tuple[str, ...] | None = None
-    controller_settings: tuple[tuple[str, object], ...] = ()
-    synthetic_duration_s: float = 30.0
-    trim: float | None = 1e-3
-    drive: str = "inverse"
-    drive_settings: object = None
-    beyond_paper: bool = True
-    iterations: int = 3
-    iteration_bench: str = "realistic"
-    iteration_controller: str = "three-variable"
-    iteration_g_levels: tuple[float, ...] = (10.0, 20.0)
-
-    def __post_init__(self) -> None:
-        if isinstance(self.iterations, bool) or not isinstance(self.iterations, int) or self.iterations < 0:
-            raise ShaketableError(f"study settings: iterations must be a whole number >= 0, got {self.iterations!r}")
-        controller_type(self.iteration_controller)
-        drive_type(self.drive)
+    def check_settings(self) -> None:
+        """Each iteration g-level a number > 0."""
         if not all(isinstance(g, (int, float)) and g > 0 for g in self.iteration_g_levels):
-            raise ShaketableError(f"study settings: iteration_g_levels must be g-levels > 0, got "
-                                  f"{self.iteration_g_levels!r}")
+            raise refuse(self, "iteration_g_levels", f"must be g-levels > 0, got {self.iteration_g_levels!r}")
 
     def iterates(self) -> bool:
         """Whether the study makes the iterated runs: iterations asked for, on a bench it runs."""
@@ -175,7 +148,7 @@ class StudySettings:
 def design_at(name: str, g_level: float, params: ShakerParameters, settings: StudySettings,
               factors: tuple = ()) -> DiscreteController:
     """Controller ``name`` designed at ``g_level`` with the study's settings, scaled by ``factors`` (name, factor)."""
-    return controller_type(name).design(params.at_g(g_level), scaled_settings(settings.settings_of(name), dict(factors)))
+    return design(name, params.at_g(g_level), scaled_settings(settings.settings_of(name), dict(factors)))
 
 
 def case_controller(case: StudyCase, params: ShakerParameters, settings: StudySettings) -> DiscreteController:
