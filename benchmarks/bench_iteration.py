@@ -7,7 +7,7 @@ departures multiplied by ``--mismatch``, valve friction on. For each record and 
 closed loop's response is identified on the machine
 (:func:`shaketable.drive.identification.identify`), then the record is played
 ``--iterations`` times corrected by :class:`shaketable.drive.iteration.IterativeDrive`,
-and once with :class:`shaketable.drive.iteration.FeedforwardDrive`. Prints the scores
+and once with :class:`shaketable.drive.iteration.IdentifiedInverseDrive`. Prints the scores
 of every run and the wall time of a correction and of a run.
 
 Usage: ``python benchmarks/bench_iteration.py [--records mexico,...] [--g 10,20] [--mismatch 1|2]``
@@ -25,9 +25,9 @@ from shaketable.machine import bench_preset
 from shaketable.capacity import check_capacity
 from shaketable.controllers import friction_dither
 from shaketable.errors import ShaketableError
-from shaketable.drive.friction import friction_feedforward
+from shaketable.drive.friction import friction_compensation
 from shaketable.drive.identification import identify_for_reference
-from shaketable.drive.iteration import FeedforwardDrive, IterativeDrive, iterate
+from shaketable.drive.iteration import IdentifiedInverseDrive, IterativeDrive, iterate
 from shaketable.motion import load_record, process
 
 
@@ -54,7 +54,7 @@ def case(plant, ctrl, ref, params, dither, sensors, args) -> dict:
     shaper = IterativeDrive(frf, params, ref, gain=args.gain, domain=args.domain, sensors=sensors)
     band = {"band_hz": ref.band_hz, "f_max_hz": args.f_max}  # the README's band: the record's up to --f-max
     run = iterate(plant, ctrl, ref, shaper, args.iterations, sensors=sensors, dither=dither, **band)
-    ff = iterate(plant, ctrl, ref, FeedforwardDrive(frf, params, ref, domain=args.domain, sensors=sensors), 0,
+    ff = iterate(plant, ctrl, ref, IdentifiedInverseDrive(frf, params, ref, domain=args.domain, sensors=sensors), 0,
                  sensors=sensors, dither=dither, **band)
     return {"identification_s": t_ident, "iterations": run.scores, "steps": shaper.steps_,
             "reverted": shaper.reverted_, "stiffenings": shaper.stiffenings_,
@@ -92,7 +92,7 @@ def main() -> None:
             simulated = machine.machine(params)  # its capacity, dither and limits; params only designs
             cap = check_capacity(simulated, ref, controllers={}, search_g_level=False)
             dither = {"none": None, "dither": friction_dither(simulated, args.dt),
-                      "feedforward": lambda drive, p=simulated: friction_feedforward(p, drive, args.dt)}[args.friction]
+                      "feedforward": lambda drive, p=simulated: friction_compensation(p, drive, args.dt)}[args.friction]
             try:
                 row = case(plant, ctrl, ref, simulated, dither, sensors, args)
             except ShaketableError as exc:  # the machine itself cannot play the case: say which limit

@@ -10,7 +10,7 @@ import pytest
 
 from shaketable.machine import Bench
 from shaketable.controllers import design_controller
-from shaketable.controllers.adaptation import FeedforwardAdaptation
+from shaketable.controllers.adaptation import ReferenceGainAdaptation
 from shaketable.controllers.three_variable import ThreeVariableSettings, design_three_variable
 from shaketable.errors import DesignError
 from shaketable.simulate import simulate
@@ -55,10 +55,10 @@ def test_adaptation_is_validated_against_its_controller(default):
     p = len(ctrl.references)
     for bad in (dict(feedforward_inputs=(3, 2)), dict(time_constant_s=0.0), dict(theta_min=1.5)):
         with pytest.raises(DesignError):
-            FeedforwardAdaptation(**{**dict(feedforward_inputs=(1, p), reference_input=0, measured_input=p,
+            ReferenceGainAdaptation(**{**dict(feedforward_inputs=(1, p), reference_input=0, measured_input=p,
                                             time_constant_s=1.0), **bad})
     with pytest.raises(DesignError, match="displacement"):
-        dataclasses.replace(ctrl, feedforward_adaptation=FeedforwardAdaptation((1, p), 0, p + 1, 1.0))
+        dataclasses.replace(ctrl, feedforward_adaptation=ReferenceGainAdaptation((1, p), 0, p + 1, 1.0))
     b = ctrl.B.copy()
     b[:, 1] = 1.0  # a feedforward input that would also drive the controller's state: θ could not scale it alone
     with pytest.raises(DesignError, match="states"):

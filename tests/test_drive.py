@@ -15,7 +15,7 @@ from shaketable.cli import main
 from shaketable.controllers import Dither, design_controller
 from shaketable.controllers.dither import ValveCurrent
 from shaketable.drive import DRIVES, DriveType, NoShaping, compensate_reference, iterate, play, register_drive
-from shaketable.drive.friction import friction_feedforward
+from shaketable.drive.friction import friction_compensation
 from shaketable.errors import SettingsError, SimulationError
 from shaketable.motion import prepare_reference, synthetic_record
 from shaketable.params import default_parameters
@@ -175,6 +175,6 @@ def test_simulate_spells_drive_as_compensate_and_iterate(tmp_path):
 def test_the_valve_current_add_ons_share_one_interface():
     params = default_parameters().at_g(10)
     t = np.arange(0.0, 1.0, 1e-3)
-    for add_on in (Dither("sine", 1e-3, 50.0), friction_feedforward(params, 1e-3 * np.sin(2 * np.pi * t), 1e-3)):
+    for add_on in (Dither("sine", 1e-3, 50.0), friction_compensation(params, 1e-3 * np.sin(2 * np.pi * t), 1e-3)):
         assert isinstance(add_on, ValveCurrent)
         assert add_on.on_grid(t.size, 1e-3).shape == t.shape

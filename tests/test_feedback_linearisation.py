@@ -16,7 +16,7 @@ from shaketable.controllers import CONTROLLERS, analyze
 from shaketable.controllers.feedback_linearisation import (MEASUREMENTS, FeedbackLinearisationSettings,
                                                            design_feedback_linearisation, designed_poles)
 from shaketable.controllers.design_plant import design_plant
-from shaketable.errors import DesignError
+from shaketable.errors import DesignError, SettingsError
 from shaketable.params import default_parameters
 from shaketable.plants import build_plant
 from shaketable.simulate import reference_channels, simulate, simulate_ode
@@ -157,7 +157,7 @@ def test_it_is_registered_beyond_the_paper():
     ({"bandwidth_hz": "3"}, "bandwidth_hz: must be a number"),
 ])
 def test_bad_settings_are_refused(kwargs, message):
-    with pytest.raises(DesignError, match=message):
+    with pytest.raises(SettingsError, match=f"FeedbackLinearisationSettings.{message}"):
         FeedbackLinearisationSettings(**kwargs)
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from shaketable.controllers import breakaway_current_a, design_lqg_ltr
 from shaketable.errors import SimulationError
-from shaketable.drive.friction import friction_feedforward
+from shaketable.drive.friction import friction_compensation
 from shaketable.params import default_parameters
 from shaketable.plants import build_plant
 from shaketable.simulate import simulate
@@ -22,7 +22,7 @@ def test_current_follows_the_sign_of_the_drive_acceleration(params):
     dt = 2e-4
     t = np.arange(5000) * dt
     drive = 1e-3 * np.sin(2 * np.pi * 2.0 * t)  # acceleration −ω² drive: opposite sign to the drive
-    ff = friction_feedforward(params, drive, dt, margin=1.5, width=0.01)
+    ff = friction_compensation(params, drive, dt, margin=1.5, width=0.01)
     i_b = breakaway_current_a(params)
     strong = np.abs(drive) > 0.5e-3
     np.testing.assert_allclose(ff.current(t)[strong], -1.5 * i_b * np.sign(drive[strong]), rtol=1e-6)
@@ -34,7 +34,7 @@ def test_played_by_the_simulator_like_a_dither(params):
     dt = ctrl.Ts_s
     t = np.arange(4000) * dt
     drive = 1e-4 * np.sin(2 * np.pi * 5.0 * t) * np.sin(np.pi * t / t[-1]) ** 2
-    ff = friction_feedforward(params, drive, dt)
+    ff = friction_compensation(params, drive, dt)
     plant = build_plant(params)
     res = simulate(plant, ctrl, drive, dither=ff)
     plain = simulate(plant, ctrl, drive)
@@ -52,4 +52,4 @@ def test_played_by_the_simulator_like_a_dither(params):
 @pytest.mark.parametrize("kw, word", [({"margin": -1.0}, "margin"), ({"width": 0.0}, "width")])
 def test_bad_settings_are_refused(params, kw, word):
     with pytest.raises(SimulationError, match=word):
-        friction_feedforward(params, np.zeros(10), 1e-3, **kw)
+        friction_compensation(params, np.zeros(10), 1e-3, **kw)

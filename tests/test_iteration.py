@@ -15,7 +15,7 @@ from shaketable.drive import NoShaping, iterate_record
 from shaketable.drive.identification import (CHANNELS, FrequencyResponse, broadband_drive, identify,
                                              identify_for_reference, smooth_spectrum, update_from_runs)
 from shaketable.errors import SimulationError
-from shaketable.drive.iteration import (DRIVE_LIMITS, FeedforwardDrive, IterativeDrive, Regularisation,
+from shaketable.drive.iteration import (DRIVE_LIMITS, IdentifiedInverseDrive, IterativeDrive, Regularisation,
                                         drive_utilisation, error_size, iterate, noise_crossover_hz)
 from shaketable.linearize import linearize
 from shaketable.motion import prepare_reference, synthetic_record
@@ -123,7 +123,7 @@ def test_drive_never_exceeds_stroke_or_current_limit(setup):
         util = drive_utilisation(params, big, drive)
         assert all(util[name] <= 1.0 for name in DRIVE_LIMITS), util
     assert min(shaper.steps_) < 1.0 or max(shaper.stiffenings_) > 1.0  # the limits were met by shortening or stiffening
-    ff = FeedforwardDrive(exact_frf(ctrl, params, scale=0.5), params, big, domain="displacement",
+    ff = IdentifiedInverseDrive(exact_frf(ctrl, params, scale=0.5), params, big, domain="displacement",
                           regularisation=EXACT).next_drive(big.displacement_m, None, None)
     assert max(drive_utilisation(params, big, ff).values()) <= 1.0
 
@@ -131,7 +131,7 @@ def test_drive_never_exceeds_stroke_or_current_limit(setup):
 def test_feedforward_with_the_exact_response_tracks_like_one_iteration(setup):
     params, ctrl, plant, ref = setup
     frf = exact_frf(ctrl, params)
-    ff = iterate(plant, ctrl, ref, FeedforwardDrive(frf, params, ref, domain="displacement", regularisation=EXACT), 0)
+    ff = iterate(plant, ctrl, ref, IdentifiedInverseDrive(frf, params, ref, domain="displacement", regularisation=EXACT), 0)
     plain = iterate(plant, ctrl, ref, IterativeDrive(frf, params, ref, regularisation=EXACT), 0)
     assert band_error(ff, ref, 0, "displacement") < 1e-2 * band_error(plain, ref, 0, "displacement")
 
@@ -276,7 +276,7 @@ def test_the_feedforward_corrects_only_the_reference_band(setup):
     t = np.arange(ref.npts) * ref.sample_time_s
     slow = 1e-3 * np.sin(2 * np.pi * 0.3 * t) * np.sin(np.pi * t / t[-1]) ** 2
     desired = ref.displacement_m + slow
-    drive = FeedforwardDrive(exact_frf(ctrl, params, scale=1.2), params, ref, domain="displacement",
+    drive = IdentifiedInverseDrive(exact_frf(ctrl, params, scale=1.2), params, ref, domain="displacement",
                              regularisation=EXACT).next_drive(desired, None, None)
     n = 2 * ref.npts
     f = np.fft.rfftfreq(n, ref.sample_time_s)

@@ -13,7 +13,7 @@ reference → controller ↔ plant → metrics → tables/figures):
   :func:`analyze`, :func:`check_robustness`, :class:`Dither`;
 - the drive (beyond the paper): :data:`DRIVES` (the registry: none, inverse, feedforward, iteration) and
   :func:`play`; the shapers :class:`NoShaping`, :class:`InverseDrive` (offline inverse),
-  :class:`FeedforwardDrive` and :class:`IterativeDrive` (from the machine's identified loop:
+  :class:`IdentifiedInverseDrive` and :class:`IterativeDrive` (from the machine's identified loop:
   :func:`identify_for_reference`), :func:`iterate`, :func:`iterate_record`;
 - the closed loop: :func:`simulate` (compiled), :func:`simulate_ode` (solve_ivp), :class:`Sensors`;
 - the simulated machine: :class:`Bench`, :data:`BENCHES` (ideal, realistic), :func:`bench_preset`;
@@ -46,7 +46,7 @@ _API = {
                      "friction_dither", "register_controller"), "controllers"),
     **dict.fromkeys(("DesignError", "DivergedError", "ParameterError", "RecordError", "ShaketableError",
                      "SimulationError"), "errors"),
-    **dict.fromkeys(("DRIVES", "DriveShaper", "FeedforwardDrive", "InverseDrive", "InverseSettings", "IterativeDrive",
+    **dict.fromkeys(("DRIVES", "DriveShaper", "IdentifiedInverseDrive", "InverseDrive", "InverseSettings", "IterativeDrive",
                      "NoShaping", "compensate_reference", "iterate", "iterate_record", "play", "register_drive"),
                     "drive"),
     "identify_for_reference": "drive.identification",

@@ -367,7 +367,7 @@ def simulate(
         evaluated at every output sample, not only at the controller's (a
         :class:`~shaketable.controllers.dither.ValveCurrent`: a
         :class:`~shaketable.controllers.dither.Dither` or a
-        :class:`~shaketable.drive.friction.FrictionFeedforward`).
+        :class:`~shaketable.drive.friction.FrictionCompensation`).
     substeps : int, optional
         RK4 substeps per output sample; default :func:`substeps_for`.
     spool_substeps : int, optional

@@ -1,12 +1,12 @@
 """Adaptive feedforward gain: the controller learns the valve's real flow gain during the test.
 
-A feedforward that inverts the design model (:func:`~shaketable.controllers.three_variable.inverse_feedforward`)
+A feedforward that inverts the design model (:func:`~shaketable.controllers.three_variable.preview_inverse`)
 is only as good as the model's gain: a valve delivering 10 % less than rated
 (wear, a supply drop; the realistic bench of :mod:`shaketable.machine`) leaves
 10 % of the motion to the feedback, which on a centrifuge shaker is a loop of
 a few hertz (its gain is bounded by the oil column of the softest, heaviest
 machine it must stay stable on) and corrects little of it at the record's
-frequencies. A lab calibrates that gain by hand; :class:`FeedforwardAdaptation`
+frequencies. A lab calibrates that gain by hand; :class:`ReferenceGainAdaptation`
 does it on line, as the adaptive schemes of shaking-table control do
 (Stoten & Gómez 2001's minimal control synthesis, MTS's adaptive inverse
 control), with the simplest law that works: a normalised LMS on one scalar,
@@ -51,7 +51,7 @@ POWER_FLOOR_M2 = 1e-12
 
 
 @dataclass(frozen=True)
-class FeedforwardAdaptation:
+class ReferenceGainAdaptation:
     """The adaptation of the module docstring, as the compiled loop applies it.
 
     Attributes

@@ -40,7 +40,7 @@ import numpy as np
 from ..errors import DesignError
 from ..plants.base import OUTPUTS
 from ..serialization import dumps, plain
-from .adaptation import FeedforwardAdaptation
+from .adaptation import ReferenceGainAdaptation
 from .flow_linearisation import FlowLinearisation
 
 _Dataclass = TypeVar("_Dataclass")
@@ -98,7 +98,7 @@ class DiscreteController:
         If set, the current sent to the valve is ``u`` times the factor of
         :mod:`~shaketable.controllers.flow_linearisation` at the measured load
         pressure; default none.
-    feedforward_adaptation : FeedforwardAdaptation or None
+    feedforward_adaptation : ReferenceGainAdaptation or None
         If set, the gain on the feedforward terms is adapted during the run
         (:mod:`~shaketable.controllers.adaptation`); default none. These two
         are the only nonlinear steps of a controller.
@@ -115,7 +115,7 @@ class DiscreteController:
     references: tuple[str, ...] = ("displacement_m",)
     measurements: tuple[str, ...] = ("displacement_m",)
     flow_linearisation: FlowLinearisation | None = None
-    feedforward_adaptation: FeedforwardAdaptation | None = None
+    feedforward_adaptation: ReferenceGainAdaptation | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "references", tuple(self.references))
@@ -237,7 +237,7 @@ class DiscreteController:
         references, measurements = _inputs(_entry(ctrl, "inputs", "controller"))
         A, B, C, D = (_matrix(_entry(ctrl, key, "controller"), f"controller.{key}") for key in "ABCD")
         flow = _optional_dataclass(ctrl, "flow_linearisation", FlowLinearisation)
-        adaptation = _optional_dataclass(ctrl, "feedforward_adaptation", FeedforwardAdaptation)
+        adaptation = _optional_dataclass(ctrl, "feedforward_adaptation", ReferenceGainAdaptation)
         for key in ("name", "Ts_s", "current_limit_a", "controller"):
             del data[key]
         return cls(name=name, Ts_s=ts, current_limit_a=limit, design=data, references=references,

@@ -61,7 +61,7 @@ WAVEFORMS = ("sine", "square", "triangle")
 class ValveCurrent(Protocol):
     """The interface of a valve-current add-on, what the valve amplifier adds to the controller's output before
     the current limit (:func:`shaketable.simulate.simulate`'s ``dither``): :class:`Dither`,
-    :class:`~shaketable.drive.friction.FrictionFeedforward`."""
+    :class:`~shaketable.drive.friction.FrictionCompensation`."""
 
     def current(self, t_s: np.ndarray) -> np.ndarray:
         """The added current (A) at times ``t_s`` (s)."""

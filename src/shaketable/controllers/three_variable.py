@@ -28,7 +28,7 @@ design's g-level, in this order:
    valve a flow source it adds ``τ_a`` to the oil column's ``2ζ/ω_h`` term,
    i.e. damping, and a lag ``τ_a`` that the feedforward removes again.
 3. **Feedforward**, by default the inverse of the loop on the design model
-   (:func:`inverse_feedforward`): a FIR on the reference velocity over the
+   (:func:`preview_inverse`): a FIR on the reference velocity over the
    next :attr:`ThreeVariableSettings.preview_s` (the record is known before the test),
    fitted so that the tracking response ``T_ry`` is 1 up to
    :attr:`ThreeVariableSettings.feedforward_band` × the oil-column frequency (40 Hz on
@@ -116,7 +116,7 @@ from ..linearize import hydraulic_natural_frequency_hz, velocity_gain
 from ..params import ShakerParameters
 from ..settings import Settings, refuse, setting
 from .analysis import analyze, frequency_response, loop_systems, require_margins
-from .adaptation import FeedforwardAdaptation, sensitivity_biquad
+from .adaptation import ReferenceGainAdaptation, sensitivity_biquad
 from .base import ControllerType, DiscreteController
 from .flow_linearisation import flow_linearisation
 from .design_plant import check_sample_rate, design_plant
@@ -221,7 +221,7 @@ def _least_damping(sys: control.StateSpace) -> float:
 FEEDFORWARD_W_RAD_S = 2.0 * math.pi * 0.5
 
 
-def _feedforward(inner: control.StateSpace) -> tuple[float, float]:
+def _reference_derivative_gains(inner: control.StateSpace) -> tuple[float, float]:
     """``(K_vf, K_af)``: first-order inverse of the inner loop's velocity response at :data:`FEEDFORWARD_W_RAD_S`."""
     w0 = FEEDFORWARD_W_RAD_S
     h = frequency_response(inner[1, 0], np.array([w0]))[0]
@@ -254,7 +254,7 @@ def design_three_variable(params: ShakerParameters, settings: ThreeVariableSetti
 
     def build(kp: float, kdp: float) -> DiscreteController:
         inner = _inner_plant(plant, ka, kdp, w_hp)
-        kvf, kaf = _feedforward(inner) if first_order else (0.0, 0.0)
+        kvf, kaf = _reference_derivative_gains(inner) if first_order else (0.0, 0.0)
         w_i = settings.integral_fraction * kp * kv
         kd = control.c2d(_continuous_controller(kp, kvf, kaf, ka, kdp, w_hp, w_i, settings), ts, "tustin",
                          prewarp_frequency=None if settings.notch_hz is None else 2.0 * math.pi * settings.notch_hz)
@@ -295,7 +295,7 @@ def design_three_variable(params: ShakerParameters, settings: ThreeVariableSetti
         kp *= 0.9
     ctrl = build(kp, kdp)
     if not first_order:
-        ctrl = inverse_feedforward(ctrl, params, settings.preview_s,
+        ctrl = preview_inverse(ctrl, params, settings.preview_s,
                                    settings.feedforward_band * hydraulic_natural_frequency_hz(params))
     if settings.flow_linearisation:
         ctrl = replace(ctrl, flow_linearisation=flow_linearisation(params, ctrl.measurements))
@@ -303,7 +303,7 @@ def design_three_variable(params: ShakerParameters, settings: ThreeVariableSetti
         p = len(ctrl.references)
         d = ctrl.design
         biquad = sensitivity_biquad(kp * kv, d["integral_corner_rad_s"], ts)
-        ctrl = replace(ctrl, feedforward_adaptation=FeedforwardAdaptation((1, p), 0, p, settings.adaptation_s,
+        ctrl = replace(ctrl, feedforward_adaptation=ReferenceGainAdaptation((1, p), 0, p, settings.adaptation_s,
                                                                           regressor=biquad))
     result = analyze(ctrl, params, 1)
     ctrl = replace(ctrl, design={**ctrl.design, "analysis": result.as_dict()})
@@ -321,8 +321,8 @@ INVERSE_STOP_WEIGHT = 0.01
 INVERSE_REGULARISATION = 1e-4
 
 
-def inverse_feedforward(ctrl: DiscreteController, params: ShakerParameters, preview_s: float,
-                        band_hz: float) -> DiscreteController:
+def preview_inverse(ctrl: DiscreteController, params: ShakerParameters, preview_s: float,
+                    band_hz: float) -> DiscreteController:
     """Replace the feedforward of ``ctrl`` by a preview FIR that inverts its loop on the design model.
 
     The command gets ``Σ_{j=0}^{K} h_j ṙ[k + j]`` (the reference velocity over

@@ -9,7 +9,7 @@ reference is played through one:
 - ``none`` — :class:`NoShaping`: the reference itself (the paper's);
 - ``inverse`` — :class:`InverseDrive` (:mod:`.inverse`): one offline correction by the inverse of the closed
   loop's linear model;
-- ``feedforward`` — :class:`FeedforwardDrive` (:mod:`.iteration`): one correction by the inverse of the machine's
+- ``feedforward`` — :class:`IdentifiedInverseDrive` (:mod:`.iteration`): one correction by the inverse of the machine's
   identified closed loop (:mod:`.identification`);
 - ``iteration`` — :class:`IterativeDrive` (:mod:`.iteration`): identified, then corrected after every run.
 
@@ -19,7 +19,7 @@ follows the drive (:class:`~shaketable.controllers.dither.ValveCurrent`).
 
 from .base import DriveShaper, NoShaping
 from .inverse import InverseDrive, InverseSettings, compensate_reference
-from .iteration import FeedforwardDrive, IterationRun, IterativeDrive, iterate
+from .iteration import IdentifiedInverseDrive, IterationRun, IterativeDrive, iterate
 from .registry import DRIVES, DriveSetup, DriveType, drive_type, iterate_record, play, register_drive
 
 __all__ = [
@@ -27,7 +27,7 @@ __all__ = [
     "DriveSetup",
     "DriveShaper",
     "DriveType",
-    "FeedforwardDrive",
+    "IdentifiedInverseDrive",
     "InverseDrive",
     "InverseSettings",
     "IterationRun",

@@ -12,7 +12,7 @@ add the current the friction will take::
     i_ff(t) = i_b tanh(ÿ_d(t) / (w max |ÿ_d|))
 
 (``ÿ_d`` the drive's acceleration, ``w`` the width of the smoothed sign as a
-fraction of its peak). :class:`FrictionFeedforward` is a valve-current add-on
+fraction of its peak). :class:`FrictionCompensation` is a valve-current add-on
 like :class:`~shaketable.controllers.dither.Dither` (both are
 :class:`~shaketable.controllers.dither.ValveCurrent`), so
 :func:`shaketable.simulate.simulate` adds it to the valve current like a dither.
@@ -32,7 +32,7 @@ from ..params import ShakerParameters
 
 
 @dataclass(frozen=True, eq=False)
-class FrictionFeedforward(ValveCurrent):
+class FrictionCompensation(ValveCurrent):
     """A valve-current history (A) on a uniform grid from t = 0, played like a dither (a :class:`ValveCurrent`).
 
     Attributes
@@ -67,8 +67,8 @@ class FrictionFeedforward(ValveCurrent):
                                   f"evaluated on {sample_time_s:g} s")
 
 
-def friction_feedforward(params: ShakerParameters, drive_m: np.ndarray, dt_s: float, *, margin: float = 1.0,
-                         width: float = 0.05) -> FrictionFeedforward:
+def friction_compensation(params: ShakerParameters, drive_m: np.ndarray, dt_s: float, *, margin: float = 1.0,
+                          width: float = 0.05) -> FrictionCompensation:
     """The break-away current at each reversal of the spool the drive asks for (module docstring).
 
     Parameters
@@ -91,4 +91,4 @@ def friction_feedforward(params: ShakerParameters, drive_m: np.ndarray, dt_s: fl
     acc = acceleration_from_displacement(np.asarray(drive_m, dtype=float), dt_s)
     peak = float(np.max(np.abs(acc)))
     shape = np.tanh(acc / (width * peak)) if peak > 0.0 else np.zeros_like(acc)
-    return FrictionFeedforward(float(dt_s), margin * breakaway_current_a(params) * shape)
+    return FrictionCompensation(float(dt_s), margin * breakaway_current_a(params) * shape)

@@ -52,7 +52,7 @@ level (``first_level`` < 1), as labs do, plays ``first_level × target``; its
 correction is computed against that target and the drive scaled up to the
 full level.
 
-:class:`FeedforwardDrive` is the one-shot alternative: the same correction
+:class:`IdentifiedInverseDrive` is the one-shot alternative: the same correction
 applied to the response the identified loop predicts for the target
 (``D = T + W H⁻¹ (T − H T)``, i.e. ``H⁻¹ T`` where ``W = 1``).
 
@@ -362,8 +362,8 @@ class IterativeDrive(Settings):
 
 
 @dataclass(frozen=True)
-class FeedforwardDrive:
-    """Drive shaper (registered as ``feedforward``): one-shot inverse of the identified closed loop (module
+class IdentifiedInverseDrive:
+    """Drive shaper (registered as ``feedforward``): the one-shot inverse of the identified closed loop (module
     docstring).
 
     Attributes as :class:`IterativeDrive` (``frf``, ``params``, ``reference``,

@@ -25,7 +25,7 @@ from ..plants.base import PlantModel
 from ..registry import Registry
 from ..sensors import Sensors
 from .base import DriveShaper, NoShaping
-from .iteration import FeedforwardDrive, IterationRun, IterativeDrive, check_gain, iterate, scoring_band
+from .iteration import IdentifiedInverseDrive, IterationRun, IterativeDrive, check_gain, iterate, scoring_band
 
 
 @dataclass(frozen=True)
@@ -121,8 +121,8 @@ def _identified(setup: DriveSetup):
                                   dither=setup.dither_for(np.asarray(ref.displacement_m, dtype=float)))
 
 
-def _feedforward(setup: DriveSetup) -> DriveShaper:
-    return FeedforwardDrive(_identified(setup), setup.machine, setup.reference, sensors=setup.sensors)
+def _identified_inverse(setup: DriveSetup) -> DriveShaper:
+    return IdentifiedInverseDrive(_identified(setup), setup.machine, setup.reference, sensors=setup.sensors)
 
 
 def _iteration(setup: DriveSetup) -> DriveShaper:
@@ -134,7 +134,7 @@ def _iteration(setup: DriveSetup) -> DriveShaper:
 DRIVES: Registry[DriveType] = Registry("drive", SimulationError, [
     DriveType("none", "the reference as it is (the paper's)", lambda setup: NoShaping(), shapes=False),
     DriveType("inverse", "corrected offline once by the inverse of the closed loop's linear model", _inverse),
-    DriveType("feedforward", "corrected once by the inverse of the machine's identified closed loop", _feedforward),
+    DriveType("feedforward", "corrected once by the inverse of the machine's identified closed loop", _identified_inverse),
     DriveType("iteration", "identified, then corrected after every run from the measured response", _iteration,
               corrects=True),
 ])

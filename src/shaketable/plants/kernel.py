@@ -180,7 +180,7 @@ def closed_loop_template(rhs, outputs, args, subcycled_step=rk4_subcycled_spool_
     i_limit, ratio, nsub, nf, prop, f0, dt, hist)`` (the reference channels: :class:`shaketable.simulate.ReferenceSources`);
     ``flow`` is empty or :meth:`FlowLinearisation.as_array
     <shaketable.controllers.flow_linearisation.FlowLinearisation.as_array>`, ``adapt`` empty or
-    :meth:`FeedforwardAdaptation.as_array <shaketable.controllers.adaptation.FeedforwardAdaptation.as_array>`;
+    :meth:`ReferenceGainAdaptation.as_array <shaketable.controllers.adaptation.ReferenceGainAdaptation.as_array>`;
     ``nf`` > 1 sub-cycles the spool (:func:`rk4_subcycled_spool_step`) when there is friction, ``prop`` its
     smooth flow over ``dt / nsub / nf`` (:func:`spool_propagator`; any array when it is not sub-cycled).
     ``hist`` (N × (n_outputs + 4)) receives the outputs, the valve current,
