@@ -8,7 +8,8 @@ import pytest
 
 from designs_helper import fast_gpc_rst, fast_lqg_ltr
 from shaketable.controllers import closed_loop
-from shaketable.drive.inverse import InverseSettings, compensate_reference, compensation_filter, reference_response
+from shaketable.controllers.analysis import tracking_response
+from shaketable.drive.inverse import InverseSettings, compensate_reference, compensation_filter
 from shaketable.errors import DesignError
 from shaketable.linearize import linearize
 from shaketable.params import default_parameters
@@ -38,7 +39,7 @@ def smooth_motion(dt, duration=1.0, f_max=40.0, amp=1e-3, seed=1):
 def test_modal_response_matches_python_control(params, name):
     ctrl = DESIGNS[name](params)
     f = np.array([0.5, 3.0, 17.0, 0.3 / ctrl.Ts_s])
-    ours = reference_response(ctrl, params, f)
+    ours = tracking_response(ctrl, params, f)
     ref = control.frequency_response(closed_loop(ctrl, params)[0, 0], 2 * np.pi * f).complex
     np.testing.assert_allclose(ours, np.ravel(ref), rtol=1e-9, atol=1e-12)
 
@@ -64,7 +65,7 @@ def test_gain_is_limited_and_out_of_band_untouched(params):
     settings = InverseSettings(cutoff_hz=50.0, max_gain=2.0)
     f = np.linspace(0.0, 200.0, 2001)
     h = compensation_filter(f, ctrl, params, settings)
-    t = reference_response(ctrl, params, f)
+    t = tracking_response(ctrl, params, f)
     assert np.all(np.abs(h) <= 2.0 * (1 + 1e-12))
     assert np.all(h[f > 50.0] == 1.0)
     inner = (f <= 25.0) & (np.abs(t) >= 0.5)  # full inverse where |T| >= 1/g_max

@@ -10,7 +10,7 @@ import pytest
 from shaketable.drive import iteration
 from shaketable.capacity import check_capacity
 from designs_helper import fast_lqg_ltr
-from shaketable.drive.inverse import reference_response
+from shaketable.controllers.analysis import tracking_response
 from shaketable.drive import NoShaping, iterate_record
 from shaketable.drive.identification import (CHANNELS, FrequencyResponse, broadband_drive, identify,
                                              identify_for_reference, smooth_spectrum, update_from_runs)
@@ -41,7 +41,7 @@ def setup():
 def exact_frf(ctrl, params, scale=1.0, top_hz=None):
     """The linear loop's own response (times ``scale``), coherence 1 up to ``top_hz`` (default Nyquist)."""
     f = np.linspace(0.0, 0.5 / ctrl.Ts_s, 4001)
-    t = scale * reference_response(ctrl, params, f)
+    t = scale * tracking_response(ctrl, params, f)
     coh = np.where(f <= (top_hz or f[-1]), 1.0, 0.0)
     return FrequencyResponse(f, t, -(2 * np.pi * f) ** 2 * t, coh, coh, (0.0, f[-1]), "exact")
 
@@ -106,7 +106,7 @@ def test_identified_response_is_the_linear_loop_where_coherent(setup):
                    sensors=Sensors(displacement_m=1e-7))
     band = (frf.f_hz >= 2.0) & (frf.f_hz <= 70.0)
     assert np.all(frf.coherence_displacement[band] > 0.99)
-    exact = reference_response(ctrl, params, frf.f_hz[band])
+    exact = tracking_response(ctrl, params, frf.f_hz[band])
     np.testing.assert_allclose(frf.displacement[band], exact, rtol=0.02, atol=0.0)
 
 
@@ -222,7 +222,7 @@ def test_smoothing_removes_the_coherence_bias_of_an_unexcited_band(setup):
     empty = plain.f_hz > 60.0
     assert smooth.coherence_acceleration[empty].mean() < 0.3 * plain.coherence_acceleration[empty].mean()
     band = (plain.f_hz >= 3.0) & (plain.f_hz <= 25.0)
-    exact = reference_response(ctrl, params, plain.f_hz[band])
+    exact = tracking_response(ctrl, params, plain.f_hz[band])
     np.testing.assert_allclose(smooth.displacement[band], exact, rtol=0.03, atol=0.0)
 
 
@@ -235,7 +235,7 @@ def test_a_pair_of_runs_measures_the_loop_where_the_drive_changed(setup):
     known = exact_frf(ctrl, params, scale=1.2)
     frf = update_from_runs(known, change, {c: getattr(runs[1], c) - getattr(runs[0], c) for c in CHANNELS}, dt)
     band = (frf.f_hz >= 3.0) & (frf.f_hz <= 50.0)
-    np.testing.assert_allclose(frf.displacement[band], reference_response(ctrl, params, frf.f_hz[band]), rtol=0.03)
+    np.testing.assert_allclose(frf.displacement[band], tracking_response(ctrl, params, frf.f_hz[band]), rtol=0.03)
     assert np.all(frf.coherence_displacement[band] > 0.9)
     above = frf.f_hz > 200.0  # nothing changed there: the known response, untouched
     np.testing.assert_allclose(frf.displacement[above], known.at(frf.f_hz[above])[0])
@@ -283,7 +283,7 @@ def test_the_feedforward_corrects_only_the_reference_band(setup):
     change, target = np.fft.rfft(drive - desired, n), np.fft.rfft(desired, n)
     below, inside = f < 0.5 * ref.band_hz[0], (f >= 2.0 * ref.band_hz[0]) & (f <= 60.0)
     assert np.sum(np.abs(change[below]) ** 2) < 1e-3 * (1 - 1 / 1.2) ** 2 * np.sum(np.abs(target[below]) ** 2)
-    expected = (1.0 / (1.2 * reference_response(ctrl, params, f[inside])) - 1.0) * target[inside]
+    expected = (1.0 / (1.2 * tracking_response(ctrl, params, f[inside])) - 1.0) * target[inside]
     assert np.linalg.norm(change[inside] - expected) < 0.01 * np.linalg.norm(expected)
 
 
@@ -336,7 +336,7 @@ def test_the_record_shaped_test_measures_the_loop_below_and_above_the_records_ba
     frf = identify_for_reference(plant, ctrl, ref, sensors=Sensors(displacement_m=noise_m))
     inside = (frf.f_hz >= band[0]) & (frf.f_hz <= band[1])
     assert inside.sum() > 5 and np.min(frf.coherence_displacement[inside]) >= coherence
-    exact = reference_response(ctrl, params, frf.f_hz[inside])
+    exact = tracking_response(ctrl, params, frf.f_hz[inside])
     assert np.max(np.abs(frf.displacement[inside] / exact - 1.0)) < error
 
 
@@ -346,7 +346,7 @@ def test_every_estimator_gives_the_linear_loop(setup, estimator):
     frf = identify(plant, ctrl, dt_s=ctrl.Ts_s, band_hz=(1.0, 80.0), duration_s=4.0, resolution_hz=1.0,
                    sensors=Sensors(displacement_m=1e-7), estimator=estimator)
     band = (frf.f_hz >= 2.0) & (frf.f_hz <= 70.0)
-    np.testing.assert_allclose(frf.displacement[band], reference_response(ctrl, params, frf.f_hz[band]), rtol=0.03)
+    np.testing.assert_allclose(frf.displacement[band], tracking_response(ctrl, params, frf.f_hz[band]), rtol=0.03)
 
 
 def test_iterate_record_checks_first_and_takes_a_dither_that_follows_the_drive(setup):

@@ -109,7 +109,9 @@ from scipy import signal
 
 from ._jit import jit
 from .controllers import CONTROLLERS, DiscreteController, breakaway_current_a, design_controller, friction_dither
+from .controllers.analysis import tracking_response
 from .errors import ShaketableError
+from .fftfilter import fft_filter
 from .hydraulics import signed_sqrt
 from .linearize import hydraulic_natural_frequency_hz, no_load_flow
 from .motion import Reference, prepare_reference
@@ -640,28 +642,19 @@ def tracked_motion(params: ShakerParameters, controller: DiscreteController, ref
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Displacement (m), velocity (m/s) and acceleration (m/s²) the closed loop makes of the reference.
 
-    The reference through the loop's tracking response ``T_ry``
-    (:meth:`~shaketable.controllers.analysis.LoopSystems.T_ry`, linear model
-    at the parameter set's g-level), evaluated on the controller's frequency
-    grid and interpolated (magnitude and unwrapped phase) to the Fourier
-    bins of the zero-padded reference; nothing above the controller's Nyquist
-    frequency. A loop whose ``|T_ry|`` peaks above 1 asks for more than the
-    reference itself.
+    The reference through the loop's tracking response ``T_ry`` and its time
+    derivatives (``jω T_ry``, ``−ω² T_ry``) on the Fourier bins of the
+    zero-padded reference (:func:`~shaketable.controllers.analysis.tracking_response`,
+    linear model at the parameter set's g-level, nothing above the
+    controller's Nyquist frequency; :func:`~shaketable.fftfilter.fft_filter`).
+    A loop whose ``|T_ry|`` peaks above 1 asks for more than the reference itself.
     """
-    from scipy.fft import irfft, next_fast_len, rfft, rfftfreq
+    def with_derivatives(f_hz: np.ndarray) -> np.ndarray:
+        jw = 2j * math.pi * f_hz
+        return tracking_response(controller, params, f_hz) * np.stack([np.ones_like(jw), jw, jw * jw])
 
-    from .controllers.analysis import frequency_grid, loop_systems
-
-    disp = np.asarray(reference.displacement_m, dtype=float)
-    dt = reference.sample_time_s
-    n = next_fast_len(2 * disp.size, real=True)
-    w = 2.0 * math.pi * rfftfreq(n, dt)
-    grid = frequency_grid(controller.Ts_s)
-    t_ry = loop_systems(controller, params).T_ry(grid)
-    gain = np.interp(w, grid, np.abs(t_ry), right=0.0)
-    phase = np.interp(w, grid, np.unwrap(np.angle(t_ry)))
-    y = rfft(disp, n) * gain * np.exp(1j * phase)
-    return tuple(irfft(y * factor, n)[:disp.size] for factor in (1.0, 1j * w, -w * w))
+    disp, vel, acc = fft_filter(reference.displacement_m, reference.sample_time_s, with_derivatives)
+    return disp, vel, acc
 
 
 #: A g-level -> the reference the record is played as there (the scaling rule of a case).

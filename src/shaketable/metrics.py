@@ -40,7 +40,6 @@ there. A new metric is one function and one :func:`register_metric` line.
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -50,6 +49,7 @@ import numpy as np
 from scipy.fft import irfft, next_fast_len, rfft
 
 from .errors import ParameterError
+from .fftfilter import fft_filter
 from .motion.spectra import fourier_amplitude, response_spectrum, spectral_band
 from .registry import Registry
 
@@ -406,21 +406,10 @@ def time_delay(w: np.ndarray, y: np.ndarray, dt_s: float, max_delay_s: float | N
 
 
 def band_limited(x: np.ndarray, dt_s: float, band_hz: tuple[float, float]) -> np.ndarray:
-    """``x`` with every Fourier component outside ``band_hz`` removed (zero-phase, zero-padded to twice its length)."""
-    n = next_fast_len(2 * x.size, real=True)
-    first, end = _band_bins(n, float(dt_s), float(band_hz[0]), float(band_hz[1]))
-    spec = rfft(x, n)
-    spec[:first] = 0.0
-    spec[end:] = 0.0
-    return irfft(spec, n)[: x.size]
-
-
-@functools.lru_cache(maxsize=64)
-def _band_bins(n: int, dt_s: float, f_lo_hz: float, f_hi_hz: float) -> tuple[int, int]:
-    """The bins ``first:end`` of an ``n``-point real FFT on the step ``dt_s`` within ``[f_lo_hz, f_hi_hz]`` (kept:
-    every run scored against one target asks for the same)."""
-    f = np.fft.rfftfreq(n, dt_s)
-    return int(np.searchsorted(f, f_lo_hz, "left")), int(np.searchsorted(f, f_hi_hz, "right"))
+    """``x`` with every Fourier component outside ``band_hz`` (Hz, both ends kept) removed: an ideal zero-phase
+    band-pass on the bins of the zero-padded history (:func:`~shaketable.fftfilter.fft_filter`)."""
+    lo, hi = float(band_hz[0]), float(band_hz[1])
+    return fft_filter(x, dt_s, lambda f: ((f >= lo) & (f <= hi)).astype(float))
 
 
 def check_band(band_hz, name: str = "band_hz") -> tuple[float, float]:

@@ -325,6 +325,37 @@ def closed_loop(controller: DiscreteController, params: ShakerParameters, delay_
     return control.ss(a, b, cc, dd, c.Ts_s)
 
 
+def tracking_response(controller: DiscreteController, params: ShakerParameters, f_hz: np.ndarray) -> np.ndarray:
+    """Closed-loop tracking ``T_ry(e^{j 2π f T_s})``, displacement reference to table displacement, at ``f_hz``.
+
+    The response of :func:`closed_loop` (linear model at ``params``' g-level,
+    no delay) from its reference channels, summed with the channels' weights
+    per metre of displacement reference (:func:`reference_weights`: 1, jω,
+    −ω², z^k): :meth:`LoopSystems.T_ry`, at any frequencies such as the
+    10⁵-10⁶ bins of a record's FFT (:mod:`shaketable.fftfilter`). Evaluated by
+    modal decomposition of the closed loop's state matrix,
+    ``T_j(z) = c V diag(1/(z − λ)) V⁻¹ b_j + d_j``, O(n) a frequency, or, for
+    a nearly defective matrix (eigenvectors conditioned beyond 10⁸), by
+    python-control's ``C (zI − A)⁻¹ B + D`` (:func:`frequency_response_matrix`).
+    0 above the controller's Nyquist frequency ``0.5/T_s``: a loop sampled at
+    ``T_s`` does not track content it cannot sample.
+    """
+    sys = closed_loop(controller, params)
+    p = len(controller.references)
+    f = np.asarray(f_hz, dtype=float)
+    w = 2.0 * np.pi * f.ravel()
+    lam, vec = np.linalg.eig(sys.A)
+    if np.linalg.cond(vec) > 1e8:  # nearly defective: the modal sum would lose the digits the solve keeps
+        per_channel = np.concatenate([frequency_response_matrix(sys[0, :p], part)[:, 0, :]
+                                      for part in np.array_split(w, w.size // 4096 + 1)])
+    else:
+        left, right = sys.C[0, :] @ vec, np.linalg.solve(vec, sys.B[:, :p])
+        z = np.exp(1j * w * controller.Ts_s)
+        per_channel = ((left[:, None] * right).T @ (1.0 / (z[None, :] - lam[:, None]))).T + sys.D[0, :p]
+    t = np.sum(per_channel * reference_weights(controller.references, controller.Ts_s, w), axis=1)
+    return np.where(np.abs(f.ravel()) <= 0.5 / controller.Ts_s, t, 0.0).reshape(f.shape)
+
+
 @dataclass(frozen=True)
 class Analysis:
     """Result of :func:`analyze` (frequencies in Hz unless the name says otherwise).

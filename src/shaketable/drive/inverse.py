@@ -4,7 +4,7 @@ An earthquake test plays a record known in advance, so the drive signal can
 be corrected before the run, as shaking-table practice does (transfer
 function / off-line iteration compensation). Given the closed loop's
 reference-to-displacement response ``T(e^{jωT_s})`` on the linear model
-(:func:`~shaketable.controllers.analysis.closed_loop`), the compensated
+(:func:`~shaketable.controllers.analysis.tracking_response`), the compensated
 reference is::
 
     R'(f) = R(f) [ W(f) H(f) + 1 - W(f) ],    H = min(1, g_max |T|) / T
@@ -27,9 +27,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..controllers.analysis import closed_loop, reference_weights
+from ..controllers.analysis import tracking_response
 from ..controllers.base import DiscreteController
 from ..errors import DesignError
+from ..fftfilter import fft_filter
 from ..params import ShakerParameters
 
 
@@ -58,28 +59,6 @@ class InverseSettings:
             raise DesignError(f"max_gain: must be >= 1, got {self.max_gain!r}")
 
 
-def reference_response(controller: DiscreteController, params: ShakerParameters, f_hz: np.ndarray) -> np.ndarray:
-    """Closed-loop ``T(e^{j 2π f T_s})`` from reference to table displacement on the linear model.
-
-    Evaluated by modal decomposition of the closed loop's state matrix,
-    ``T_j(z) = c V diag(1/(z − λ)) V⁻¹ b_j + d_j``, which costs O(n) a
-    frequency (records give 10⁵-10⁶ FFT bins), for each reference channel j,
-    summed with the channels' weights per metre of displacement reference
-    (:func:`~shaketable.controllers.analysis.reference_weights`: jω, −ω², z^k).
-    """
-    sys = closed_loop(controller, params)
-    p = len(controller.references)
-    a, b, c, d = sys.A, sys.B[:, :p], sys.C[0, :], sys.D[0, :p]
-    lam, vec = np.linalg.eig(a)
-    left = c @ vec
-    right = np.linalg.solve(vec, b)
-    f = np.asarray(f_hz, dtype=float)
-    z = np.exp(2j * np.pi * f * controller.Ts_s)
-    weights = reference_weights(controller.references, controller.Ts_s, 2 * np.pi * f)
-    per_channel = (left[:, None] * right).T @ (1.0 / (z[None, :] - lam[:, None])) + d[:, None]
-    return np.sum(per_channel.T * weights, axis=1)
-
-
 def compensate_reference(reference_m: np.ndarray, dt_s: float, controller: DiscreteController,
                          params: ShakerParameters, settings: InverseSettings = InverseSettings()) -> np.ndarray:
     """The compensated drive reference (m), same length and sample time as ``reference_m``.
@@ -97,11 +76,7 @@ def compensate_reference(reference_m: np.ndarray, dt_s: float, controller: Discr
     settings : InverseSettings
         Band and regularisation.
     """
-    r = np.asarray(reference_m, dtype=float)
-    n_fft = 1 << (2 * r.size - 1).bit_length()
-    spectrum = np.fft.rfft(r, n_fft) * compensation_filter(np.fft.rfftfreq(n_fft, dt_s), controller, params,
-                                                            settings, dt_s)
-    return np.fft.irfft(spectrum, n_fft)[: r.size]
+    return fft_filter(reference_m, dt_s, lambda f: compensation_filter(f, controller, params, settings, dt_s))
 
 
 def compensation_filter(f_hz: np.ndarray, controller: DiscreteController, params: ShakerParameters,
@@ -120,7 +95,7 @@ def compensation_filter(f_hz: np.ndarray, controller: DiscreteController, params
     taper = np.ones(band.sum())
     fade = np.abs(f[band]) > 0.5 * cutoff
     taper[fade] = 0.5 * (1.0 + np.cos(np.pi * (np.abs(f[band][fade]) - 0.5 * cutoff) / (0.5 * cutoff)))
-    t = reference_response(controller, params, f[band])
+    t = tracking_response(controller, params, f[band])
     mag = np.abs(t)
     h = np.minimum(1.0, settings.max_gain * mag) / np.where(mag > 0.0, t, 1.0)
     out[band] = taper * h + 1.0 - taper

@@ -75,6 +75,7 @@ import numpy as np
 from ..capacity import check_capacity, utilisation
 from ..controllers.base import DiscreteController
 from ..errors import SimulationError
+from ..fftfilter import fft_filter, fft_length
 from ..metrics import acceleration_from_displacement, acceleration_scores, band_limited, metric_names, metrics_band
 from ..motion.scaling import Reference
 from ..params import ShakerParameters
@@ -94,11 +95,6 @@ MAX_HALVINGS = 8
 
 #: Largest factor on the regularisation's ``min_gain`` tried before a correction step is shortened.
 MAX_STIFFENING = 8.0
-
-
-def _fft_length(n: int) -> int:
-    """Zero-padded FFT length for filtering ``n`` samples without wrap-around."""
-    return 1 << int(math.ceil(math.log2(2 * n)))
 
 
 @dataclass(frozen=True)
@@ -152,23 +148,21 @@ def correction(frf: FrequencyResponse, errors: dict[str, np.ndarray], dt_s: floa
     With both channels, the displacement error is used below ``crossover_hz``
     and the acceleration error above; with one, that one everywhere.
     """
-    n = next(iter(errors.values())).size
-    n_fft = _fft_length(n)
-    f = np.fft.rfftfreq(n_fft, dt_s)
-    spectrum = np.zeros(f.size, dtype=complex)
-    for channel, error in errors.items():
-        below = f < crossover_hz
-        use = (below if channel == "displacement_m" else ~below) if len(errors) > 1 else np.ones(f.size, bool)
-        spectrum[use] += (np.fft.rfft(error, n_fft) * regularisation.inverse(frf, f, channel))[use]
-    return np.fft.irfft(spectrum, n_fft)[:n]
+    def inverse_on(channel: str):
+        def response(f_hz: np.ndarray) -> np.ndarray:
+            below = f_hz < crossover_hz
+            use = (below if channel == "displacement_m" else ~below) if len(errors) > 1 else True
+            return np.where(use, regularisation.inverse(frf, f_hz, channel), 0.0)
+        return response
+
+    return np.sum([fft_filter(error, dt_s, inverse_on(channel)) for channel, error in errors.items()], axis=0)
 
 
 def error_size(errors: dict[str, np.ndarray], dt_s: float, crossover_hz: float, top_hz: float) -> float:
     """RMS (m) of the error histories ``errors`` as drive displacement up to ``top_hz``: :func:`correction` by
     the unit response (displacement 1, acceleration ``−ω²``), i.e. ``E_d`` below ``crossover_hz``, ``E_a / −ω²``
     above."""
-    n_fft = _fft_length(next(iter(errors.values())).size)
-    f = np.fft.rfftfreq(n_fft, dt_s)
+    f = np.fft.rfftfreq(fft_length(next(iter(errors.values())).size), dt_s)
     ones = np.ones(f.size)
     unit = FrequencyResponse(f, ones, -(2.0 * np.pi * f) ** 2, ones, ones, (0.0, top_hz), "unit")
     step = correction(unit, errors, dt_s, Regularisation(coherence_min=0.0, min_gain=1e-9, cutoff_hz=top_hz),
@@ -198,9 +192,7 @@ def corrected_channels(domain: str, sensors: Sensors) -> tuple[list[str], float]
 
 def predicted(frf: FrequencyResponse, drive_m: np.ndarray, dt_s: float, channel: str) -> np.ndarray:
     """The history of ``channel`` the identified loop makes of ``drive_m``."""
-    n_fft = _fft_length(drive_m.size)
-    h, _ = frf.at(np.fft.rfftfreq(n_fft, dt_s), channel)
-    return np.fft.irfft(np.fft.rfft(drive_m, n_fft) * h, n_fft)[: drive_m.size]
+    return fft_filter(drive_m, dt_s, lambda f_hz: frf.at(f_hz, channel)[0])
 
 
 def target_of(desired_m: np.ndarray, dt_s: float, channel: str) -> np.ndarray:
