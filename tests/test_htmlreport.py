@@ -25,6 +25,7 @@ from scipy import stats
 from shaketable.machine import BENCHES
 from shaketable.controllers import design_controller
 from shaketable.errors import ShaketableError
+from shaketable.figures.style import png_bytes
 from shaketable.htmlreport import (MAX_RUN_ROWS, HtmlDocument, ReportError, write_campaign_report,
                                    write_paper_report)
 from shaketable.metrics import psa_pair
@@ -282,7 +283,7 @@ def test_the_builder_embeds_figures_carries_numbers_for_sorting_and_escapes_text
                                             ["v", -np.inf, ("big", np.float32(np.inf))]])
     fig = Figure(figsize=(3, 2))
     fig.subplots().plot([0, 1], [1, 0])
-    doc.figure(fig, "a <line>")
+    doc.figure(png_bytes(fig), "a <line>")
     text = doc.write(tmp_path / "doc.html").read_text(encoding="utf-8")
     assert text == doc.render()
     page = check_self_contained(text)

@@ -12,7 +12,7 @@ import pytest
 import scipy.linalg
 
 from shaketable.controllers import DiscreteController, LqgLtrSettings, analyze, closed_loop, design_lqg_ltr
-from shaketable.controllers.figures import figure3, figure4
+from shaketable.figures.lqg_ltr import figure3, figure4
 from shaketable.controllers.lqg_ltr import continuous_design
 from shaketable.errors import DesignError
 from shaketable.linearize import linearize

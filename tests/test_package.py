@@ -61,6 +61,33 @@ def test_no_import_cycle_anywhere_in_the_package():
                    set().union(*(graph[m] for m in graph if m.startswith("shaketable.study"))))  # ... never the reverse
 
 
+def test_plotting_lives_only_in_figures():
+    """matplotlib is imported, and a figure saved, only in ``shaketable.figures``; the reports and the command line
+    call its functions (issue 23)."""
+    found = []
+    for path in SRC.rglob("*.py"):
+        if path.relative_to(SRC).parts[0] == "figures":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            if any(n.split(".")[0] == "matplotlib" for n in names) or (
+                    isinstance(node, ast.Attribute) and node.attr == "savefig"):
+                found.append(f"{path.relative_to(SRC)}:{node.lineno}")
+    assert found == []
+
+
+def test_the_reports_render_and_run_nothing():
+    """The output layer and the HTML reports draw from what the study computed: none of them reaches the study's
+    runner or the simulator (Figures 5-6 alone are the study's runs of their cells, :func:`figure_histories`)."""
+    graph = import_graph()
+    runs = {"shaketable.study.runner", "shaketable.simulate", "shaketable.drive"}
+    for module in ("shaketable.report", "shaketable.htmlreport.document", "shaketable.htmlreport.paper",
+                   "shaketable.htmlreport.campaign"):
+        assert graph[module] & runs == set(), module
+    assert "shaketable.study.paper" in graph["shaketable.figures.study"]
+
+
 def _fresh(code: str) -> str:
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
 

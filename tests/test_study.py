@@ -15,7 +15,8 @@ from shaketable.metrics import control_effort
 from shaketable.report import markdown_table, render_tables, verdicts, write_study
 from shaketable.errors import ShaketableError
 from shaketable.htmlreport import write_paper_report
-from shaketable.study import PAPER_INDEX, StudySettings, load_motions, paper_cases, run_case, run_paper_study
+from shaketable.study import (FIGURE_CASES, PAPER_INDEX, StudySettings, figure_histories, load_motions, paper_cases,
+                              run_case, run_paper_study)
 from shaketable.study.paper_data import PAPER_CONTROLLERS as CONTROLLERS
 
 REQUIRED = ("controller", "record", "g_level", "time_scale", "friction", "dither", "index_eq17", "nrmse",
@@ -78,11 +79,11 @@ def synthetic_study(tmp_path_factory):
     motions, notes = load_motions(None, None, settings)
     result = run_paper_study(default_parameters(), motions, notes, settings=settings, jobs=2)
     write_study(result, out)
-    return out, result.summary
+    return out, result.summary, result.histories
 
 
 def test_summary_has_every_cell(synthetic_study):
-    out, summary = synthetic_study
+    out, summary, _ = synthetic_study
     on_disk = json.loads((out / "summary.json").read_text())
     for table, cols in PAPER_INDEX.items():
         rows = on_disk[table]
@@ -97,7 +98,7 @@ def test_summary_has_every_cell(synthetic_study):
 
 
 def test_study_writes_tables_and_figures(synthetic_study):
-    out, summary = synthetic_study
+    out, summary, _ = synthetic_study
     for name in ("tables.md", "table2.csv", "table3.csv", "table4.csv", "figure5.png", "figure6.png",
                  "figure5.csv"):
         assert (out / name).stat().st_size > 0
@@ -105,6 +106,19 @@ def test_study_writes_tables_and_figures(synthetic_study):
     assert md.count("Orderings:") == 3 and "synthetic" in md
     for value in (3.34e-13, 7.923e-10, 1.315e-10):  # the paper's numbers stand beside ours
         assert f"{value:.4g}" in md
+
+
+def test_figure_6_alone_draws_the_runs_the_study_computes(synthetic_study):
+    """``shaketable figure 6`` runs its cells through the study (the report and the figures run nothing), and they
+    are the study's own: the same cells, the same histories as the whole study's (issue 23)."""
+    _, _, histories = synthetic_study
+    settings = StudySettings(synthetic_duration_s=6.0, controllers=CONTROLLERS)
+    alone = figure_histories(default_parameters(), "figure6", None, settings)
+    assert set(alone) == {key for key in histories if FIGURE_CASES[key] == "figure6"} and len(alone) == 3
+    for key, h in alone.items():
+        peak = {name: np.max(np.abs(values)) for name, values in histories[key].items()}
+        for name, values in h.items():  # to a millionth of each history's peak (5 mm, the current's, the run's time)
+            np.testing.assert_allclose(values, histories[key][name], rtol=0, atol=1e-6 * peak[name], err_msg=name)
 
 
 def _rows(table, values, nrmse=None):

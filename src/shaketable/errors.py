@@ -35,6 +35,10 @@ class DivergedError(SimulationError):
     """A closed loop whose state became non-finite: the design is unstable on that plant."""
 
 
+class ReportError(ShaketableError):
+    """Input an HTML report cannot be made from (a missing column, an unknown status, a malformed criterion)."""
+
+
 class NumericalFailure:
     """Context in which a numerical failure becomes a one-line :class:`ShaketableError`.
 

@@ -1,10 +1,10 @@
 """The study's output layer: Markdown tables (ours beside the paper's, with verdicts), CSV, figures, summary.json.
 
 It reads the results of :mod:`shaketable.study` (never the reverse):
-:func:`render_tables` makes the Markdown in memory, :func:`write_study`
-writes every file of a :class:`~shaketable.study.StudyResult`, and
-:func:`figure5` / :func:`figure6` run just the cells those figures need and
-draw them.
+:func:`render_tables` makes the Markdown in memory and :func:`write_study`
+writes every file of a :class:`~shaketable.study.StudyResult`, its figures
+drawn (:mod:`shaketable.figures.study`) from the histories the study kept. It
+runs nothing.
 """
 
 from __future__ import annotations
@@ -16,14 +16,12 @@ from pathlib import Path
 from .capacity import limit_text, verdict_text
 from .figures.study import draw_figure5, draw_figure6
 from .metrics import METRICS, shown_metrics
-from .motion import PAPER_EARTHQUAKES, records_dir
+from .motion import PAPER_EARTHQUAKES
 from .output import write_text
-from .params import ShakerParameters
 from .serialization import dumps
-from .study.paper import StudyResult, StudySettings, load_motions, run_and_keep
-from .study.paper_data import FIGURE_CASES, PAPER_INDEX, TABLES, TITLES, paper_cases
+from .study.paper import StudyResult
+from .study.paper_data import PAPER_INDEX, TABLES, TITLES
 from .study.paper_data import PAPER_CONTROLLERS as CONTROLLERS
-from .study.runner import run_all
 
 def _cell(rows, column, controller):
     return next((r for r in rows if r["column"] == column and r["controller"] == controller), None)
@@ -304,21 +302,3 @@ def write_study(result: StudyResult, out_dir: Path) -> list[Path]:
     write_text(path, dumps({**summary, "files": [str(f) for f in files + [path]]}))
     return files + [path]
 
-
-def _figure_histories(params: ShakerParameters, which: str) -> dict:
-    """Run only the study cells that figure ``which`` draws, on the records found (or the synthetic motions)."""
-    settings = StudySettings()
-    motions, _ = load_motions(records_dir(), None, settings)
-    cases = [c for c in paper_cases() if FIGURE_CASES.get(c.key) == which and c.record in motions]
-    results = run_all(run_and_keep, [(c, params, motions[c.record], settings, True) for c in cases])
-    return {r.case.key: r.histories for r in results}
-
-
-def figure5(out_dir: Path, params: ShakerParameters) -> list[Path]:
-    """Run the Table 2 cases Figure 5 needs and draw it."""
-    return draw_figure5(_figure_histories(params, "figure5"), out_dir)
-
-
-def figure6(out_dir: Path, params: ShakerParameters) -> list[Path]:
-    """Run the Table 3 cases Figure 6 needs and draw it."""
-    return draw_figure6(_figure_histories(params, "figure6"), out_dir)

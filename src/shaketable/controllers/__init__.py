@@ -10,8 +10,9 @@ name in :data:`CONTROLLERS` (:mod:`.registry`):
 - :func:`design_three_variable` — three-variable control (beyond the paper), 5 kHz;
 - :func:`analyze` — closed-loop poles, margins, bandwidth, S and T on the linear model;
 - :func:`check_robustness` — worst margins over bulk modulus × mass with a computation delay;
-- :class:`Dither` — additive dither against valve friction (Table 4), a :class:`~.dither.ValveCurrent`;
-- :func:`figure3`, :func:`figure4` (in :mod:`.figures`) — the paper's Figs. 3-4.
+- :class:`Dither` — additive dither against valve friction (Table 4), a :class:`~.dither.ValveCurrent`.
+
+The paper's Figs. 3-4 of these designs are drawn by :mod:`shaketable.figures.lqg_ltr`.
 """
 
 from .analysis import Analysis, analyze, closed_loop
@@ -43,17 +44,7 @@ __all__ = [
     "design_gpc_rst",
     "design_lqg_ltr",
     "design_three_variable",
-    "figure3",
-    "figure4",
     "friction_dither",
     "register_controller",
 ]
 
-
-def __getattr__(name):
-    # The figures import matplotlib: load them only when asked for.
-    if name in ("figure3", "figure4"):
-        from . import figures
-
-        return getattr(figures, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -7,23 +7,27 @@
   demand as equivalent sines (:func:`~shaketable.capacity.equivalent_sine_m_s2`);
 * :func:`draw_bandwidth_vs_g`: closed-loop bandwidth and margins of each
   controller from 0 to 80 g (the paper's "bandwidth limits"), with the
-  model-scale band of each available paper record under Table 1 similitude.
+  model-scale band of each available paper record under Table 1 similitude;
+* :func:`utilisation_figure` and :func:`study_envelope_figure`: the paper
+  study's cells against the machine's capacity, for its HTML report.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+from scipy.fft import next_fast_len
 
 from ..capacity import (G_LEVEL_MAX, CapacityReport, controller_analyses, equivalent_sine_m_s2,
                         reference_bands_hz, sine_capacity_m_s2)
 from ..errors import RecordError
+from ..metrics import acceleration_from_displacement
 from ..motion import Reference
 from ..params import ShakerParameters
-from .style import save_csv, save_figure
+from .style import panel_grid, save_csv, save_figure
 
 #: Frequencies of the performance curve, Hz.
 CURVE_FREQUENCIES_HZ = np.logspace(-1, math.log10(300.0), 60)
@@ -138,3 +142,66 @@ def _stall_g_level(params: ShakerParameters) -> float:
         return math.inf
     s = params.supply
     return params.actuator.piston_area * (s.supply_pressure - s.tank_pressure) / (params.moving_mass * STANDARD_GRAVITY)
+
+
+def utilisation_figure(rows: Sequence[Mapping]):
+    """Utilisation of each study cell's binding limit (> 1: outside the machine's envelope), one bar a row.
+
+    Each row carries ``capacity_utilisation``, ``capacity_feasible``,
+    ``capacity_binding``, ``table``, ``column`` and ``controller`` (the
+    study's rows, :func:`shaketable.capacity.check_capacity`'s verdict).
+    """
+    fig, (ax,) = panel_grid(1, panel_height_in=max(2.5, 0.22 * len(rows) + 1.0), columns=1)
+    y = np.arange(len(rows))
+    util = np.array([r["capacity_utilisation"] for r in rows], dtype=float)
+    colors = ["C0" if r["capacity_feasible"] else "C3" for r in rows]
+    ax.barh(y, util, color=colors)
+    ax.axvline(1.0, color="k", lw=1, ls="--")
+    ax.set_yticks(y, [f"{r['table']}, {r['column']}, {r['controller'].upper()} ({r['capacity_binding']})"
+                      for r in rows], fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xscale("log")
+    ax.set_xlabel("utilisation of the binding limit (demand / capacity)")
+    ax.grid(True, axis="x", which="both", alpha=0.3)
+    return fig
+
+
+def study_envelope_figure(params: ShakerParameters, rows: Sequence[Mapping],
+                          histories: Mapping[tuple[str, str, str], Mapping[str, np.ndarray]]):
+    """The machine's sine envelope at each g-level of the study's cells, with the demand of the cells kept.
+
+    ``rows`` are the study's cells (``table``, ``column``, ``g_level``);
+    ``histories`` the histories it kept (:attr:`shaketable.study.StudyResult.histories`),
+    whose reference displacement gives each cell's demand as equivalent
+    sines (:func:`~shaketable.capacity.equivalent_sine_m_s2`).
+    """
+    g_of = {(r["table"], r["column"]): float(r["g_level"]) for r in rows}
+    # one reference a cell: every controller of the cell was given the same
+    references: dict[tuple[str, str], Mapping[str, np.ndarray]] = {}
+    for (table, column, _), h in histories.items():
+        references.setdefault((table, column), h)
+    g_levels = sorted(set(g_of.values()))
+    fig, axes = panel_grid(len(g_levels), panel_height_in=3.6)
+    f = CURVE_FREQUENCIES_HZ
+    for ax, g in zip(axes, g_levels):
+        envelope = sine_capacity_m_s2(params.at_g(g), f)
+        ax.loglog(f, envelope, "k", lw=2, label="machine envelope (steady sines)")
+        cells = [(cell, h) for cell, h in references.items() if g_of.get(cell) == g]
+        for j, ((table, column), h) in enumerate(cells):
+            dt = float(h["t_s"][1] - h["t_s"][0])
+            acc = acceleration_from_displacement(h["reference_m"], dt)
+            # Zeros after the end to a fast FFT length: the same demand, 20-30 times sooner on a long record.
+            acc = np.pad(acc, (0, next_fast_len(acc.size, real=True) - acc.size))
+            fc, demand = equivalent_sine_m_s2(acc, dt)
+            keep = (demand > 0) & (fc >= f[0]) & (fc <= f[-1])
+            ax.loglog(fc[keep], demand[keep], color=f"C{j}", marker="o", ms=3, lw=0.8,
+                      label=f"{table}, {column}: demand")
+        ax.set_xlim(f[0], f[-1])
+        ax.set_ylim(bottom=envelope.min() * 1e-2)  # a demand far below the machine's reach is not worth the decades
+        ax.set_title(f"{g:g} g", fontsize=9)
+        ax.set_xlabel("frequency (Hz)")
+        ax.set_ylabel("peak acceleration (m/s²)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, loc="lower right")
+    return fig
+

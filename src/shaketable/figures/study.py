@@ -7,6 +7,9 @@ of the output, Mexico City record, at the g-levels of Table 3 (LQG-LTR).
 
 Both draw from the histories of a study run
 (:attr:`shaketable.study.StudyResult.histories`); they run nothing.
+:func:`figure5` and :func:`figure6` (``shaketable figure 5|6``) draw them
+from the study's runs of just their cells
+(:func:`shaketable.study.figure_histories`).
 """
 
 from __future__ import annotations
@@ -16,7 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..motion import records_dir
 from ..motion.spectra import fourier_amplitude, smoothed
+from ..params import ShakerParameters
+from ..study.paper import figure_histories
 from ..study.paper_data import PAPER_CONTROLLERS as CONTROLLERS
 from .style import save_csv, save_figure
 
@@ -87,3 +93,15 @@ def draw_figure6(hists: dict, out_dir: Path) -> list[Path]:
     axes[-1, 0].set_xlabel("frequency (Hz)")
     fig.suptitle("Figure 6: spectrum magnitude of reference and output, Mexico City, LQG-LTR", fontsize=10)
     return [save_figure(fig, out_dir / "figure6.png")] + paths
+
+
+def figure5(out_dir: Path, params: ShakerParameters) -> list[Path]:
+    """Figure 5 (:func:`draw_figure5`) of the study's runs of the Table 2 cells it draws, on the records folder's
+    records (:func:`shaketable.motion.records_dir`)."""
+    return draw_figure5(figure_histories(params, "figure5", records_dir()), out_dir)
+
+
+def figure6(out_dir: Path, params: ShakerParameters) -> list[Path]:
+    """Figure 6 (:func:`draw_figure6`) of the study's runs of the Table 3 cells it draws, on the records folder's
+    records (:func:`shaketable.motion.records_dir`)."""
+    return draw_figure6(figure_histories(params, "figure6", records_dir()), out_dir)

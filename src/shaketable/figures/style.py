@@ -7,6 +7,8 @@ line, which only writes files, runs with ``MPLBACKEND=Agg`` (:mod:`shaketable.cl
 
 from __future__ import annotations
 
+import io
+import math
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -15,6 +17,9 @@ import numpy as np
 
 from ..export import write_columns
 from ..output import atomic_path
+
+#: Resolution of the figures embedded in the HTML reports (:func:`png_bytes`), dots per inch.
+REPORT_DPI = 110
 
 
 def save_figure(fig, path: Path) -> Path:
@@ -51,3 +56,24 @@ def drawn(path: Path, draw: Callable[..., list[Path]], *args, **kwargs) -> tuple
 def save_csv(path: Path, columns: dict[str, np.ndarray]) -> Path:
     """Write equal-length columns as CSV with a header of their names (units in the names), atomically."""
     return write_columns(columns, path, "csv")
+
+
+def panel_grid(n_panels: int, width_in: float = 11.0, panel_height_in: float = 3.0, columns: int = 2):
+    """A matplotlib figure (no pyplot) with ``n_panels`` axes in a grid of ``columns``; returns (figure, axes)."""
+    from matplotlib.figure import Figure
+
+    ncols = max(1, min(columns, n_panels))
+    nrows = math.ceil(n_panels / ncols)
+    fig = Figure(figsize=(width_in, panel_height_in * nrows), layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
+    for ax in axes[n_panels:]:
+        ax.set_visible(False)
+    return fig, axes[:n_panels]
+
+
+
+def png_bytes(fig, dpi: int = REPORT_DPI) -> bytes:
+    """A matplotlib figure as PNG bytes (to embed in a report, :class:`shaketable.htmlreport.HtmlDocument`)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    return buf.getvalue()

@@ -53,7 +53,7 @@ from ..controllers.registry import CONTROLLERS, controller_type, scaled_settings
 from ..controllers.saved import at_delay
 from ..drive import IterativeDrive, drive_type, iterate_record, play
 from ..errors import RecordError, ShaketableError
-from ..metrics import TrackingTarget, reference_target, score_run
+from ..metrics import TrackingTarget, acceleration_from_displacement, psa_pair, reference_target, score_run
 from ..motion import (PAPER_EARTHQUAKES, ProcessedMotion, ProcessingSettings, Reference, paper_record, prepare_reference,
                       process)
 from ..motion import synthetic_record
@@ -459,3 +459,40 @@ def run_paper_study(params: ShakerParameters, motions: dict[str, ProcessedMotion
                            "controllers": list(names), "records": str(records) if records else None,
                            "iterations": settings.iterations if settings.iterates() else 0}
     return StudyResult(summary, {r.case.key: r.histories for r in results if r.histories is not None})
+
+
+def figure_histories(params: ShakerParameters, figure: str, records: Path | None,
+                     settings: StudySettings = StudySettings()) -> dict[tuple[str, str, str], dict[str, np.ndarray]]:
+    """The histories of only the cells ``figure`` draws (``"figure5"`` or ``"figure6"``, :data:`FIGURE_CASES`).
+
+    The cells are run as :func:`run_paper_study` runs them, on the records
+    of the folder ``records`` (:func:`load_motions`: with none, the synthetic
+    motions); keyed as :attr:`StudyResult.histories`.
+    """
+    motions, _ = load_motions(records, None, settings)
+    cases = [c for c in paper_cases() if FIGURE_CASES.get(c.key) == figure and c.record in motions]
+    results = run_all(run_and_keep, [(c, params, motions[c.record], settings, True) for c in cases])
+    return {r.case.key: r.histories for r in results}
+
+
+def psa_spectra(result: StudyResult) -> list[dict]:
+    """The 5 %-damped PSA of the target and of the achieved motion of each scored cell whose histories the study kept.
+
+    Each from the cell's displacement histories (second differences,
+    :func:`shaketable.metrics.acceleration_from_displacement`) over the
+    cell's scored PSA band (:func:`shaketable.metrics.psa_pair`); one
+    ``dict(label=, period_s=, target=, achieved=)`` a cell (PSA in m/s²).
+    """
+    rows = {(t, r["column"], r["controller"]): r for t in TABLES for r in result.summary[t]}
+    spectra = []
+    for key, h in result.histories.items():
+        row = rows.get(key)
+        if row is None or row.get("index_eq17") is None:
+            continue
+        dt = float(h["t_s"][1] - h["t_s"][0])
+        band = (row.get("psa_band_lo_hz", row["band_lo_hz"]), row.get("psa_band_hi_hz", row["band_hi_hz"]))
+        period, target, achieved = psa_pair(acceleration_from_displacement(h["reference_m"], dt),
+                                            acceleration_from_displacement(h["displacement_m"], dt), dt, band)
+        spectra.append({"label": f"{key[0]}, {key[1]}, {key[2].upper()}", "period_s": period, "target": target,
+                        "achieved": achieved})
+    return spectra

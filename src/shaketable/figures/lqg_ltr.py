@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..controllers.analysis import frequency_response
+from ..controllers.lqg_ltr import LqgLtrSettings, continuous_design
 from ..errors import DesignError
-from ..figures.style import save_csv, save_figure
 from ..params import ShakerParameters
-from .analysis import frequency_response
-from .lqg_ltr import LqgLtrSettings, continuous_design
+from .style import save_csv, save_figure
 
 #: ρ values of Figure 4 (m²/A²): the default, the paper's other value, and two more expensive ones.
 FIGURE4_RHOS = (1e-4, 1e-6, 1e-8, 1e-10)

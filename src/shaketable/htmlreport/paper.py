@@ -1,0 +1,144 @@
+"""The paper study's HTML report (:func:`write_paper_report`): the tables of ``tables.md``, sortable, and its figures.
+
+It renders what the study computed (:class:`~shaketable.study.StudyResult`,
+:func:`shaketable.study.psa_spectra`); the figures are drawn by
+:mod:`shaketable.figures`.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from ..errors import ReportError
+from ..figures.capacity import study_envelope_figure, utilisation_figure
+from ..figures.spectra import spectra_figure
+from ..figures.style import png_bytes
+from ..metrics import PSA_TOLERANCE, shown_metrics
+from ..params import ShakerParameters
+from ..report import _name, capacity_text, iterated_notes, iterated_run_text, verdicts
+from ..study.paper import StudyResult, psa_spectra
+from ..study.paper_data import PAPER_INDEX, TABLES, TITLES
+from .document import HtmlDocument
+
+
+def _study_columns() -> list[str]:
+    return (["Case", "Controller", "eq. 17 paper (m² s)", "eq. 17 ours (m² s)"]
+            + [m.heading for m in shown_metrics("study")] + ["capacity (binding)", "stroke"])
+
+
+def _study_row(table: str, r: dict) -> list:
+    """One cell of the study as a table row: the metrics of the catalogue's "study" view in their shown units."""
+    published = PAPER_INDEX.get(table, {}).get(r["column"], {}).get(r["controller"])
+    values = [(m.show(r.get(m.name)), m.scaled(r.get(m.name))) for m in shown_metrics("study")]
+    if r.get("index_eq17") is None:
+        stroke = "n/a"
+    else:
+        stroke = "EXCEEDED" if r.get("stroke_exceeded") else "within"
+    capacity = (capacity_text(r), r.get("capacity_utilisation"))
+    return [r["column"], _name(r["controller"]), published, r.get("index_eq17"), *values, capacity, stroke]
+
+
+def _study_tables(doc: HtmlDocument, tables: dict, bench: str = "") -> None:
+    for table in TABLES:
+        rows = tables[table]
+        doc.heading(TITLES[table] + (f", on the {bench} bench" if bench else ""), level=3)
+        doc.table(_study_columns(), [_study_row(table, r) for r in rows])
+        doc.items(verdicts(table, rows))
+        doc.items(sorted({r["note"] for r in rows if r.get("note")}))
+
+
+def _iterated_table(doc: HtmlDocument, rows: list[dict]) -> None:
+    """The "beyond the paper" drive-iteration table (:func:`shaketable.report.markdown_iterated`)."""
+    doc.heading(f"Beyond the paper: drive iteration on the {rows[0]['bench']} bench")
+    doc.paragraph(f"Each of the paper's records at Table 1 similitude, {rows[0]['controller'].upper()}, friction on: run "
+                  "0 plays the record, each further run the drive corrected by the inverse of the machine's "
+                  "identified closed loop (shaketable.drive.iteration); capacity: the reference's binding limit.")
+    doc.table(["Record", "g", "run"] + [m.heading for m in shown_metrics("iterated")] + ["capacity"],
+              [[r["record_label"], r["g_level"], (iterated_run_text(r), r.get("iteration")),
+                *[(m.show(r.get(m.name)), m.scaled(r.get(m.name))) for m in shown_metrics("iterated")],
+                (capacity_text(r), r.get("capacity_utilisation"))] for r in rows])
+    doc.items(iterated_notes(rows))
+
+
+
+def write_paper_report(path: Path, result: StudyResult, *, params: ShakerParameters | None = None,
+                       title: str = "The paper's study, reproduced by shaketable") -> Path:
+    """Write the paper study's HTML report: its tables (sortable), PSA and capacity figures, notes.
+
+    Parameters
+    ----------
+    path : Path
+        The HTML file to write (atomically).
+    result : StudyResult
+        What :func:`shaketable.study.run_paper_study` returned.
+    params : ShakerParameters, optional
+        The shaker the study ran (each cell at its g-level); with it, the
+        machine's sine envelope (:func:`shaketable.capacity.sine_capacity_m_s2`)
+        is drawn at each g-level of the cells, with the demand of the kept
+        cells' references as equivalent sines
+        (:func:`shaketable.capacity.equivalent_sine_m_s2`).
+    title : str
+        The page's title.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Notes
+    -----
+    The tables are those of ``tables.md`` (:func:`shaketable.report.render_tables`):
+    eq. 17 (the paper's and ours), NRMSE, the acceleration scores, the
+    control effort and each cell's capacity verdict, then the same for the
+    compensated cells and each further bench. The PSA figure is drawn for
+    the cells whose histories the study keeps (those of Figures 5 and 6),
+    from their displacement histories (second differences), over each cell's
+    scored band. The capacity figures show each cell's binding utilisation and, given ``params``, the
+    machine's envelope.
+    """
+    summary = result.summary
+    missing = [t for t in TABLES if t not in summary]
+    if missing:
+        raise ReportError(f"study summary: missing table(s) {', '.join(missing)}")
+    doc = HtmlDocument(title)
+    s = summary.get("settings", {})
+    doc.paragraph(f"Every reference is normalised to a peak displacement of "
+                  f"{s.get('peak_displacement_m', math.nan) * 1e3:g} mm; plant model: {s.get('model')}; records: "
+                  f"{s.get('records')}; controllers: {', '.join(s.get('controllers', []))}. Click a column header "
+                  "to sort a table by it.")
+    doc.items([f"{name}: {note}" for name, note in summary.get("notes", {}).items()])
+    doc.heading("The paper's tables")
+    _study_tables(doc, summary)
+    if summary.get("beyond_paper"):
+        doc.heading("Beyond the paper: the same cells with offline inverse compensation of the reference")
+        for table in TABLES:
+            rows = [r for r in summary["beyond_paper"] if r["table"] == table]
+            if rows:
+                doc.table(_study_columns(), [_study_row(table, r) for r in rows], caption=TITLES[table])
+    if summary.get("iterated"):
+        _iterated_table(doc, summary["iterated"])
+    for name, tables in summary.get("benches", {}).items():
+        doc.heading(f"The same tables on the {name} bench")
+        _study_tables(doc, tables, bench=name)
+    spectra = psa_spectra(result)
+    if spectra:
+        doc.heading("Response spectra: target against achieved")
+        doc.figure(png_bytes(spectra_figure(spectra)),
+                   "5 %-damped PSA of the target and of the table's motion, from the displacement histories "
+                   f"(second differences), over each cell's scored band; shaded: target ±{PSA_TOLERANCE:.0%}.")
+    verdict_rows = [r for t in TABLES for r in summary[t] if r.get("capacity_utilisation") is not None]
+    if verdict_rows:
+        doc.heading("Capacity: how close each cell is to the machine's envelope")
+        doc.figure(png_bytes(utilisation_figure(verdict_rows)),
+                   "Utilisation of each cell's binding limit (shaketable.capacity.check_capacity): above 1 "
+                   "(dashed) the reference is outside the machine's envelope at that g-level; red: does not fit.")
+    if params is not None:
+        doc.figure(png_bytes(study_envelope_figure(params, [r for t in TABLES for r in summary[t]],
+                                                   result.histories)),
+                   "The machine's sine performance curve at each g-level of the cells (largest peak acceleration of "
+                   "a steady sine: stroke, velocity, flow, force and current limits) and, for the cells whose "
+                   "histories the study keeps, the reference's demand as equivalent sines (peak per 1/3 octave); "
+                   "a demand above the curve does not fit.")
+    return doc.write(path)
+
