@@ -32,3 +32,12 @@ def test_figure2_writes_png_and_csv(tmp_path):
 def test_unknown_figure_is_refused(tmp_path):
     result = CliRunner().invoke(main, ["figure", "7", "--out", str(tmp_path)])
     assert result.exit_code != 0 and "Traceback" not in result.stderr
+
+
+def test_every_paper_figure_is_drawn_by_the_figures_package():
+    """``shaketable figure N`` draws from ``shaketable.figures`` only: no report or controller module plots (issue 23)."""
+    from shaketable.figures import FIGURES, figure_function
+
+    for number in FIGURES:
+        draw = figure_function(number)
+        assert callable(draw) and draw.__module__.startswith("shaketable.figures."), (number, draw.__module__)
