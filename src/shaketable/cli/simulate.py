@@ -83,14 +83,14 @@ DEFAULT_CORRECTIONS = 3
 @click.option("--plant-file", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Parameter file of the simulated machine (the design model keeps --file); the bench's factors "
                    "apply on top of it.")
-@click.option("--noise-um", type=float, default=None,
+@click.option("--noise-um", type=click.FloatRange(min=0.0), default=None,
               help="RMS noise of the displacement sensor, micrometres (default: the bench's).")
-@click.option("--accel-noise-m-s2", "accel_noise_m_s2", cls=RenamedOption, former=("--accel-noise",), type=float,
-              default=None,
+@click.option("--accel-noise-m-s2", "accel_noise_m_s2", cls=RenamedOption, former=("--accel-noise",),
+              type=click.FloatRange(min=0.0), default=None,
               help="RMS noise of the table accelerometer, m/s^2 (used by controllers that read it; default: the "
                    "bench's).")
-@click.option("--pressure-noise-pa", "pressure_noise_pa", cls=RenamedOption, former=("--pressure-noise",), type=float,
-              default=None,
+@click.option("--pressure-noise-pa", "pressure_noise_pa", cls=RenamedOption, former=("--pressure-noise",),
+              type=click.FloatRange(min=0.0), default=None,
               help="RMS noise of the load-pressure transducer, Pa (used by controllers that read it; default: the "
                    "bench's).")
 @click.option("--delay-samples", type=click.IntRange(min=0), default=None,
