@@ -239,7 +239,7 @@ def main() -> None:
     params = st.default_parameters().at_g(10.0)
     ctrl = st.design_controller("lqg-ltr", params)
     motion = st.process(st.synthetic_record(seed=0, duration_s=40.0))
-    ref = st.prepare_reference(motion, g_level=10.0, length_scale=1.0, amplitude_scale=0.004 / motion.pgd_m,
+    ref = st.prepare_reference(motion, g_level=10.0, length_scale=1.0, amplitude_scale=0.004 / motion.peak_displacement_m,
                                sample_time_s=DT)
     r = strong_part(ref, args.seconds, DT)
     print(f"LQG-LTR at 5 kHz, 10 g, friction on, spool sub-cycled {SPOOL_SUBSTEPS}x; {os.cpu_count()} cores, "
@@ -271,7 +271,7 @@ def main() -> None:
     durations = [1.0, 4.0, 16.0]
     long_motion = st.process(st.synthetic_record(seed=0, duration_s=160.0))  # 40 s of model time: room for 16 s
     long_ref = st.prepare_reference(long_motion, g_level=10.0, length_scale=1.0,
-                                    amplitude_scale=0.004 / long_motion.pgd_m, sample_time_s=DT)
+                                    amplitude_scale=0.004 / long_motion.peak_displacement_m, sample_time_s=DT)
     print("   duration, s   " + "  ".join(f"{d:8g}" for d in durations))
     print("   rigid         " + "  ".join(
         f"{real_time(params, ctrl, strong_part(long_ref, d, DT), 'rigid', args.repeat)[0]:8.1f}" for d in durations))
@@ -287,7 +287,7 @@ def main() -> None:
     row = []
     for f in (2000.0, 5000.0, 10000.0):
         c = st.design_controller("lqg-ltr", params, dataclasses.replace(st.LqgLtrSettings(), sample_rate_hz=f))
-        rf = st.prepare_reference(motion, g_level=10.0, length_scale=1.0, amplitude_scale=0.004 / motion.pgd_m,
+        rf = st.prepare_reference(motion, g_level=10.0, length_scale=1.0, amplitude_scale=0.004 / motion.peak_displacement_m,
                                   sample_time_s=1.0 / f)
         row.append(real_time(params, c, strong_part(rf, args.seconds, 1.0 / f), "rigid", args.repeat, dt=1.0 / f)[0])
     print("   rigid         " + "  ".join(f"{x:8.1f}" for x in row))

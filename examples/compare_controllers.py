@@ -10,7 +10,7 @@ sensors = st.Sensors(displacement_m=1e-6, seed=1)  # a 1 µm RMS displacement tr
 print(f"{'controller':10s} {'g':>4s} {'NRMSE':>8s} {'PSA ratio':>9s} {'u TV (A)':>9s} {'bandwidth (Hz)':>14s}")
 for g in (1.0, 10.0):
     params = st.default_parameters().at_g(g)
-    ref = st.prepare_reference(motion, g_level=g, length_scale=1.0, amplitude_scale=0.004 / motion.pgd_m,
+    ref = st.prepare_reference(motion, g_level=g, length_scale=1.0, amplitude_scale=0.004 / motion.peak_displacement_m,
                                sample_time_s=2e-4)
     for name in st.CONTROLLERS:
         ctrl = st.design_controller(name, params)

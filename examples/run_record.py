@@ -17,7 +17,7 @@ except RecordError:
 motion = st.process(record)
 controller = st.design_controller("lqg-ltr", params)
 # Prototype time / 10 as Table 1 says; the displacement normalised to a 5 mm peak to stay in stroke.
-reference = st.prepare_reference(motion, g_level=G_LEVEL, length_scale=1.0, amplitude_scale=0.005 / motion.pgd_m,
+reference = st.prepare_reference(motion, g_level=G_LEVEL, length_scale=1.0, amplitude_scale=0.005 / motion.peak_displacement_m,
                                  sample_time_s=controller.Ts_s)
 result = st.simulate(st.build_plant(params, "rigid"), controller, reference.displacement_m)
 metrics = result.metrics(reference.band_hz)

@@ -73,7 +73,7 @@ def test_one_row_per_run_with_case_keys_drawn_values_and_metrics(reference_run):
     assert np.all(np.isfinite(res[list(spec.metrics)].to_numpy(dtype=float)))
     assert res["nrmse"].nunique() == 6  # each draw is its own machine
     motion = load_motions(spec)["synthetic-3"]  # what each run simulated: the reference's duration at 20 g
-    duration = references(spec, {"synthetic-3": motion})[("synthetic-3", 20.0)].t_s[-1]
+    duration = references(spec, {"synthetic-3": motion})[("synthetic-3", 20.0)].time_s[-1]
     assert np.allclose(res["simulated_time_s"], duration) and set(res["substeps"]) <= set(range(1, 201))
     assert reference_run.ran == 6 and reference_run.reused == 0 and reference_run.designs == 1
     timing = reference_run.timing

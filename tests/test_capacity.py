@@ -304,8 +304,8 @@ def test_the_highest_frequency_tracked_and_what_sets_it(default):
 def test_bandwidth_per_controller_and_max_g_level(default):
     acc = ramped_sine(0.002, 2.0, cycles=8, ramp_cycles=2)
     ref = reference(acc, 10.0)
-    table1 = lambda g: prepare_reference(ref.motion, g_level=g, amplitude_scale=ref.amplitude_scale,  # noqa: E731
-                                         sample_time_s=ref.sample_time_s)
+    table1 = lambda g: prepare_reference(ref.processed, g_level=g, amplitude_scale=ref.amplitude_scale,  # noqa: E731
+                                         sample_time_s=ref.dt_s)
     rep = check_capacity(default, ref, controllers={"gpc-rst": fast_gpc_rst}, reference_at=table1)
     bw = rep.capacity.closed_loop_bandwidth_hz["gpc-rst"]
     assert 5.0 < bw < 100.0

@@ -70,7 +70,7 @@ def test_capacity_text_and_figures_and_one_verdict_everywhere(runner, tmp_path):
 
     motion = process(synthetic_record())
     p = default_parameters().at_g(10.0)
-    ref = prepare_reference(motion, g_level=10.0, length_scale=1.0, amplitude_scale=5e-3 / motion.pgd_m,
+    ref = prepare_reference(motion, g_level=10.0, length_scale=1.0, amplitude_scale=5e-3 / motion.peak_displacement_m,
                             sample_time_s=SAMPLE_TIME_S)
     # the loop as the study runs it on the ideal bench: GPC-RST analysed without the sample of delay it assumes
     loop = at_delay(registered_controllers()["gpc-rst"](p), p, 0)
@@ -102,6 +102,9 @@ def test_capacity_out_to_an_unwritable_folder_fails_before_any_check(runner, tmp
     (["--g", "ten"], "--g"),
     (["--g", "10", "--peak-mm", "80"], "beyond the stroke"),  # 80 mm > the 50 mm half stroke at any scale
     (["--g", "10", "--peak-mm", "3", "--length-scale", "2"], "not both"),
+    (["--g", "10", "--peak-mm", "3", "--amplitude-scale", "0.5"], "give either --peak-mm or --amplitude-scale, not both"),
+    (["--g", "10", "--peak-mm", "-3"], "--peak-mm must be a positive number of mm"),
+    (["--g", "10", "--amplitude-scale", "0"], "amplitude_scale must be a number from"),
 ])
 def test_capacity_bad_input_one_line(runner, args, words):
     res = runner.invoke(main, ["capacity", "synthetic", *args])
@@ -123,3 +126,22 @@ def test_mexico_city_at_40g_is_force_bound(runner):
     assert r["verdict"]["text"].startswith("OUTSIDE: force_velocity (no valve opening")
     assert not re.search(r"\b(inf|nan)\b", "\n".join(r["verdict"]["lines"]), re.IGNORECASE)  # the printed lines
     assert r["demand"]["force_n"] > r["capacity"]["stall_force_n"] > r["capacity"]["static_load_n"]
+
+
+def test_the_scaling_options_are_simulate_s(runner):
+    """--time-scale, --length-scale, --peak-mm and --amplitude-scale: one definition for every command that plays a
+    record at a g-level, so ``capacity`` takes the amplitude scale that ``simulate`` plays (issue 23)."""
+    from shaketable.cli.capacity import command as capacity
+    from shaketable.cli.simulate import command as simulate
+
+    def scaling(command):
+        return {p.name: (p.opts, p.type, p.help) for p in command.params
+                if p.name in ("time_scale", "length_scale", "peak_mm", "amplitude_scale")}
+
+    assert len(scaling(capacity)) == 4 and scaling(capacity) == scaling(simulate)
+    # the amplitude scale multiplies the motion checked: half the stroke, the largest amplitude scale twice
+    one, half = (json.loads(runner.invoke(main, ["capacity", "synthetic", "--g", "10", "--length-scale", "1",
+                                                 *extra, "--controller", "gpc-rst", "--json"]).output)["reports"][0]
+                 for extra in ([], ["--amplitude-scale", "0.5"]))
+    assert half["demand"]["stroke_m"] == pytest.approx(0.5 * one["demand"]["stroke_m"], rel=1e-12)
+    assert half["max_amplitude_scale"] == pytest.approx(2.0 * one["max_amplitude_scale"], rel=1e-3)

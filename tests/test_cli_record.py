@@ -11,8 +11,8 @@ from records_helper import real_record_path
 from shaketable.cli import main
 from shaketable.units import STANDARD_GRAVITY as G
 
-JSON_KEYS = {"dt_s", "npts", "duration_s", "pga_m_s2", "pgv_m_s", "pgd_m", "significant_duration_s",
-             "dominant_frequency_hz"}
+JSON_KEYS = {"dt_s", "npts", "duration_s", "peak_acceleration_m_s2", "peak_velocity_m_s", "peak_displacement_m",
+             "significant_duration_s", "dominant_frequency_hz"}
 
 
 def run(*args):
@@ -27,16 +27,16 @@ def test_info_sct_east_west():
     result = run("info", path, "--component", "EW", "--units", "g", "--json")
     data = json.loads(result.stdout)
     assert JSON_KEYS <= set(data)
-    assert data["pga_m_s2"] == pytest.approx(1.68, abs=0.005)
+    assert data["peak_acceleration_m_s2"] == pytest.approx(1.68, abs=0.005)
     assert (data["dt_s"], data["npts"]) == (0.02, 8171)
-    assert data["pga_time_s"] == pytest.approx(58.10)
+    assert data["peak_acceleration_time_s"] == pytest.approx(58.10)
     assert 0.4 < data["dominant_frequency_hz"] < 0.6  # the SCT site's 2 s period
 
 
 def test_info_mammoth_needs_no_options():
     path = real_record_path("RSN245_MAMMOTH.K_K-LUL000.AT2")
     data = json.loads(run("info", path, "--json").stdout)
-    assert data["pga_m_s2"] / G == pytest.approx(0.1102, abs=5e-5)
+    assert data["peak_acceleration_m_s2"] / G == pytest.approx(0.1102, abs=5e-5)
     assert data["duration_s"] == pytest.approx(29.99)
     text = run("info", path)
     assert text.exit_code == 0 and "0.1102 g" in text.output
@@ -46,8 +46,8 @@ def test_info_synthetic_without_records():
     result = run("info", "--synthetic", "--seed", "4", "--json")
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
-    assert data["pga_m_s2"] == pytest.approx(0.2 * G) and data["npts"] == 3001
-    assert 0.0 < data["pgd_m"] < 1.0 and data["significant_duration_s"] > 5.0
+    assert data["peak_acceleration_m_s2"] == pytest.approx(0.2 * G) and data["npts"] == 3001
+    assert 0.0 < data["peak_displacement_m"] < 1.0 and data["significant_duration_s"] > 5.0
 
 
 @pytest.mark.parametrize(

@@ -128,8 +128,8 @@ def test_an_unshaped_drive_is_the_reference_itself(loop):
     """none plays the reference's exact velocity and acceleration (a controller reading them sees them), as an
     unshaped run always has; iterate() follows the same rule whatever calls it."""
     params, ctrl, plant, ref = loop
-    exact = simulate(plant, ctrl, ref.channels(), sample_time_s=ref.sample_time_s)
-    as_displacement = simulate(plant, ctrl, ref.displacement_m, sample_time_s=ref.sample_time_s)
+    exact = simulate(plant, ctrl, ref.channels(), sample_time_s=ref.dt_s)
+    as_displacement = simulate(plant, ctrl, ref.displacement_m, sample_time_s=ref.dt_s)
     differs = np.max(np.abs(exact.displacement_m - as_displacement.displacement_m))
     assert differs > 1e-6 * np.max(np.abs(ref.displacement_m))  # two different runs (round-off is 1e-16 of it)
     for run in (play(plant, ctrl, ref), iterate(plant, ctrl, ref, NoShaping(), 0)):
@@ -139,10 +139,10 @@ def test_an_unshaped_drive_is_the_reference_itself(loop):
 def test_a_shaped_drive_is_played_as_a_displacement(loop):
     params, ctrl, plant, ref = loop
     run = play(plant, ctrl, ref, "inverse", design=params)
-    drive = compensate_reference(ref.displacement_m, ref.sample_time_s, ctrl, params)
+    drive = compensate_reference(ref.displacement_m, ref.dt_s, ctrl, params)
     np.testing.assert_array_equal(run.drives_m[0], drive)
     np.testing.assert_array_equal(run.results[0].displacement_m,
-                                  simulate(plant, ctrl, drive, sample_time_s=ref.sample_time_s).displacement_m)
+                                  simulate(plant, ctrl, drive, sample_time_s=ref.dt_s).displacement_m)
     assert run.limit_report() is None
 
 

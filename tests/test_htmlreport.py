@@ -156,7 +156,7 @@ def campaign():
         for g in (1.0, 10.0):
             p = params.at_g(g)
             ctrl = design_controller(controller, p)
-            ref = prepare_reference(motion, g_level=g, length_scale=1.0, amplitude_scale=0.005 / motion.pgd_m,
+            ref = prepare_reference(motion, g_level=g, length_scale=1.0, amplitude_scale=0.005 / motion.peak_displacement_m,
                                     sample_time_s=DT_S)
             for k, (e_factor, m_factor) in enumerate(draws):
                 bench = dataclasses.replace(BENCHES["ideal"], bulk_modulus_factor=e_factor, mass_factor=m_factor)

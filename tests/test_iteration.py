@@ -18,7 +18,7 @@ from shaketable.errors import SimulationError
 from shaketable.drive.iteration import (DRIVE_LIMITS, FeedforwardDrive, IterativeDrive, Regularisation,
                                         drive_utilisation, error_size, iterate, noise_crossover_hz)
 from shaketable.linearize import linearize
-from shaketable.motion import prepare_reference, synthetic_record
+from shaketable.motion import Motion, prepare_reference, synthetic_record
 from shaketable.params import default_parameters
 from shaketable.plants import build_linear_plant
 from shaketable.sensors import Sensors
@@ -50,10 +50,10 @@ def band_error(run, ref, k, channel):
     """RMS of the error of run k in the band where the inverse is exact (below 60 Hz)."""
     res = run.results[k]
     y = res.displacement_m if channel == "displacement" else res.acceleration_m_s2
-    w = ref.displacement_m if channel == "displacement" else np.gradient(np.gradient(ref.displacement_m, ref.sample_time_s),
-                                                                  ref.sample_time_s)
+    w = ref.displacement_m if channel == "displacement" else np.gradient(np.gradient(ref.displacement_m, ref.dt_s),
+                                                                  ref.dt_s)
     spec = np.fft.rfft(y - w)
-    f = np.fft.rfftfreq(y.size, ref.sample_time_s)
+    f = np.fft.rfftfreq(y.size, ref.dt_s)
     return float(np.sqrt(np.sum(np.abs(spec[(f > 0.5) & (f < 60.0)]) ** 2)))
 
 
@@ -93,7 +93,7 @@ def test_bands_without_excitation_are_left_untouched(setup):
                             regularisation=Regularisation(coherence_min=0.8, cutoff_hz=200.0))
     run = iterate(plant, ctrl, ref, shaper, 1, sensors=sensors)
     change = np.fft.rfft(run.drives_m[1] - run.drives_m[0])
-    f = np.fft.rfftfreq(ref.npts, ref.sample_time_s)
+    f = np.fft.rfftfreq(ref.npts, ref.dt_s)
     outside = np.sum(np.abs(change[f > 50.0]) ** 2)
     inside = np.sum(np.abs(change[(f > 1.0) & (f < 30.0)]) ** 2)
     assert inside > 0.0
@@ -120,12 +120,12 @@ def test_drive_never_exceeds_stroke_or_current_limit(setup):
                             regularisation=EXACT, update=False)
     run = iterate(plant, ctrl, big, shaper, 2)
     for drive in run.drives_m:
-        util = drive_utilisation(params, big, drive)
+        util = drive_utilisation(params, Motion.from_displacement(drive, big.dt_s))
         assert all(util[name] <= 1.0 for name in DRIVE_LIMITS), util
     assert min(shaper.steps_) < 1.0 or max(shaper.stiffenings_) > 1.0  # the limits were met by shortening or stiffening
     ff = FeedforwardDrive(exact_frf(ctrl, params, scale=0.5), params, big, domain="displacement",
                           regularisation=EXACT).next_drive(big.displacement_m, None, None)
-    assert max(drive_utilisation(params, big, ff).values()) <= 1.0
+    assert max(drive_utilisation(params, Motion.from_displacement(ff, big.dt_s)).values()) <= 1.0
 
 
 def test_feedforward_with_the_exact_response_tracks_like_one_iteration(setup):
@@ -199,7 +199,7 @@ def test_the_floor_excites_the_bands_the_record_leaves_empty(setup):
     displacement amplitude: the synthetic record (band 1-250 Hz) leaves 0.2-0.45 Hz empty (5 % of its largest
     displacement amplitude, the fade's leakage), the floor does not."""
     params, _, _, ref = setup
-    dt, n, band, floor = ref.sample_time_s, 1 << 17, (0.1, 100.0), 0.02
+    dt, n, band, floor = ref.dt_s, 1 << 17, (0.1, 100.0), 0.02
     f = np.fft.rfftfreq(n, dt)
     low = (f >= 0.2) & (f <= 0.45)
     disp, acc = {}, {}
@@ -229,7 +229,7 @@ def test_smoothing_removes_the_coherence_bias_of_an_unexcited_band(setup):
 def test_a_pair_of_runs_measures_the_loop_where_the_drive_changed(setup):
     """On the linear plant the secant response of two runs is the loop's; elsewhere the known response is kept."""
     params, ctrl, plant, ref = setup
-    dt = ref.sample_time_s
+    dt = ref.dt_s
     change = broadband_drive(params, ref.npts, dt, (1.0, 60.0), safety=0.05, seed=3)
     runs = [simulate(plant, ctrl, ref.displacement_m + c, sample_time_s=dt) for c in (0.0, change)]
     known = exact_frf(ctrl, params, scale=1.2)
@@ -273,13 +273,13 @@ def test_the_feedforward_corrects_only_the_reference_band(setup):
     """The response believed 20 % high, a slow 0.3 Hz motion below the reference's band added to the target:
     the one-shot drive changes the target by ``(1 / (1.2 T) − 1)`` in the band and leaves the slow motion."""
     params, ctrl, _, ref = setup
-    t = np.arange(ref.npts) * ref.sample_time_s
+    t = np.arange(ref.npts) * ref.dt_s
     slow = 1e-3 * np.sin(2 * np.pi * 0.3 * t) * np.sin(np.pi * t / t[-1]) ** 2
     desired = ref.displacement_m + slow
     drive = FeedforwardDrive(exact_frf(ctrl, params, scale=1.2), params, ref, domain="displacement",
                              regularisation=EXACT).next_drive(desired, None, None)
     n = 2 * ref.npts
-    f = np.fft.rfftfreq(n, ref.sample_time_s)
+    f = np.fft.rfftfreq(n, ref.dt_s)
     change, target = np.fft.rfft(drive - desired, n), np.fft.rfft(desired, n)
     below, inside = f < 0.5 * ref.band_hz[0], (f >= 2.0 * ref.band_hz[0]) & (f <= 60.0)
     assert np.sum(np.abs(change[below]) ** 2) < 1e-3 * (1 - 1 / 1.2) ** 2 * np.sum(np.abs(target[below]) ** 2)
@@ -303,9 +303,9 @@ def test_a_correction_that_does_not_fit_gives_up_the_weak_band_first(setup, monk
         monkeypatch.setattr(iteration, "MAX_STIFFENING", most)
         shaper = IterativeDrive(frf, params, big, domain="displacement", regularisation=reg, update=False)
         run = iterate(plant, ctrl, big, shaper, 1)
-        assert max(drive_utilisation(params, big, run.drives_m[1]).values()) <= 1.0
+        assert max(drive_utilisation(params, Motion.from_displacement(run.drives_m[1], big.dt_s)).values()) <= 1.0
         change[most] = (np.fft.rfft(run.drives_m[1] - run.drives_m[0]), shaper.steps_[0], shaper.stiffenings_[0])
-    f = np.fft.rfftfreq(big.npts, big.sample_time_s)
+    f = np.fft.rfftfreq(big.npts, big.dt_s)
     passed = (f > 1.0) & (f < 25.0)
     (stiff, alpha_stiff, k_stiff), (short, alpha_short, k_short) = change[most_stiff], change[1.0]
     assert alpha_stiff == 1.0 and k_stiff > 1.0 and alpha_short < 1.0 and k_short == 1.0
@@ -395,7 +395,7 @@ def test_an_iteration_the_limits_stop_says_so_and_which_scale_fits(setup, pulse,
     report = shaper.limit_report()
     assert report["stalled"] and report["max_amplitude_scale"] == cap.max_amplitude_scale
     limit, util = shaper.limits_[-1]
-    drive_util = drive_utilisation(params, pulse, run.drives_m[0])
+    drive_util = drive_utilisation(params, Motion.from_displacement(run.drives_m[0], pulse.dt_s))
     assert limit == max(drive_util, key=drive_util.get) and util == pytest.approx(drive_util[limit], rel=0.05)
     (text,) = iteration.iteration_warnings(report, lambda s: f"--amplitude-scale {s:.3g}")
     assert "could not move: all 2 corrections were limited to zero" in text and f"{limit} limit" in text

@@ -94,8 +94,8 @@ def test_a_registered_metric_is_in_the_study_s_rows_and_tables(registered):
 
 def test_score_run_gives_every_metric_of_the_catalogue_in_its_order():
     ref = prepare_reference(process(synthetic_record(seed=1, duration_s=2.0)), g_level=20.0, sample_time_s=2e-4)
-    zeros = np.zeros_like(ref.t_s)  # a run that tracks exactly: the reference itself, with no command
-    perfect = SimulationResult(ref.t_s, ref.displacement_m, ref.displacement_m, ref.velocity_m_s,
+    zeros = np.zeros_like(ref.time_s)  # a run that tracks exactly: the reference itself, with no command
+    perfect = SimulationResult(ref.time_s, ref.displacement_m, ref.displacement_m, ref.velocity_m_s,
                                ref.acceleration_m_s2, zeros, zeros, zeros, zeros, 0.0, False, 0.0, 0.0)
     scores = score_run(reference_target(ref), perfect)
     assert list(scores) == list(metric_names())

@@ -14,7 +14,7 @@ from shaketable.metrics import (METRIC_NAMES, PSA_TOLERANCE, acceleration_from_d
                                 band_limited, index_eq17, prepare_target, psa_outside_band, reference_target,
                                 run_metrics, score_warnings, time_delay)
 from shaketable.motion import prepare_reference, synthetic_record
-from shaketable.motion.processing import integrate
+from shaketable.motion.motion import integrate
 from shaketable.motion.spectra import response_spectrum
 
 # ---------------------------------------------------------------------- eq. 17
@@ -315,7 +315,7 @@ def at_20g():
     """The synthetic record at 20 g (Table 1), and the table acceleration of a machine that passes nothing above
     50 Hz (2.5 Hz of the prototype): the issue's high-frequency record, its deficit hidden by a 50 Hz score."""
     ref = prepare_reference(synthetic_record(), g_level=20, sample_time_s=2e-4)
-    return ref, band_limited(ref.acceleration_m_s2, ref.sample_time_s, (0.0, 50.0))
+    return ref, band_limited(ref.acceleration_m_s2, ref.dt_s, (0.0, 50.0))
 
 
 def test_a_reference_is_scored_in_its_prototype_band_by_default(at_20g):
@@ -330,7 +330,7 @@ def test_a_reference_is_scored_in_its_prototype_band_by_default(at_20g):
 
 def test_a_score_over_a_narrow_band_says_what_it_leaves_out(at_20g):
     ref, lowpassed = at_20g
-    a, dt = ref.acceleration_m_s2, ref.sample_time_s
+    a, dt = ref.acceleration_m_s2, ref.dt_s
     m = acceleration_scores(a, lowpassed, dt, (0.0, 50.0))
     assert m["psa_within_10pct"] > 0.9 and m["acc_nrmse"] < 0.05 and m["pga_ratio"] < 0.7  # looks perfect, is not
     outside = psa_outside_band(a, lowpassed, dt, (0.0, 50.0), ref.band_hz)

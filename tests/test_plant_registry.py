@@ -115,7 +115,7 @@ def test_the_capacity_check_sees_a_registered_model(registered):
     params = default_parameters().at_g(0)
     motion = process(synthetic_record())
     ref = prepare_reference(motion, g_level=0.0, time_scale=1.0, length_scale=1.0,
-                            amplitude_scale=0.04 / motion.pgd_m, sample_time_s=2e-4)
+                            amplitude_scale=0.04 / motion.peak_displacement_m, sample_time_s=2e-4)
     spring, rigid_body = (check_capacity(params, ref, controllers={}, search_g_level=False, search_amplitude=False,
                                          model=m) for m in ("spring", "rigid"))
     # the spring's 1e5 N/m at 40 mm is 4 kN more than the moving mass needs where the table is at its peak

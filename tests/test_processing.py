@@ -10,7 +10,8 @@ from records_helper import real_record_path
 
 from shaketable.errors import ParameterError
 from shaketable.motion import ProcessingSettings, Record, load_record, process
-from shaketable.motion.processing import effective_band, integrate, trim_quiet
+from shaketable.motion.motion import integrate
+from shaketable.motion.processing import effective_band, trim_quiet
 
 
 def wavelet(t, d0=0.1, f0=1.0, tc=10.0, width=2.0):
@@ -61,7 +62,7 @@ def test_round_trip_of_analytic_motion_with_default_processing():
     np.testing.assert_allclose(p.displacement_m[inside], disp, atol=2e-4 * 0.1)
     np.testing.assert_allclose(p.velocity_m_s[inside], vel, atol=2e-4 * np.max(np.abs(vel)))
     np.testing.assert_allclose(p.acceleration_m_s2[inside], acc, atol=2e-4 * np.max(np.abs(acc)))
-    assert p.pgd_m == pytest.approx(np.max(np.abs(disp)), rel=1e-3)
+    assert p.peak_displacement_m == pytest.approx(np.max(np.abs(disp)), rel=1e-3)
 
 
 def test_baseline_offset_does_not_drift():
@@ -150,10 +151,10 @@ def test_real_record_ends_at_rest_and_matches_published_peaks():
     p = process(rec)
     assert p.displacement_m[0] == 0.0 and abs(p.displacement_m[-1]) < 1e-12 and abs(p.velocity_m_s[-1]) < 1e-12
     # SCT E-W (1985): PGV about 60 cm/s, PGD about 20 cm in the strong-motion literature
-    assert p.pgv_m_s == pytest.approx(0.60, abs=0.05)
-    assert p.pgd_m == pytest.approx(0.21, abs=0.03)
+    assert p.peak_velocity_m_s == pytest.approx(0.60, abs=0.05)
+    assert p.peak_displacement_m == pytest.approx(0.21, abs=0.03)
     # the processed acceleration keeps the record's PGA to within 1 %
-    assert p.pga_m_s2 == pytest.approx(rec.pga_m_s2, rel=0.01)
+    assert p.peak_acceleration_m_s2 == pytest.approx(rec.peak_acceleration_m_s2, rel=0.01)
 
 
 def test_trim_quiet_keeps_the_motion_and_the_rest_state():
@@ -165,11 +166,11 @@ def test_trim_quiet_keeps_the_motion_and_the_rest_state():
         q = trim_quiet(p, fraction)
         assert q.duration_s < p.duration_s - 30.0  # most of the 2 x 30 s of pads is quiet
         k = int(round((q.t0_s - p.t0_s) / dt))
-        np.testing.assert_allclose(q.displacement_m, p.displacement_m[k:k + q.npts], atol=5 * fraction * p.pgd_m)
+        np.testing.assert_allclose(q.displacement_m, p.displacement_m[k:k + q.npts], atol=5 * fraction * p.peak_displacement_m)
         assert q.displacement_m[0] == 0.0 and q.velocity_m_s[0] == 0.0
-        assert abs(q.displacement_m[-1]) < 1e-12 * p.pgd_m and abs(q.velocity_m_s[-1]) < 1e-12 * p.pgv_m_s
+        assert abs(q.displacement_m[-1]) < 1e-12 * p.peak_displacement_m and abs(q.velocity_m_s[-1]) < 1e-12 * p.peak_velocity_m_s
         v, d = integrate(q.acceleration_m_s2, dt)
-        np.testing.assert_allclose(d, q.displacement_m, atol=1e-12 * p.pgd_m)
+        np.testing.assert_allclose(d, q.displacement_m, atol=1e-12 * p.peak_displacement_m)
         assert q.report[-1].name == "trim"
     with pytest.raises(ParameterError):
         trim_quiet(p, 0.0)
@@ -195,4 +196,4 @@ def test_a_record_with_nothing_left_after_processing_is_refused():
     ramp = _record(0.3 + 0.02 * t, 0.01)  # a linear baseline and nothing else
     with pytest.raises(RecordError, match="no motion is left after processing"):
         process(ramp, ProcessingSettings(taper_fraction=0.0, highpass_hz=None, lowpass_hz=None, pad=False))
-    assert process(ramp, ProcessingSettings.none()).pgd_m > 0.0
+    assert process(ramp, ProcessingSettings.none()).peak_displacement_m > 0.0

@@ -36,7 +36,7 @@ def test_every_shared_record_parses_with_its_published_pga(name):
     record = load_record(path, component=component)
     assert record.npts == npts
     assert record.dt_s == pytest.approx(dt, rel=1e-12)
-    assert record.pga_m_s2 / G == pytest.approx(pga_g, abs=rounding * 1.01)
+    assert record.peak_acceleration_m_s2 / G == pytest.approx(pga_g, abs=rounding * 1.01)
     assert record.source == str(path)
 
 
@@ -45,7 +45,7 @@ def test_sct_channels_times_and_metadata():
     # SOURCES.md: N-S 0.09953 g at 54.18 s, E-W 0.17117 g at 58.10 s, V 0.03734 g at 61.68 s
     for comp, pga, t_peak in (("NS", 0.09953, 54.18), ("EW", 0.17117, 58.10), ("UD", 0.03734, 61.68)):
         record = load_record(path, component=comp)
-        assert record.pga_m_s2 / G == pytest.approx(pga, abs=5e-6)
+        assert record.peak_acceleration_m_s2 / G == pytest.approx(pga, abs=5e-6)
         assert record.time_s[np.argmax(np.abs(record.acceleration_m_s2))] == pytest.approx(t_peak, abs=1e-9)
         assert record.component == comp
     record = load_record(path, component=2)  # channel numbers do not count the time column
@@ -53,7 +53,7 @@ def test_sct_channels_times_and_metadata():
     assert record.duration_s == pytest.approx(163.40)
     assert record.file_units == "g" and "Mexico" in record.event
     # the done-when figure: PGA of the E-W channel ~ 1.68 m/s²
-    assert record.pga_m_s2 == pytest.approx(1.68, abs=0.005)
+    assert record.peak_acceleration_m_s2 == pytest.approx(1.68, abs=0.005)
     with pytest.raises(RecordError, match=r"sct190985\.txt.*3 acceleration channels.*NS, EW, UD"):
         load_record(path)
 
@@ -269,15 +269,15 @@ def test_paper_names_and_umbria():
 def test_umbria_from_a_user_file(tmp_path):
     path = _columns(tmp_path, "0.0\n0.1\n-0.1\n0.0\n", name="umbria.txt")
     rec = paper_record("Umbria", path=path, units="g", dt_s=0.01)
-    assert rec.npts == 4 and rec.pga_m_s2 == pytest.approx(0.1 * G)
+    assert rec.npts == 4 and rec.peak_acceleration_m_s2 == pytest.approx(0.1 * G)
 
 
 def test_paper_mexico_and_mammoth():
     folder = real_records()
     mexico = paper_record("mexico", records_dir=folder)
-    assert mexico.component == "EW" and mexico.pga_m_s2 / G == pytest.approx(0.17117, abs=5e-6)
+    assert mexico.component == "EW" and mexico.peak_acceleration_m_s2 / G == pytest.approx(0.17117, abs=5e-6)
     mammoth = paper_record("mammoth", records_dir=folder)
-    assert mammoth.pga_m_s2 / G == pytest.approx(0.1102, abs=5e-5)
+    assert mammoth.peak_acceleration_m_s2 / G == pytest.approx(0.1102, abs=5e-5)
     assert "Long Valley Dam" in mammoth.station
 
 
@@ -289,14 +289,14 @@ def test_synthetic_record_is_seeded_and_realistic():
     np.testing.assert_array_equal(a.acceleration_m_s2, b.acceleration_m_s2)
     assert not np.allclose(a.acceleration_m_s2, c.acceleration_m_s2)
     assert a.dt_s == 0.01 and a.duration_s == pytest.approx(30.0)
-    assert a.pga_m_s2 == pytest.approx(0.2 * G, rel=1e-12)
+    assert a.peak_acceleration_m_s2 == pytest.approx(0.2 * G, rel=1e-12)
     # Saragoni-Hart: the strong part is in the first half, the end is quiet
     acc = np.abs(a.acceleration_m_s2)
     k = acc.size
-    assert acc[: k // 2].max() == pytest.approx(a.pga_m_s2)
-    assert acc[-k // 10:].max() < 0.25 * a.pga_m_s2
-    other = synthetic_record(3, duration_s=20.0, dt_s=0.005, pga_g=0.1)
-    assert other.npts == 4001 and other.pga_m_s2 == pytest.approx(0.1 * G)
+    assert acc[: k // 2].max() == pytest.approx(a.peak_acceleration_m_s2)
+    assert acc[-k // 10:].max() < 0.25 * a.peak_acceleration_m_s2
+    other = synthetic_record(3, duration_s=20.0, dt_s=0.005, peak_acceleration_g=0.1)
+    assert other.npts == 4001 and other.peak_acceleration_m_s2 == pytest.approx(0.1 * G)
 
 
 def _at2_lines():

@@ -23,7 +23,7 @@ def case():
     """The default machine at 10 g, friction off, and 2 s of the synthetic motion at a 2 mm peak."""
     params = default_parameters().at_g(G_LEVEL)
     motion = process(synthetic_record(duration_s=2.0))
-    ref = prepare_reference(motion, g_level=G_LEVEL, length_scale=1.0, amplitude_scale=2e-3 / motion.pgd_m,
+    ref = prepare_reference(motion, g_level=G_LEVEL, length_scale=1.0, amplitude_scale=2e-3 / motion.peak_displacement_m,
                             sample_time_s=2e-4)
     return params, build_plant(params, friction=False), ref
 
@@ -48,7 +48,7 @@ def test_every_controller_is_designed_analysed_saved_and_tracks(case, designs, n
     for m in "ABCD":
         np.testing.assert_array_equal(getattr(back, m), getattr(ctrl, m))
     # on the model it was designed on, it tracks the motion to a tenth of it (every shipped design does far better)
-    res = simulate(plant, ctrl, ref.channels(), sample_time_s=ref.sample_time_s)
+    res = simulate(plant, ctrl, ref.channels(), sample_time_s=ref.dt_s)
     scale = np.max(np.abs(ref.displacement_m))
     assert np.sqrt(np.mean((res.displacement_m - ref.displacement_m) ** 2)) < 0.1 * scale
     assert not res.stroke_exceeded
@@ -63,14 +63,14 @@ def test_every_drive_plays_the_reference_and_keeps_its_channels_when_unshaped(ca
     res = run.results[-1]
     assert np.all(np.isfinite(res.displacement_m)) and res.displacement_m.size == ref.displacement_m.size
     if not entry.shapes:  # the reference itself, with its exact velocity and acceleration
-        exact = simulate(plant, designs["three-variable"], ref.channels(), sample_time_s=ref.sample_time_s)
+        exact = simulate(plant, designs["three-variable"], ref.channels(), sample_time_s=ref.dt_s)
         np.testing.assert_array_equal(res.displacement_m, exact.displacement_m)
 
 
 @pytest.mark.parametrize("metric", list(METRICS))
 def test_every_metric_is_computed_for_a_run_and_shown_as_it_says(case, designs, metric):
     params, plant, ref = case
-    res = simulate(plant, designs["three-variable"], ref.channels(), sample_time_s=ref.sample_time_s)
+    res = simulate(plant, designs["three-variable"], ref.channels(), sample_time_s=ref.dt_s)
     spec = METRICS[metric]
     value = score_run(reference_target(ref, ref.scored_band_hz), res)[metric]
     assert isinstance(value, (int, float, bool, np.floating, np.bool_))

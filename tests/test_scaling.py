@@ -26,10 +26,10 @@ def mammoth():
 def test_table1_laws_on_a_real_record(mammoth, n):
     # at the model's own time step nothing is resampled: the laws hold to round-off
     ref = prepare_reference(mammoth, g_level=n, sample_time_s=mammoth.dt_s / n)
-    assert ref.peak_acceleration_m_s2 == pytest.approx(n * mammoth.pga_m_s2, rel=1e-12)  # acceleration × N
+    assert ref.peak_acceleration_m_s2 == pytest.approx(n * mammoth.peak_acceleration_m_s2, rel=1e-12)  # acceleration × N
     assert ref.duration_s == pytest.approx(mammoth.duration_s / n, rel=1e-12)  # time ÷ N
-    assert ref.peak_displacement_m == pytest.approx(mammoth.pgd_m / n, rel=1e-12)  # displacement ÷ N
-    assert ref.peak_velocity_m_s == pytest.approx(mammoth.pgv_m_s, rel=1e-12)  # velocity unchanged
+    assert ref.peak_displacement_m == pytest.approx(mammoth.peak_displacement_m / n, rel=1e-12)  # displacement ÷ N
+    assert ref.peak_velocity_m_s == pytest.approx(mammoth.peak_velocity_m_s, rel=1e-12)  # velocity unchanged
     assert (ref.time_scale, ref.length_scale, ref.g_level) == (n, n, n)
     assert ref.band_hz == pytest.approx((0.1 * n, 25.0 * n))
 
@@ -37,11 +37,11 @@ def test_table1_laws_on_a_real_record(mammoth, n):
 def test_table1_laws_hold_through_resampling(mammoth):
     for ts in (1e-4, 1.0e-3 / 3.0, 2.2e-4):  # up 5/4, a non-polyphase ratio, another one
         ref = prepare_reference(mammoth, g_level=10, sample_time_s=ts)
-        assert ref.t_s[1] - ref.t_s[0] == pytest.approx(ts)
+        assert ref.time_s[1] - ref.time_s[0] == pytest.approx(ts)
         assert ref.duration_s == pytest.approx(mammoth.duration_s / 10, abs=ts)
-        assert ref.peak_displacement_m == pytest.approx(mammoth.pgd_m / 10, rel=2e-3)
-        assert ref.peak_velocity_m_s == pytest.approx(mammoth.pgv_m_s, rel=5e-3)
-        assert ref.peak_acceleration_m_s2 == pytest.approx(10 * mammoth.pga_m_s2, rel=2e-2)
+        assert ref.peak_displacement_m == pytest.approx(mammoth.peak_displacement_m / 10, rel=2e-3)
+        assert ref.peak_velocity_m_s == pytest.approx(mammoth.peak_velocity_m_s, rel=5e-3)
+        assert ref.peak_acceleration_m_s2 == pytest.approx(10 * mammoth.peak_acceleration_m_s2, rel=2e-2)
         # the reference starts and ends at rest
         for x, peak in ((ref.displacement_m, ref.peak_displacement_m), (ref.velocity_m_s, ref.peak_velocity_m_s)):
             assert abs(x[0]) <= 1e-9 * peak and abs(x[-1]) <= 1e-9 * peak
@@ -69,23 +69,23 @@ def test_paper_cases_table3_and_table4():
     proc = process(rec)
     # Table 3, "w(t) ap=5g": played at 5 g without time compression, so as recorded
     w5 = prepare_reference(proc, g_level=5, time_scale=1, sample_time_s=proc.dt_s)
-    np.testing.assert_allclose(w5.displacement_m, proc.displacement_m, rtol=0, atol=1e-12 * proc.pgd_m)
+    np.testing.assert_allclose(w5.displacement_m, proc.displacement_m, rtol=0, atol=1e-12 * proc.peak_displacement_m)
     assert w5.g_level == 5 and w5.length_scale == 1
     # Table 4, "w(t/10) ap=0g": compressed 10 times with no centrifuge
     w10 = prepare_reference(proc, g_level=0, time_scale=10, sample_time_s=proc.dt_s / 10)
     assert w10.duration_s == pytest.approx(proc.duration_s / 10)
-    assert w10.peak_displacement_m == pytest.approx(proc.pgd_m / 10, rel=1e-12)
-    assert w10.peak_acceleration_m_s2 == pytest.approx(proc.pga_m_s2 * 10, rel=1e-12)
-    assert w10.peak_velocity_m_s == pytest.approx(proc.pgv_m_s, rel=1e-12)
+    assert w10.peak_displacement_m == pytest.approx(proc.peak_displacement_m / 10, rel=1e-12)
+    assert w10.peak_acceleration_m_s2 == pytest.approx(proc.peak_acceleration_m_s2 * 10, rel=1e-12)
+    assert w10.peak_velocity_m_s == pytest.approx(proc.peak_velocity_m_s, rel=1e-12)
     # no centrifuge, no compression: the prototype
     w0 = prepare_reference(rec, g_level=0, sample_time_s=rec.dt_s)
     assert (w0.time_scale, w0.length_scale) == (1.0, 1.0)
-    np.testing.assert_allclose(w0.displacement_m, proc.displacement_m, rtol=0, atol=1e-12 * proc.pgd_m)
+    np.testing.assert_allclose(w0.displacement_m, proc.displacement_m, rtol=0, atol=1e-12 * proc.peak_displacement_m)
     # independent length scale: velocity × N_t / N_L, acceleration × N_t² / N_L, and an amplitude factor
     wl = prepare_reference(proc, g_level=10, length_scale=20, amplitude_scale=2.0, sample_time_s=proc.dt_s / 10)
-    assert wl.peak_velocity_m_s == pytest.approx(proc.pgv_m_s, rel=1e-12)
-    assert wl.peak_acceleration_m_s2 == pytest.approx(10 * proc.pga_m_s2, rel=1e-12)
-    assert wl.peak_displacement_m == pytest.approx(proc.pgd_m / 10, rel=1e-12)
+    assert wl.peak_velocity_m_s == pytest.approx(proc.peak_velocity_m_s, rel=1e-12)
+    assert wl.peak_acceleration_m_s2 == pytest.approx(10 * proc.peak_acceleration_m_s2, rel=1e-12)
+    assert wl.peak_displacement_m == pytest.approx(proc.peak_displacement_m / 10, rel=1e-12)
 
 
 @pytest.mark.parametrize("kwargs", [{"g_level": 0.5}, {"g_level": -1}, {"g_level": 10, "time_scale": 0},
@@ -115,9 +115,9 @@ def test_reference_displacement_is_smooth_and_consistent():
     # difference is the reference acceleration
     rec, _ = _analytic_motion()
     ref = prepare_reference(rec, g_level=20, sample_time_s=1e-4)
-    a2 = acceleration_from_displacement(ref.displacement_m, ref.sample_time_s)
+    a2 = acceleration_from_displacement(ref.displacement_m, ref.dt_s)
     assert np.max(np.abs(a2 - ref.acceleration_m_s2)) < 1e-3 * ref.peak_acceleration_m_s2
-    exact = wavelet(ref.t_s * 20 + ref.motion.t0_s)
+    exact = wavelet(ref.time_s * 20 + ref.processed.t0_s)
     np.testing.assert_allclose(ref.displacement_m, exact[0] / 20, atol=1e-3 * ref.peak_displacement_m)
     assert [s.name for s in ref.report][-3:] == ["scale", "resample", "end_correction"]
 

@@ -57,7 +57,7 @@ _API = {
     "prepare_target": "metrics",
     "reference_target": "metrics",
     **dict.fromkeys(("BENCHES", "Bench", "bench_preset"), "machine"),
-    **dict.fromkeys(("PAPER_EARTHQUAKES", "ProcessedMotion", "ProcessingSettings", "Record", "Reference",
+    **dict.fromkeys(("PAPER_EARTHQUAKES", "Motion", "ProcessedMotion", "ProcessingSettings", "Record", "Reference",
                      "fourier_amplitude", "load_record", "paper_record", "prepare_reference", "process",
                      "records_dir", "response_spectrum", "synthetic_record"), "motion"),
     **dict.fromkeys(("ShakerParameters", "default_parameters", "load_parameters"), "params"),

@@ -112,7 +112,7 @@ from .controllers import CONTROLLERS, DiscreteController, breakaway_current_a, d
 from .errors import ShaketableError
 from .hydraulics import signed_sqrt
 from .linearize import hydraulic_natural_frequency_hz, no_load_flow
-from .motion import Reference, prepare_reference
+from .motion import Motion, Reference, prepare_reference
 from .motion.measures import significant_duration
 from .motion.spectra import spectral_band
 from .params import ShakerParameters
@@ -413,15 +413,15 @@ def _bandwidths(analyses: Mapping[str, dict]) -> dict[str, float]:
     return {name: float(a.get("closed_loop_bandwidth_hz", math.nan)) for name, a in analyses.items()}
 
 
-def reference_bands_hz(acceleration_m_s2: np.ndarray, displacement_m: np.ndarray, dt_s: float) -> tuple[float, float]:
-    """Frequencies (Hz) below which :data:`BAND_ENERGY_FRACTION` of the energy of the acceleration
-    and of the displacement lie."""
+def reference_bands_hz(motion: Motion) -> tuple[float, float]:
+    """Frequencies (Hz) below which :data:`BAND_ENERGY_FRACTION` of the energy of the motion's acceleration
+    and of its displacement lie."""
     central = 2.0 * BAND_ENERGY_FRACTION - 1.0  # spectral_band's upper edge holds (1 + central) / 2
     # each history over its peak: the band does not depend on the amplitude, and the energy of a tiny motion
     # (a 1e-300 m peak) would underflow to 0, whose "band" is the Nyquist frequency
     acceleration_hz, displacement_hz = (
-        spectral_band(x / peak if (peak := float(np.max(np.abs(x)))) > 0.0 else x, dt_s, central)[1]
-        for x in (np.asarray(acceleration_m_s2, dtype=float), np.asarray(displacement_m, dtype=float)))
+        spectral_band(x / peak if (peak := float(np.max(np.abs(x)))) > 0.0 else x, motion.dt_s, central)[1]
+        for x in (np.asarray(motion.acceleration_m_s2, dtype=float), np.asarray(motion.displacement_m, dtype=float)))
     return acceleration_hz, displacement_hz
 
 
@@ -492,16 +492,16 @@ class _Histories:
     current_a: np.ndarray
 
 
-def _histories(params: ShakerParameters, displacement_m, velocity_m_s, acceleration_m_s2, dt_s: float,
-               model: str = "rigid") -> _Histories:
+def _histories(params: ShakerParameters, motion: Motion, model: str = "rigid") -> _Histories:
     """Force, flow, spool opening and current the motion needs at every sample (module docstring); the force by
     the plant model's inverse dynamics (:meth:`~shaketable.plants.base.PlantModel.actuator_force`)."""
     a, v = params.actuator, params.valve
     plant = build_plant(params, model)
     c = plant.coeffs
-    force = plant.actuator_force(displacement_m, velocity_m_s, acceleration_m_s2, dt_s)
+    dt_s = motion.dt_s
+    force = plant.actuator_force(motion.displacement_m, motion.velocity_m_s, motion.acceleration_m_s2, dt_s)
     p_l = force / a.piston_area
-    flow = (a.piston_area * velocity_m_s + a.chamber_volume / (2.0 * a.bulk_modulus) * np.gradient(p_l, dt_s)
+    flow = (a.piston_area * motion.velocity_m_s + a.chamber_volume / (2.0 * a.bulk_modulus) * np.gradient(p_l, dt_s)
             + a.leakage_coefficient * p_l)
     spool = np.empty(flow.size)
     _spool_opening(np.ascontiguousarray(flow), np.ascontiguousarray(p_l), c[C_KV], c[C_DP], c[C_DT], spool)
@@ -533,14 +533,13 @@ def _peak(x: np.ndarray) -> float:
     return float(np.max(np.abs(x)))
 
 
-def _amplitude_utilisation(params: ShakerParameters, cap: Capacity, displacement_m: np.ndarray,
-                           velocity_m_s: np.ndarray, acceleration_m_s2: np.ndarray,
-                           dt_s: float) -> tuple[dict[str, float], _Histories]:
-    """Utilisation of each amplitude-dependent limit, and the histories behind it."""
-    h = _histories(params, displacement_m, velocity_m_s, acceleration_m_s2, dt_s, cap.plant_model)
+def _amplitude_utilisation(params: ShakerParameters, cap: Capacity, motion: Motion
+                           ) -> tuple[dict[str, float], _Histories]:
+    """Utilisation of each amplitude-dependent limit by ``motion``, and the histories behind it."""
+    h = _histories(params, motion, cap.plant_model)
     util = {
-        "stroke": _peak(displacement_m) / cap.half_stroke_m,
-        "velocity": _peak(velocity_m_s) / cap.no_load_velocity_m_s,
+        "stroke": motion.peak_displacement_m / cap.half_stroke_m,
+        "velocity": motion.peak_velocity_m_s / cap.no_load_velocity_m_s,
         "flow": _peak(h.flow_m3_s) / cap.no_load_flow_m3_s,
         "force": _peak(h.force_n) / cap.stall_force_n,
         "force_velocity": _peak(h.spool) / cap.spool_limit,
@@ -549,7 +548,7 @@ def _amplitude_utilisation(params: ShakerParameters, cap: Capacity, displacement
     return util, h
 
 
-def utilisation(params: ShakerParameters, motion, *, bandwidths_hz: Mapping[str, float] | None = None,
+def utilisation(params: ShakerParameters, motion: Motion, *, bandwidths_hz: Mapping[str, float] | None = None,
                 model: str = "rigid") -> dict[str, float]:
     """Utilisation of every limit by a motion at the parameter set's g-level: the cheap check, no design inside.
 
@@ -557,10 +556,9 @@ def utilisation(params: ShakerParameters, motion, *, bandwidths_hz: Mapping[str,
     ----------
     params : ShakerParameters
         The machine, at the g-level the motion is played.
-    motion
-        Anything with ``displacement_m``, ``velocity_m_s``, ``acceleration_m_s2``
-        (arrays, SI) and ``sample_time_s`` (a :class:`~shaketable.motion.Reference`,
-        a drive played as a motion).
+    motion : Motion
+        The motion played (a :class:`~shaketable.motion.Reference`, a drive
+        played as a motion: :meth:`~shaketable.motion.Motion.from_displacement`).
     bandwidths_hz : mapping, optional
         Controller name -> closed-loop bandwidth (Hz), computed once per design
         by the caller (e.g. :func:`closed_loop_bandwidths`); given, ``bandwidth``
@@ -573,14 +571,10 @@ def utilisation(params: ShakerParameters, motion, *, bandwidths_hz: Mapping[str,
     dict
         :data:`AMPLITUDE_LIMITS` (and ``bandwidth``) -> demand / capacity (> 1: beyond the limit).
     """
-    dt = motion.sample_time_s
-    displacement, velocity, acceleration = (np.asarray(x, dtype=float) for x in (
-        motion.displacement_m, motion.velocity_m_s, motion.acceleration_m_s2))
-    cap = _machine(params, dt, {}, model)
-    util, _ = _amplitude_utilisation(params, cap, displacement, velocity, acceleration, dt)
+    cap = _machine(params, motion.dt_s, {}, model)
+    util, _ = _amplitude_utilisation(params, cap, motion)
     if bandwidths_hz:
-        util["bandwidth"] = min(_bandwidth_utilisation(max(reference_bands_hz(acceleration, displacement, dt)),
-                                                       bandwidths_hz).values())
+        util["bandwidth"] = min(_bandwidth_utilisation(max(reference_bands_hz(motion)), bandwidths_hz).values())
     return util
 
 
@@ -604,9 +598,8 @@ def _stuck_fraction(current_a: np.ndarray, breakaway_a: float, acceleration_m_s2
     return float(1.0 - np.mean(moved)) if moved.size else 1.0
 
 
-def max_amplitude_scale(params: ShakerParameters, cap: Capacity, displacement_m, velocity_m_s, acceleration_m_s2, dt_s: float,
-                        rtol: float = 1e-4) -> float:
-    """Largest factor on the motion at which every amplitude-dependent utilisation is ≤ 1 (bisection).
+def max_amplitude_scale(params: ShakerParameters, cap: Capacity, motion: Motion, rtol: float = 1e-4) -> float:
+    """Largest factor on ``motion`` at which every amplitude-dependent utilisation is ≤ 1 (bisection).
 
     Bisected within ``[0, half stroke / peak displacement]``: no larger factor
     keeps the stroke. 0 when even a vanishing motion does not fit (the static
@@ -618,11 +611,10 @@ def max_amplitude_scale(params: ShakerParameters, cap: Capacity, displacement_m,
         For a motion without any displacement.
     """
     def worst(scale: float) -> float:
-        util, _ = _amplitude_utilisation(params, cap, scale * displacement_m, scale * velocity_m_s,
-                                         scale * acceleration_m_s2, dt_s)
+        util, _ = _amplitude_utilisation(params, cap, motion.scaled(scale))
         return max(util.values())
 
-    peak = float(np.max(np.abs(displacement_m)))
+    peak = motion.peak_displacement_m
     if not peak > 0.0:
         raise CapacityError("the reference has no displacement: nothing to check")
     if worst(0.0) >= 1.0:
@@ -636,9 +628,8 @@ def max_amplitude_scale(params: ShakerParameters, cap: Capacity, displacement_m,
     return lo
 
 
-def tracked_motion(params: ShakerParameters, controller: DiscreteController, reference: Reference
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Displacement (m), velocity (m/s) and acceleration (m/s²) the closed loop makes of the reference.
+def tracked_motion(params: ShakerParameters, controller: DiscreteController, reference: Motion) -> Motion:
+    """The motion (displacement, velocity, acceleration) the closed loop makes of the reference.
 
     The reference through the loop's tracking response ``T_ry``
     (:meth:`~shaketable.controllers.analysis.LoopSystems.T_ry`, linear model
@@ -653,7 +644,7 @@ def tracked_motion(params: ShakerParameters, controller: DiscreteController, ref
     from .controllers.analysis import frequency_grid, loop_systems
 
     disp = np.asarray(reference.displacement_m, dtype=float)
-    dt = reference.sample_time_s
+    dt = reference.dt_s
     n = next_fast_len(2 * disp.size, real=True)
     w = 2.0 * math.pi * rfftfreq(n, dt)
     grid = frequency_grid(controller.Ts_s)
@@ -661,7 +652,7 @@ def tracked_motion(params: ShakerParameters, controller: DiscreteController, ref
     gain = np.interp(w, grid, np.abs(t_ry), right=0.0)
     phase = np.interp(w, grid, np.unwrap(np.angle(t_ry)))
     y = rfft(disp, n) * gain * np.exp(1j * phase)
-    return tuple(irfft(y * factor, n)[:disp.size] for factor in (1.0, 1j * w, -w * w))
+    return Motion(dt, *(irfft(y * factor, n)[:disp.size] for factor in (1.0, 1j * w, -w * w)))
 
 
 #: A g-level -> the reference the record is played as there (the scaling rule of a case).
@@ -676,8 +667,8 @@ def same_scaling(reference: Reference) -> ReferenceAt:
     follows_g = reference.time_scale == (reference.g_level if reference.g_level >= 1.0 else 1.0)
     time_scale = None if follows_g else reference.time_scale
     length_scale = None if reference.length_scale == reference.time_scale else reference.length_scale
-    return lambda g: prepare_reference(reference.motion, g_level=g, time_scale=time_scale, length_scale=length_scale,
-                                       amplitude_scale=reference.amplitude_scale, sample_time_s=reference.sample_time_s)
+    return lambda g: prepare_reference(reference.processed, g_level=g, time_scale=time_scale, length_scale=length_scale,
+                                       amplitude_scale=reference.amplitude_scale, sample_time_s=reference.dt_s)
 
 
 def check_capacity(
@@ -737,16 +728,15 @@ def check_capacity(
     p = params.at_g(reference.g_level)
     designs = controller_designs(p, controllers)
     a = _assess(p, reference, designs, tracking, model)
-    acc = a.motion[2]
-    dt = reference.sample_time_s
     demand = Demand(
-        stroke_m=float(np.max(np.abs(a.motion[0]))), velocity_m_s=float(np.max(np.abs(a.motion[1]))),
-        acceleration_m_s2=float(np.max(np.abs(acc))), flow_m3_s=float(np.max(np.abs(a.histories.flow_m3_s))),
+        stroke_m=a.motion.peak_displacement_m, velocity_m_s=a.motion.peak_velocity_m_s,
+        acceleration_m_s2=a.motion.peak_acceleration_m_s2, flow_m3_s=float(np.max(np.abs(a.histories.flow_m3_s))),
         force_n=float(np.max(np.abs(a.histories.force_n))), band_hz=max(a.bands_hz), acceleration_band_hz=a.bands_hz[0],
         displacement_band_hz=a.bands_hz[1], spool=float(np.max(np.abs(a.histories.spool))),
         current_a=float(np.max(np.abs(a.histories.current_a))),
     )
-    stuck = _stuck_fraction(a.histories.current_a, a.capacity.breakaway_current_a, acc, dt)
+    stuck = _stuck_fraction(a.histories.current_a, a.capacity.breakaway_current_a, a.motion.acceleration_m_s2,
+                            reference.dt_s)
     util = a.utilisation
     g_max = None
     if search_g_level:
@@ -757,7 +747,7 @@ def check_capacity(
         g_level=reference.g_level, time_scale=reference.time_scale, length_scale=reference.length_scale,
         amplitude_scale=reference.amplitude_scale, demand=demand, capacity=a.capacity, utilisation=util,
         binding=max(util, key=lambda k: math.inf if math.isnan(util[k]) else util[k]), feasible=a.feasible,
-        max_amplitude_scale=max_amplitude_scale(p, a.capacity, *a.motion, dt) if search_amplitude else None,
+        max_amplitude_scale=max_amplitude_scale(p, a.capacity, a.motion) if search_amplitude else None,
         max_g_level=g_max, friction_limited=bool(stuck >= STUCK_FRACTION_LIMITED),
         stuck_fraction=stuck,
         current_swing_a=float(0.5 * np.ptp(a.histories.current_a)) if demand.current_a < math.inf else math.inf,
@@ -770,7 +760,7 @@ class _Assessment:
     """What :func:`_assess` finds: the check of one reference at one g-level."""
 
     capacity: Capacity
-    motion: tuple[np.ndarray, np.ndarray, np.ndarray]
+    motion: Motion
     histories: _Histories
     utilisation: dict[str, float]
     bandwidth_utilisation: dict[str, float]
@@ -785,20 +775,14 @@ def _assess(p: ShakerParameters, reference: Reference, designs: Mapping[str, Dis
             tracking: DiscreteController | str | None, model: str) -> _Assessment:
     """The utilisation of every limit by ``reference`` at ``p``'s g-level: the one check behind the verdict at the
     asked g-level and at each g-level :func:`max_g_level` tries."""
-    dt = reference.sample_time_s
     loop = designs.get(tracking) if isinstance(tracking, str) else tracking
-    if loop is None:
-        motion = (np.asarray(reference.displacement_m, dtype=float), np.asarray(reference.velocity_m_s, dtype=float),
-                  np.asarray(reference.acceleration_m_s2, dtype=float))
-    else:
-        motion = tracked_motion(p, loop, reference)
-    if not np.any(motion[0] != 0.0):
+    motion = reference if loop is None else tracked_motion(p, loop, reference)
+    if not np.any(np.asarray(motion.displacement_m) != 0.0):
         raise CapacityError("the reference has no displacement: nothing to check")
-    cap = _machine(p, dt, designs, model)
-    util, h = _amplitude_utilisation(p, cap, *motion, dt)
+    cap = _machine(p, reference.dt_s, designs, model)
+    util, h = _amplitude_utilisation(p, cap, motion)
     # the band asked for is the reference's, whichever loop plays it (a loop's own motion is band-limited by it)
-    bands = reference_bands_hz(np.asarray(reference.acceleration_m_s2, dtype=float),
-                               np.asarray(reference.displacement_m, dtype=float), dt)
+    bands = reference_bands_hz(reference)
     bw_util = _bandwidth_utilisation(max(bands), cap.closed_loop_bandwidth_hz)
     if bw_util:
         util["bandwidth"] = min(bw_util.values())
@@ -865,7 +849,7 @@ def sine_capacity_m_s2(params: ShakerParameters, frequencies_hz: np.ndarray, cyc
         t = dt * np.arange(cycles * steps_per_cycle + 1)
         disp = np.sin(w * t)
         cap = machine_capacity(params, dt, {})
-        scale = max_amplitude_scale(params, cap, disp, w * np.cos(w * t), -w * w * disp, dt)
+        scale = max_amplitude_scale(params, cap, Motion(dt, disp, w * np.cos(w * t), -w * w * disp))
         out.append(scale * w * w)
     return np.array(out)
 

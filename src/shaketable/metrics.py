@@ -7,7 +7,7 @@ amplitudes and 5 %-damped response spectrum match the target;
 
 The displacement-side spectral ratios (``fourier_ratio``, ``rs_ratio*``)
 take accelerations from the displacement histories, the same way for w and y
-(:func:`acceleration_from_displacement`), so that they compare like for like.
+(:func:`~shaketable.motion.motion.acceleration_from_displacement`), so that they compare like for like.
 
 A soil model feels the table's acceleration, so a run is also scored on it
 (:func:`acceleration_scores`): the *table acceleration the plant computes*
@@ -50,6 +50,7 @@ import numpy as np
 from scipy.fft import irfft, next_fast_len, rfft
 
 from .errors import ParameterError
+from .motion.motion import acceleration_from_displacement
 from .motion.spectra import fourier_amplitude, response_spectrum, spectral_band
 from .registry import Registry
 
@@ -270,25 +271,11 @@ def _check_dt(dt_s: float) -> float:
     return dt_s
 
 
-def acceleration_from_displacement(displacement_m: np.ndarray, dt_s: float) -> np.ndarray:
-    """Acceleration by the central second difference ``(d[k+1] - 2 d[k] + d[k-1]) / dt²``, m/s².
-
-    The two end values repeat their neighbours'.
-    """
-    d = np.asarray(displacement_m, dtype=float)
-    if d.ndim != 1 or d.size < 3:
-        raise ParameterError(f"an acceleration by second differences needs at least 3 samples, got shape {d.shape}")
-    acc = np.empty_like(d)
-    acc[1:-1] = (d[2:] - 2.0 * d[1:-1] + d[:-2]) / dt_s**2
-    acc[0], acc[-1] = acc[1], acc[-2]
-    return acc
-
-
 def reference_band(w_m: np.ndarray, dt_s: float, fraction: float = 0.99) -> tuple[float, float]:
     """Band of the reference: the central ``fraction`` of the energy of its acceleration, Hz.
 
     See :func:`shaketable.motion.spectra.spectral_band`; the acceleration is
-    :func:`acceleration_from_displacement` of ``w_m``.
+    :func:`~shaketable.motion.motion.acceleration_from_displacement` of ``w_m``.
     """
     return spectral_band(acceleration_from_displacement(w_m, dt_s), dt_s, fraction)
 
@@ -725,7 +712,7 @@ def reference_target(reference, psa_band_hz: tuple[float, float] | None = None) 
     × the time scale); the displacement-side ratios and eq. 17 keep the
     reference's whole band (:func:`prepare_target`).
     """
-    return prepare_target(reference.t_s, reference.displacement_m, band_hz=reference.band_hz,
+    return prepare_target(reference.time_s, reference.displacement_m, band_hz=reference.band_hz,
                           target_acceleration_m_s2=reference.acceleration_m_s2,
                           psa_band_hz=metrics_band(reference, psa_band_hz)[0])
 

@@ -253,7 +253,7 @@ def reference_sources(reference, channels: tuple[str, ...], dt_s: float, preview
     channel name to samples (``"displacement_m"`` required). A channel not
     given is derived from the displacement: velocity by central differences
     (``numpy.gradient``), acceleration by the central second difference
-    (:func:`~shaketable.metrics.acceleration_from_displacement`). A preview
+    (:func:`~shaketable.motion.motion.acceleration_from_displacement`). A preview
     channel ``"<channel>+k"`` (:func:`~shaketable.controllers.base.preview_channel`)
     is that channel k controller samples ahead, ``preview_step`` samples of
     the grid each (the controller's ``T_s / dt``), held at the last value

@@ -107,7 +107,7 @@ def references(spec: CampaignSpec, motions: dict[str, ProcessedMotion]) -> dict:
     _check_lengths(spec, trimmed)
     out = {}
     for label, motion in motions.items():
-        amplitude = 1.0 if rule.peak_m is None else rule.peak_m / motion.pgd_m
+        amplitude = 1.0 if rule.peak_m is None else rule.peak_m / motion.peak_displacement_m
         for g in spec.g_levels:
             try:
                 out[(label, g)] = prepare_reference(

@@ -45,7 +45,7 @@ def report_spectra(shared: Shared, tasks: dict[str, RunTask], design_tasks: dict
         if task.design_key not in shared.designs:
             shared.designs[task.design_key] = design(design_tasks[task.design_key])
         ref, _, runs = replay(shared, task, shared.designs[task.design_key])
-        periods, target, achieved = psa_pair(ref.acceleration_m_s2, runs[-1].acceleration_m_s2, ref.sample_time_s,
+        periods, target, achieved = psa_pair(ref.acceleration_m_s2, runs[-1].acceleration_m_s2, ref.dt_s,
                                              ref.scored_band_hz)
         out.append({"label": label, "run_id": run_id, "period_s": periods, "target": target, "achieved": achieved})
     return out

@@ -165,7 +165,7 @@ def _simulate(shared: Shared, task: RunTask, values: dict[str, float], controlle
 
     spec = shared.spec
     ref = shared.references[(task.record, task.g_level)]
-    dt = ref.sample_time_s
+    dt = ref.dt_s
     design = design_params(values, spec, shared.base, task.g_level)
     machine = with_values(shared.base.at_g(task.g_level), {k: v for k, v in values.items()
                                                            if not k.startswith("sensors.")},

@@ -15,7 +15,7 @@ from ..motion import prepare_reference, process
 from ..output import claim_folder
 from ..plants import PLANT_MODELS
 from .options import (RegistryChoice, echo_json, g_levels_option, json_option, param_file_option, parameters,
-                      record_argument, record_options)
+                      record_argument, record_options, reference_scales, scaling_options)
 
 #: Sample time of the reference the capacity is checked on, s (the study's 5 kHz grid).
 SAMPLE_TIME_S = 2e-4
@@ -24,10 +24,7 @@ SAMPLE_TIME_S = 2e-4
 @click.command("capacity")
 @click.argument("record")
 @g_levels_option
-@click.option("--time-scale", type=float, default=None, help="Time compression N_t (default: the g-level, Table 1).")
-@click.option("--length-scale", type=float, default=None, help="Displacement reduction N_L (default: the time scale).")
-@click.option("--peak-mm", type=float, default=None,
-              help="Normalise the reference to this peak displacement, mm (instead of --length-scale).")
+@scaling_options
 @click.option("--controller", type=RegistryChoice(CONTROLLERS), default=None,
               help="Check this controller only: its bandwidth, and the motion its loop makes of the record "
                    "(default: every controller's bandwidth, the record itself).")
@@ -39,7 +36,7 @@ SAMPLE_TIME_S = 2e-4
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Write the performance-curve and bandwidth-vs-g figures to this folder.")
 @json_option
-def command(record, g_levels, time_scale, length_scale, peak_mm, controller, model, component, units, dt_s, seed,
+def command(record, g_levels, time_scale, length_scale, peak_mm, amplitude_scale, controller, model, component, units, dt_s, seed,
             param_file, out_dir, as_json):
     """Check whether RECORD (a file, a paper earthquake name, or 'synthetic') fits the shaker at each --g.
 
@@ -52,16 +49,11 @@ def command(record, g_levels, time_scale, length_scale, peak_mm, controller, mod
         click.get_current_context().with_resource(claim_folder(out_dir))
     params = parameters(param_file)
     motion = process(record_argument(record, component, units, dt_s, seed))
+    length_scale, amplitude = reference_scales(motion, length_scale, peak_mm, amplitude_scale)
     half_stroke = params.actuator.stroke / 2.0
-    amplitude = 1.0
-    if peak_mm is not None:
-        if length_scale is not None:
-            raise CapacityError("give either --peak-mm or --length-scale, not both")
-        if not (math.isfinite(peak_mm) and 0.0 < peak_mm * 1e-3 <= half_stroke):
-            raise CapacityError(f"--peak-mm {peak_mm:g}: must be > 0 and within the half stroke "
-                                f"{half_stroke * 1e3:g} mm (actuator.stroke), or the record is beyond the stroke "
-                                "at every g-level and time scale")
-        length_scale, amplitude = 1.0, peak_mm * 1e-3 / motion.pgd_m
+    if peak_mm is not None and peak_mm * 1e-3 > half_stroke:  # no g-level to search
+        raise CapacityError(f"--peak-mm {peak_mm:g}: beyond the half stroke {half_stroke * 1e3:g} mm "
+                            "(actuator.stroke), so the record is beyond the stroke at every g-level and time scale")
 
     def reference_at(g: float):
         """The record at ``g`` by the scaling asked for: the checks at each --g and the g-level search share it."""

@@ -16,7 +16,7 @@ from ..params import ShakerParameters, load_parameters
 from ..serialization import dumps
 
 if TYPE_CHECKING:
-    from ..motion import ProcessedMotion, Record
+    from ..motion import Motion, Record
 
 
 class RegistryChoice(click.Choice):
@@ -121,6 +121,27 @@ def record_options(func):
     return func
 
 
+#: The options that scale a record to the model (Table 1) on every command that plays one at a g-level; the
+#: command turns them into the reference's scales with :func:`reference_scales`.
+SCALING_OPTIONS = (
+    click.option("--time-scale", type=float, default=None, help="Time compression N_t (default: the g-level, Table 1)."),
+    click.option("--length-scale", type=float, default=None,
+                 help="Displacement reduction N_L (default: the time scale)."),
+    click.option("--peak-mm", type=float, default=None,
+                 help="Normalise the reference to this peak displacement, mm (instead of --length-scale)."),
+    click.option("--amplitude-scale", type=float, default=None,
+                 help="Factor on the whole scaled motion (default 1), e.g. the largest amplitude scale that "
+                      "`shaketable capacity` reports; not with --peak-mm."),
+)
+
+
+def scaling_options(func):
+    """:data:`SCALING_OPTIONS` on a command (``simulate``, ``capacity``)."""
+    for option in reversed(SCALING_OPTIONS):
+        func = option(func)
+    return func
+
+
 def parameters(param_file: Path | None, g_level: float | None = None) -> ShakerParameters:
     """The parameter set a command works on: the file (or default), at ``--g`` if given."""
     params = load_parameters(param_file)
@@ -183,7 +204,7 @@ def record_argument(source: str, component, units, dt_s, seed) -> Record:
     return load_source(Path(source), component, units, dt_s, None, False, seed)
 
 
-def reference_scales(motion: ProcessedMotion, length_scale: float | None, peak_mm: float | None,
+def reference_scales(motion: Motion, length_scale: float | None, peak_mm: float | None,
                      amplitude_scale: float | None) -> tuple[float | None, float]:
     """The length scale (None: the time scale's) and the amplitude scale a command plays ``motion`` at.
 
@@ -200,8 +221,9 @@ def reference_scales(motion: ProcessedMotion, length_scale: float | None, peak_m
             raise ParameterError(f"give either --peak-mm or {option}, not both (--peak-mm sets the amplitude)")
     if not (math.isfinite(peak_mm) and peak_mm > 0.0):
         raise ParameterError(f"--peak-mm must be a positive number of mm, got {peak_mm:g}")
-    amplitude, (least, most) = peak_mm * 1e-3 / motion.pgd_m, AMPLITUDE_RANGE
+    amplitude, (least, most) = peak_mm * 1e-3 / motion.peak_displacement_m, AMPLITUDE_RANGE
     if not least <= amplitude <= most:
         raise ParameterError(f"--peak-mm {peak_mm:g} is {amplitude:.3g} times the record's peak displacement "
-                             f"({motion.pgd_m * 1e3:.4g} mm): the amplitude scale must be from {least:g} to {most:g}")
+                             f"({motion.peak_displacement_m * 1e3:.4g} mm): the amplitude scale must be from {least:g} "
+                             f"to {most:g}")
     return 1.0, amplitude

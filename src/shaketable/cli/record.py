@@ -69,9 +69,10 @@ def info(file, component, units, dt_s, paper, synthetic, seed, highpass_hz, lowp
         ("dt", f"{data['dt_s']:g} s"),
         ("npts", f"{data['npts']}"),
         ("duration", f"{data['duration_s']:.3f} s (from t = {data['t0_s']:g} s)"),
-        ("PGA", f"{data['pga_m_s2']:.4f} m/s² = {data['pga_g']:.4f} g at t = {data['pga_time_s']:.3f} s"),
-        ("PGV", f"{data['pgv_m_s']:.4f} m/s (processed)"),
-        ("PGD", f"{data['pgd_m']:.4f} m (processed)"),
+        ("PGA", f"{data['peak_acceleration_m_s2']:.4f} m/s² = {data['peak_acceleration_g']:.4f} g at t = "
+                f"{data['peak_acceleration_time_s']:.3f} s"),
+        ("PGV", f"{data['peak_velocity_m_s']:.4f} m/s (processed)"),
+        ("PGD", f"{data['peak_displacement_m']:.4f} m (processed)"),
         ("Arias intensity", f"{data['arias_m_s']:.4f} m/s"),
         ("D5-95", f"{data['significant_duration_s']:.2f} s (from t = {data['significant_duration_start_s']:.2f} s)"),
         ("dominant frequency", f"{data['dominant_frequency_hz']:.3f} Hz (1/3-octave smoothed FAS peak)"),
@@ -132,9 +133,10 @@ def plot_record(processed: ProcessedMotion, out_dir: Path, stem: str) -> list[Pa
     axes[2].plot(t, processed.displacement_m * 100.0, lw=0.8, color="C2")
     axes[2].set_ylabel("displacement (cm)")
     axes[2].set_xlabel("time (s)")
-    for ax, peak, unit in ((axes[1], processed.pgv_m_s * 100, "cm/s"), (axes[2], processed.pgd_m * 100, "cm")):
+    for ax, peak, unit in ((axes[1], processed.peak_velocity_m_s * 100, "cm/s"),
+                           (axes[2], processed.peak_displacement_m * 100, "cm")):
         ax.text(0.01, 0.92, f"peak {peak:.3g} {unit}", transform=ax.transAxes, fontsize=8, va="top")
-    axes[0].text(0.01, 0.92, f"PGA {record.pga_m_s2 / STANDARD_GRAVITY:.4g} g", transform=axes[0].transAxes,
+    axes[0].text(0.01, 0.92, f"PGA {record.peak_acceleration_m_s2 / STANDARD_GRAVITY:.4g} g", transform=axes[0].transAxes,
                  fontsize=8, va="top")
     for ax in axes:
         ax.grid(True, lw=0.3)

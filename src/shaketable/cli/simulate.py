@@ -26,7 +26,7 @@ from ..output import claim_folder
 from ..params import load_parameters
 from ..plants import PLANT_MODELS
 from .options import (RegistryChoice, RenamedOption, echo_json, g_option, json_option, out_option, param_file_option, parameters,
-                      record_argument, record_options, reference_scales)
+                      record_argument, record_options, reference_scales, scaling_options)
 
 #: Corrections of ``--drive NAME`` for a drive that corrects itself, when --iterate does not say.
 DEFAULT_CORRECTIONS = 3
@@ -39,13 +39,7 @@ DEFAULT_CORRECTIONS = 3
                    "(`shaketable design NAME --help` lists them). The default tracks best on a machine that is not "
                    "its design model (the study's realistic-bench tables); the paper's are lqg-ltr and gpc-rst.")
 @g_option
-@click.option("--time-scale", type=float, default=None, help="Time compression N_t (default: the g-level, Table 1).")
-@click.option("--length-scale", type=float, default=None, help="Displacement reduction N_L (default: the time scale).")
-@click.option("--peak-mm", type=float, default=None,
-              help="Normalise the reference to this peak displacement, mm (instead of --length-scale).")
-@click.option("--amplitude-scale", type=float, default=None,
-              help="Factor on the whole scaled motion (default 1), e.g. the largest amplitude scale that "
-                   "`shaketable capacity` reports; not with --peak-mm.")
+@scaling_options
 @click.option("--friction/--no-friction", default=True, show_default=True, help="Valve friction of eq. 2.")
 @click.option("--dither-ma", "dither_amplitude", cls=RenamedOption, former=("--dither",), default=None,
               metavar="MA|auto",
@@ -116,11 +110,12 @@ DEFAULT_CORRECTIONS = 3
 @param_file_option
 @out_option
 @json_option
-def command(record, controller, controller_file, g_level, time_scale, length_scale, peak_mm, friction, dither_amplitude,
+def command(record, controller, controller_file, g_level, time_scale, length_scale, peak_mm, amplitude_scale, friction,
+            dither_amplitude,
             dither_frequency, dither_waveform, drive_name, compensate, iterations, iterate_gain, bench_name, plant_file,
             noise_um,
             accel_noise_m_s2, pressure_noise_pa, delay_samples, fmt, decimate, noise_seed, output_rate_hz, model,
-            psa_band_hz, amplitude_scale, component, units, dt_s, seed, param_file, out_dir, as_json):
+            psa_band_hz, component, units, dt_s, seed, param_file, out_dir, as_json):
     """Simulate the closed loop tracking RECORD (a file, a paper earthquake name, or 'synthetic').
 
     The record is processed, scaled to model scale (Table 1: time and

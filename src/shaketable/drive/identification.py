@@ -327,6 +327,6 @@ def identify_for_reference(plant: PlantModel, controller: DiscreteController, re
     column corrected too).
     """
     band = (resolution_hz, min(top_hz, reference.band_hz[1], 0.4 / controller.Ts_s))
-    return identify(plant, controller, dt_s=reference.sample_time_s, band_hz=band, safety=safety,
+    return identify(plant, controller, dt_s=reference.dt_s, band_hz=band, safety=safety,
                     duration_s=duration_s, resolution_hz=resolution_hz, shape_m=reference.displacement_m,
                     floor=floor, smoothing=smoothing, sensors=sensors, dither=dither, **kwargs)

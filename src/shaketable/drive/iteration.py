@@ -76,7 +76,7 @@ from ..capacity import check_capacity, utilisation
 from ..controllers.base import DiscreteController
 from ..errors import SimulationError
 from ..metrics import acceleration_from_displacement, acceleration_scores, band_limited, metric_names, metrics_band
-from ..motion.scaling import Reference
+from ..motion import Motion, Reference
 from ..params import ShakerParameters
 from ..plants.base import PlantModel
 from ..sensors import Sensors
@@ -208,12 +208,10 @@ def target_of(desired_m: np.ndarray, dt_s: float, channel: str) -> np.ndarray:
     return acceleration_from_displacement(desired_m, dt_s) if channel == "acceleration_m_s2" else desired_m
 
 
-def drive_utilisation(params: ShakerParameters, reference: Reference, drive_m: np.ndarray) -> dict[str, float]:
-    """Utilisation of :data:`DRIVE_LIMITS` by ``drive_m`` played as a motion (capacity check)."""
-    dt = reference.sample_time_s
-    as_motion = dataclasses.replace(reference, displacement_m=drive_m, velocity_m_s=np.gradient(drive_m, dt),
-                                    acceleration_m_s2=acceleration_from_displacement(drive_m, dt))
-    util = utilisation(params, as_motion)
+def drive_utilisation(params: ShakerParameters, drive: Motion) -> dict[str, float]:
+    """Utilisation of :data:`DRIVE_LIMITS` by a drive played as a motion (capacity check; a drive displacement
+    is one by :meth:`~shaketable.motion.Motion.from_displacement`)."""
+    util = utilisation(params, drive)
     return {name: util[name] for name in DRIVE_LIMITS}
 
 
@@ -228,7 +226,7 @@ def limited_step(params: ShakerParameters, reference: Reference, base_m: np.ndar
     refused: dict[str, float] = {}
     for _ in range(MAX_HALVINGS + 1):
         drive = base_m + alpha * step_m
-        util = drive_utilisation(params, reference, drive)
+        util = drive_utilisation(params, Motion.from_displacement(drive, reference.dt_s))
         if max(util.values()) <= 1.0:
             return drive, alpha, refused
         alpha, refused = 0.5 * alpha, util
@@ -329,7 +327,7 @@ class IterativeDrive:
         if previous_drive_m is None or previous_result is None:  # the first run (iterate gives both or neither)
             return self.first_level * desired
         level = self.first_level if len(self.steps_) == 0 else 1.0
-        dt = self.reference.sample_time_s
+        dt = self.reference.dt_s
         measured = measured_channels(previous_result, self.sensors)
         if self.update and self._last is not None:
             last_drive, last_measured = self._last
@@ -404,7 +402,7 @@ class FeedforwardDrive:
         """``T + W H⁻¹ (T − H T)``, within the limits (:func:`limited_step`)."""
         desired = np.asarray(desired_m, dtype=float)
         channels, crossover = corrected_channels(self.domain, self.sensors)
-        dt = self.reference.sample_time_s
+        dt = self.reference.dt_s
         errors = {c: target_of(desired, dt, c) - predicted(self.frf, desired, dt, c) for c in channels}
         step = band_limited(correction(self.frf, errors, dt, self.regularisation, crossover), dt,
                             (self.reference.band_hz[0], math.inf))  # nothing to correct where the target is empty
@@ -562,7 +560,7 @@ def iterate(plant: PlantModel, controller: DiscreteController, reference: Refere
         times.append(time.perf_counter() - start)
         extra = dither(drive) if callable(dither) else dither
         result = simulate(plant, controller, reference.channels() if drive is desired else drive,
-                          sample_time_s=reference.sample_time_s, sensors=sensors, dither=extra)
+                          sample_time_s=reference.dt_s, sensors=sensors, dither=extra)
         drives.append(drive)
         results.append(result)
     return IterationRun(drives, results, times, shaper, reference, band)

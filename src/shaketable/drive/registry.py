@@ -109,7 +109,7 @@ def _inverse(setup: DriveSetup) -> DriveShaper:
     settings = InverseSettings() if setup.settings is None else setup.settings
     if not isinstance(settings, InverseSettings):
         raise SimulationError(f"drive 'inverse': settings must be InverseSettings, got {type(settings).__name__}")
-    return InverseDrive(setup.controller, setup.design, setup.reference.sample_time_s, settings)
+    return InverseDrive(setup.controller, setup.design, setup.reference.dt_s, settings)
 
 
 def _identified(setup: DriveSetup):

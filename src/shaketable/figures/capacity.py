@@ -59,7 +59,7 @@ def draw_performance_curve(params: ShakerParameters, reports: list[tuple[Referen
                 ax.axvline(bw, color=color, lw=1.0, ls=("--", ":", "-.")[k % 3], alpha=0.7)
                 if j == 0:  # the bandwidth hardly moves with g: one label a controller
                     ax.text(bw, 1.2e-2, f" {name}", rotation=90, fontsize=7, va="bottom")
-        fc, a_eq = equivalent_sine_m_s2(ref.acceleration_m_s2, ref.sample_time_s)
+        fc, a_eq = equivalent_sine_m_s2(ref.acceleration_m_s2, ref.dt_s)
         files.append(save_csv(out_dir / f"capacity_demand_{g:g}g.csv", {"f_hz": fc, "peak_acceleration_m_s2": a_eq}))
         keep = a_eq > 0
         ax.loglog(fc[keep], a_eq[keep], color=color, marker="o", ms=3, lw=0.8, ls="-",
@@ -90,7 +90,7 @@ def paper_record_bands_hz() -> dict[str, float]:
             motion = process(paper_record(name))
         except RecordError:
             continue
-        bands[name] = max(reference_bands_hz(motion.acceleration_m_s2, motion.displacement_m, motion.dt_s))
+        bands[name] = max(reference_bands_hz(motion))
     return bands
 
 

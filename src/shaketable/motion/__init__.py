@@ -1,5 +1,8 @@
 """Earthquake motions: records in, model-scale references out.
 
+* :mod:`.motion`: :class:`Motion`, the one motion type (time step,
+  displacement, velocity, acceleration, their peaks, the channels a
+  controller reads) that a record, a processed motion and a reference each are;
 * :mod:`.records`: :class:`Record` and :func:`load_record` (AT2 West2/West1,
   whitespace columns);
 * :mod:`.catalog`: known column files and the ``SHAKETABLE_RECORDS`` folder
@@ -15,6 +18,7 @@
 """
 
 from .catalog import RECORDS_ENV, records_dir
+from .motion import Motion
 from .paper import PAPER_EARTHQUAKES, PAPER_RECORD_NAMES, paper_record
 from .processing import ProcessedMotion, ProcessingSettings, process
 from .records import Record, load_record
@@ -26,6 +30,7 @@ __all__ = [
     "PAPER_EARTHQUAKES",
     "PAPER_RECORD_NAMES",
     "RECORDS_ENV",
+    "Motion",
     "ProcessedMotion",
     "ProcessingSettings",
     "Record",

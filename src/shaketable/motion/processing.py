@@ -20,7 +20,7 @@ NGA processing):
    corner). The low-pass corner is lowered to 0.8 × Nyquist where the record's
    sampling cannot support it (reported);
 5. **integrate**: velocity and displacement exactly for an acceleration linear
-   between samples (:func:`integrate`);
+   between samples (:func:`~shaketable.motion.motion.integrate`);
 6. **end correction**: the smallest correction that leaves the table at rest:
    a straight line ``c0 + c1 t`` over the whole padded span is removed from
    the acceleration (and its exact integrals from velocity and displacement)
@@ -41,6 +41,7 @@ import numpy as np
 from scipy import signal
 
 from ..errors import ParameterError, RecordError
+from .motion import Motion, integrate
 from .records import MAX_SAMPLES, Record
 
 _BASELINES = (None, "mean", "linear")
@@ -125,9 +126,9 @@ def _fmt(value: Any) -> str:
     return f"{value:.6g}" if isinstance(value, float) else str(value)
 
 
-@dataclass(frozen=True, eq=False)
-class ProcessedMotion:
-    """A processed motion: consistent acceleration, velocity and displacement.
+@dataclass(frozen=True, eq=False, kw_only=True)
+class ProcessedMotion(Motion):
+    """A processed motion (a :class:`~shaketable.motion.motion.Motion`): consistent acceleration, velocity and displacement.
 
     Attributes
     ----------
@@ -151,77 +152,10 @@ class ProcessedMotion:
         Nyquist frequency), Hz.
     """
 
-    dt_s: float
-    acceleration_m_s2: np.ndarray
-    velocity_m_s: np.ndarray
-    displacement_m: np.ndarray
-    t0_s: float
     report: tuple[ProcessingStep, ...]
     record: Record
     settings: ProcessingSettings
     band_hz: tuple[float, float]
-
-    @property
-    def npts(self) -> int:
-        """Number of samples (pads included)."""
-        return int(self.acceleration_m_s2.size)
-
-    @property
-    def time_s(self) -> np.ndarray:
-        """Sample times on the record's clock, s."""
-        return self.t0_s + self.dt_s * np.arange(self.npts)
-
-    @property
-    def duration_s(self) -> float:
-        """Time spanned by the samples (pads included), s."""
-        return (self.npts - 1) * self.dt_s
-
-    @property
-    def pga_m_s2(self) -> float:
-        """Peak acceleration after processing, m/s²."""
-        return float(np.max(np.abs(self.acceleration_m_s2)))
-
-    @property
-    def pgv_m_s(self) -> float:
-        """Peak velocity, m/s."""
-        return float(np.max(np.abs(self.velocity_m_s)))
-
-    @property
-    def pgd_m(self) -> float:
-        """Peak displacement, m."""
-        return float(np.max(np.abs(self.displacement_m)))
-
-
-def integrate(acc: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Velocity and displacement of an acceleration linear between samples.
-
-    Starting at rest (``v[0] = d[0] = 0``)::
-
-        v[k+1] = v[k] + dt (a[k] + a[k+1]) / 2
-        d[k+1] = d[k] + dt v[k] + dt² (2 a[k] + a[k+1]) / 6
-
-    exact for piecewise-linear acceleration (the trapezoidal rule for v, and
-    the exact integral of the resulting piecewise-quadratic v for d).
-
-    Parameters
-    ----------
-    acc : array_like
-        Acceleration, m/s².
-    dt_s : float
-        Time step, s.
-
-    Returns
-    -------
-    velocity_m_s, displacement_m : numpy.ndarray
-    """
-    a = np.asarray(acc, dtype=float)
-    vel = np.zeros_like(a)
-    disp = np.zeros_like(a)
-    if a.size < 2:
-        return vel, disp
-    vel[1:] = np.cumsum(0.5 * dt_s * (a[:-1] + a[1:]))
-    disp[1:] = np.cumsum(dt_s * vel[:-1] + dt_s**2 / 6.0 * (2.0 * a[:-1] + a[1:]))
-    return vel, disp
 
 
 def effective_band(settings: ProcessingSettings, dt_s: float) -> tuple[float | None, float | None, str]:
@@ -330,7 +264,7 @@ def process(record: Record, settings: ProcessingSettings = ProcessingSettings())
         acc, vel, disp, removed = end_correction(acc, vel, disp, dt)
         report.append(ProcessingStep("end_correction", removed))
 
-    if not (np.max(np.abs(acc)) > 1e-9 * record.pga_m_s2 and np.any(disp)):  # round-off is no motion
+    if not (np.max(np.abs(acc)) > 1e-9 * record.peak_acceleration_m_s2 and np.any(disp)):  # round-off is no motion
         raise RecordError(f"{record.source or 'record'}: no motion is left after processing "
                           f"({', '.join(step.name for step in report)}): the record holds no signal in the band")
     for array in (acc, vel, disp):
@@ -353,7 +287,7 @@ def end_correction(acc: np.ndarray, vel: np.ndarray, disp: np.ndarray,
                    dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, float]]:
     """Remove ``c0 + c1 τ`` (τ = t / T) from the acceleration so that v(T) = d(T) = 0.
 
-    ``vel`` and ``disp`` must be :func:`integrate` of ``acc``; their exact
+    ``vel`` and ``disp`` must be :func:`~shaketable.motion.motion.integrate` of ``acc``; their exact
     integrals of the line are removed too. Returns the corrected histories
     and what was removed (the final velocity and displacement before, the
     line's end values).

@@ -40,6 +40,7 @@ import numpy as np
 from ..errors import RecordError
 from ..units import STANDARD_GRAVITY, to_si
 from .catalog import catalog_entry
+from .motion import Motion, integrate
 
 #: Accepted spellings of acceleration units → key of ``shaketable.units.UNITS["acceleration"]``.
 UNIT_ALIASES: dict[str, str] = {
@@ -71,8 +72,8 @@ MAX_SAMPLES = 10_000_000
 
 
 @dataclass(frozen=True, eq=False)
-class Record:
-    """One acceleration time history, uniformly sampled, in SI units.
+class Record(Motion):
+    """One acceleration time history as read, uniformly sampled, in SI units: a :class:`~shaketable.motion.motion.Motion`.
 
     Parameters
     ----------
@@ -90,15 +91,20 @@ class Record:
         at 0).
     file_units : str
         Units the values had in the file (``"g"``, ``"m/s^2"``, ``"cm/s^2"``).
+
+    Attributes
+    ----------
+    velocity_m_s, displacement_m : numpy.ndarray
+        The exact integrals of the acceleration from rest (:func:`~shaketable.motion.motion.integrate`), read-only: they drift,
+        as a raw record's do; only those of :func:`~shaketable.motion.process` mean anything.
     """
 
-    dt_s: float
-    acceleration_m_s2: np.ndarray
+    displacement_m: np.ndarray = field(init=False, repr=False)
+    velocity_m_s: np.ndarray = field(init=False, repr=False)
     event: str = ""
     station: str = ""
     component: str = ""
     source: str = ""
-    t0_s: float = 0.0
     file_units: str = "m/s^2"
     notes: tuple[str, ...] = field(default=())
 
@@ -119,30 +125,12 @@ class Record:
         if peak > MAX_ABS_ACCEL_G * STANDARD_GRAVITY:
             raise RecordError(f"{where}: peak acceleration {peak / STANDARD_GRAVITY:.4g} g is beyond "
                               f"{MAX_ABS_ACCEL_G:g} g (wrong units?)")
-        acc.flags.writeable = False
+        vel, disp = integrate(acc, dt)
+        for name, array in (("acceleration_m_s2", acc), ("velocity_m_s", vel), ("displacement_m", disp)):
+            array.flags.writeable = False
+            object.__setattr__(self, name, array)
         object.__setattr__(self, "dt_s", dt)
-        object.__setattr__(self, "acceleration_m_s2", acc)
         object.__setattr__(self, "t0_s", float(self.t0_s))
-
-    @property
-    def npts(self) -> int:
-        """Number of samples."""
-        return int(self.acceleration_m_s2.size)
-
-    @property
-    def duration_s(self) -> float:
-        """Time spanned by the samples, ``(npts - 1) * dt_s``, s."""
-        return (self.npts - 1) * self.dt_s
-
-    @property
-    def time_s(self) -> np.ndarray:
-        """Sample times, s, starting at :attr:`t0_s`."""
-        return self.t0_s + self.dt_s * np.arange(self.npts)
-
-    @property
-    def pga_m_s2(self) -> float:
-        """Peak ground acceleration of the record as stored, m/s²."""
-        return float(np.max(np.abs(self.acceleration_m_s2)))
 
     def label(self) -> str:
         """A short human label: event, station, component."""

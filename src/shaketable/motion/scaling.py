@@ -40,19 +40,10 @@ import math
 import numbers
 from dataclasses import dataclass
 
-import numpy as np
-
 from ..errors import ParameterError
 from ..similitude import scale_factor
-from .processing import (
-    ProcessedMotion,
-    ProcessingSettings,
-    ProcessingStep,
-    end_correction,
-    integrate,
-    process,
-    trim_quiet,
-)
+from .motion import Motion, integrate
+from .processing import ProcessedMotion, ProcessingSettings, ProcessingStep, end_correction, process, trim_quiet
 from .records import Record
 from .resampling import resample
 
@@ -70,25 +61,26 @@ AMPLITUDE_RANGE = (1e-9, 1e9)
 
 #: Prototype band scored by default, Hz: the 0.1-10 Hz (periods 0.1-10 s) of engineering interest for soil, where
 #: the 5 %-damped response spectrum of a soil site's motion carries what the soil responds to; above it the spectrum
-#: tends to the peak acceleration, scored on its own (``pga_ratio``). It is taken within the record's usable band,
+#: tends to the peak acceleration, scored on its own (the ``pga_ratio`` metric). It is taken within the record's usable band,
 #: its processing filter's corners (Boore & Bommer 2005; Akkar & Bommer 2006 on the periods a filtered record
 #: supports): :func:`scored_band`.
 SCORED_PROTOTYPE_BAND_HZ = (0.1, 10.0)
 
 
-@dataclass(frozen=True, eq=False)
-class Reference:
-    """The model-scale displacement reference at the controller's sample time.
+@dataclass(frozen=True, eq=False, kw_only=True)
+class Reference(Motion):
+    """The model-scale displacement reference at the controller's sample time: a :class:`~shaketable.motion.motion.Motion`
+    with the scaling facts it was made by.
 
     Attributes
     ----------
-    t_s : numpy.ndarray
-        Model time, s, from 0 at the start of the (padded) processed motion.
+    dt_s : float
+        Sample time, s (the controller's); the model time starts at 0
+        (:attr:`~shaketable.motion.motion.Motion.time_s`) at the start of the (padded)
+        processed motion.
     displacement_m, velocity_m_s, acceleration_m_s2 : numpy.ndarray
         Model-scale displacement (m), velocity (m/s) and acceleration (m/s²),
         at rest at both ends.
-    sample_time_s : float
-        Sample time, s (the controller's).
     g_level : float
         Centrifuge g-level N (0: no centrifuge).
     time_scale, length_scale, amplitude_scale : float
@@ -96,54 +88,19 @@ class Reference:
     band_hz : tuple of float
         The processed motion's band at model scale (prototype band × N_t,
         capped at Nyquist), Hz.
-    motion : ProcessedMotion
+    processed : ProcessedMotion
         The prototype-scale processed motion it came from.
     report : tuple of ProcessingStep
         Processing, scaling and resampling steps.
     """
 
-    t_s: np.ndarray
-    displacement_m: np.ndarray
-    velocity_m_s: np.ndarray
-    acceleration_m_s2: np.ndarray
-    sample_time_s: float
     g_level: float
     time_scale: float
     length_scale: float
     amplitude_scale: float
     band_hz: tuple[float, float]
-    motion: ProcessedMotion
+    processed: ProcessedMotion
     report: tuple[ProcessingStep, ...]
-
-    def channels(self) -> dict[str, np.ndarray]:
-        """The reference channels a controller may read (m, m/s, m/s²), exact and consistent with each other."""
-        return {"displacement_m": self.displacement_m, "velocity_m_s": self.velocity_m_s,
-                "acceleration_m_s2": self.acceleration_m_s2}
-
-    @property
-    def npts(self) -> int:
-        """Number of samples."""
-        return int(self.t_s.size)
-
-    @property
-    def duration_s(self) -> float:
-        """Model-time span, s."""
-        return float(self.t_s[-1] - self.t_s[0])
-
-    @property
-    def peak_displacement_m(self) -> float:
-        """Peak model displacement, m (the stroke the table needs, one way)."""
-        return float(np.max(np.abs(self.displacement_m)))
-
-    @property
-    def peak_velocity_m_s(self) -> float:
-        """Peak model velocity, m/s."""
-        return float(np.max(np.abs(self.velocity_m_s)))
-
-    @property
-    def peak_acceleration_m_s2(self) -> float:
-        """Peak model acceleration, m/s²."""
-        return float(np.max(np.abs(self.acceleration_m_s2)))
 
     @property
     def scored_band_hz(self) -> tuple[float, float]:
@@ -164,7 +121,7 @@ def scored_band(reference: Reference) -> tuple[tuple[float, float], str]:
     ParameterError
         When the band lies above the Nyquist frequency.
     """
-    rec_lo, rec_hi = reference.motion.band_hz
+    rec_lo, rec_hi = reference.processed.band_hz
     eng_lo, eng_hi = SCORED_PROTOTYPE_BAND_HZ
     lo, hi = max(rec_lo, eng_lo), min(rec_hi, eng_hi)
     if lo < hi:
@@ -174,11 +131,11 @@ def scored_band(reference: Reference) -> tuple[tuple[float, float], str]:
         lo, hi = rec_lo, rec_hi
         how = (f"prototype {lo:g}-{hi:g} Hz: the record's processed band (none of it within the {eng_lo:g}-"
                f"{eng_hi:g} Hz of engineering interest for soil)")
-    n_t, nyquist = reference.time_scale, 0.5 / reference.sample_time_s
+    n_t, nyquist = reference.time_scale, 0.5 / reference.dt_s
     band = (lo * n_t, min(hi * n_t, nyquist))
     if not band[0] < band[1]:
         raise ParameterError(f"the record's band {lo:g}-{hi:g} Hz at time scale {n_t:g} lies above the Nyquist "
-                             f"frequency {nyquist:g} Hz of the sample time {reference.sample_time_s:g} s: nothing of "
+                             f"frequency {nyquist:g} Hz of the sample time {reference.dt_s:g} s: nothing of "
                              "it can be scored")
     how += f", x time scale {n_t:g} (Table 1)" + (f", capped at Nyquist {nyquist:g} Hz" if hi * n_t > nyquist else "")
     return band, how
@@ -298,8 +255,7 @@ def prepare_reference(
     (acc,), method = resample([processed.acceleration_m_s2 * factors["acceleration"]], dt_model, sample_time_s)
     vel, disp = integrate(acc, sample_time_s)
     acc, vel, disp, removed = end_correction(acc, vel, disp, sample_time_s)
-    t = sample_time_s * np.arange(disp.size)
-    for array in (t, disp, vel, acc):
+    for array in (disp, vel, acc):
         array.flags.writeable = False
     steps = processed.report + (
         ProcessingStep("scale", {"g_level": g_level, "time_scale": n_t, "length_scale": n_l,
@@ -311,7 +267,7 @@ def prepare_reference(
     )
     f_lo, f_hi = processed.band_hz
     return Reference(
-        t_s=t, displacement_m=disp, velocity_m_s=vel, acceleration_m_s2=acc, sample_time_s=sample_time_s, g_level=g_level,
+        dt_s=sample_time_s, displacement_m=disp, velocity_m_s=vel, acceleration_m_s2=acc, g_level=g_level,
         time_scale=n_t, length_scale=n_l, amplitude_scale=float(amplitude_scale),
-        band_hz=(f_lo * n_t, min(f_hi * n_t, 0.5 / sample_time_s)), motion=processed, report=steps,
+        band_hz=(f_lo * n_t, min(f_hi * n_t, 0.5 / sample_time_s)), processed=processed, report=steps,
     )

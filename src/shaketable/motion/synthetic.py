@@ -45,7 +45,7 @@ def synthetic_record(
     *,
     duration_s: float = 30.0,
     dt_s: float = 0.01,
-    pga_g: float = 0.2,
+    peak_acceleration_g: float = 0.2,
     fg_hz: float = 2.5,
     zeta_g: float = 0.6,
     ff_hz: float = 0.25,
@@ -65,7 +65,7 @@ def synthetic_record(
         peak at the end.
     dt_s : float
         Time step, s (default 0.01).
-    pga_g : float
+    peak_acceleration_g : float
         Peak ground acceleration, g (default 0.2).
     fg_hz, zeta_g : float
         Kanai-Tajimi ground frequency (default 2.5 Hz, firm soil) and damping
@@ -87,9 +87,9 @@ def synthetic_record(
     f = np.fft.rfftfreq(n, dt_s)
     coloured = np.fft.irfft(np.fft.rfft(noise) * kanai_tajimi_clough_penzien(f, fg_hz, zeta_g, ff_hz, zeta_f), n)
     acc = coloured * saragoni_hart_envelope(dt_s * np.arange(n), (n - 1) * dt_s, eps, eta)
-    acc *= pga_g * STANDARD_GRAVITY / np.max(np.abs(acc))
-    params = (f"seed={seed}, duration_s={duration_s:g}, dt_s={dt_s:g}, pga_g={pga_g:g}, fg_hz={fg_hz:g}, "
-              f"zeta_g={zeta_g:g}, ff_hz={ff_hz:g}, zeta_f={zeta_f:g}")
+    acc *= peak_acceleration_g * STANDARD_GRAVITY / np.max(np.abs(acc))
+    params = (f"seed={seed}, duration_s={duration_s:g}, dt_s={dt_s:g}, peak_acceleration_g={peak_acceleration_g:g}, "
+              f"fg_hz={fg_hz:g}, zeta_g={zeta_g:g}, ff_hz={ff_hz:g}, zeta_f={zeta_f:g}")
     return Record(
         dt_s=dt_s,
         acceleration_m_s2=acc,

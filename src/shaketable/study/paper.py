@@ -192,7 +192,7 @@ def case_reference(case: StudyCase, motion: ProcessedMotion, settings: StudySett
     target acceleration included), computed once for every run on it.
     """
     ref = prepare_reference(motion, g_level=case.g_level, time_scale=case.time_scale, length_scale=1.0,
-                            amplitude_scale=settings.peak_displacement_m / motion.pgd_m,
+                            amplitude_scale=settings.peak_displacement_m / motion.peak_displacement_m,
                             sample_time_s=settings.sample_time_s, trim=settings.trim)
     return ref, reference_target(ref)
 
