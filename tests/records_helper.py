@@ -14,7 +14,7 @@ import pytest
 from shaketable.motion import RECORDS_ENV, records_dir
 
 #: file -> (component to read, PGA in g from SOURCES.md, its rounding, npts, dt_s)
-SOURCES_PGA_G: dict[str, tuple[str | None, float, float, int, float]] = {
+SOURCES_PEAK_ACCELERATION_G: dict[str, tuple[str | None, float, float, int, float]] = {
     "sct190985.txt": ("EW", 0.17117, 5e-6, 8171, 0.02),
     "RSN244_MAMMOTH.K_K-CVK090.AT2": (None, 0.1344, 5e-5, 5999, 0.005),
     "RSN244_MAMMOTH.K_K-CVK180.AT2": (None, 0.0993, 5e-5, 5999, 0.005),

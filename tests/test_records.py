@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from records_helper import SOURCES_PGA_G, real_record_path, real_records
+from records_helper import SOURCES_PEAK_ACCELERATION_G, real_record_path, real_records
 
 from shaketable.errors import RecordError
 from shaketable.motion import (
@@ -28,24 +28,24 @@ def _data_files():
 
 
 @pytest.mark.parametrize("name", _data_files() or ["(no records folder)"])
-def test_every_shared_record_parses_with_its_published_pga(name):
+def test_every_shared_record_parses_with_its_published_peak_acceleration(name):
     path = real_record_path(name) if name != "(no records folder)" else real_records()
-    if name not in SOURCES_PGA_G:
+    if name not in SOURCES_PEAK_ACCELERATION_G:
         pytest.skip(f"{name} has no PGA in SOURCES.md known to this test")
-    component, pga_g, rounding, npts, dt = SOURCES_PGA_G[name]
+    component, peak_g, rounding, npts, dt = SOURCES_PEAK_ACCELERATION_G[name]
     record = load_record(path, component=component)
     assert record.npts == npts
     assert record.dt_s == pytest.approx(dt, rel=1e-12)
-    assert record.peak_acceleration_m_s2 / G == pytest.approx(pga_g, abs=rounding * 1.01)
+    assert record.peak_acceleration_m_s2 / G == pytest.approx(peak_g, abs=rounding * 1.01)
     assert record.source == str(path)
 
 
 def test_sct_channels_times_and_metadata():
     path = real_record_path("sct190985.txt")
     # SOURCES.md: N-S 0.09953 g at 54.18 s, E-W 0.17117 g at 58.10 s, V 0.03734 g at 61.68 s
-    for comp, pga, t_peak in (("NS", 0.09953, 54.18), ("EW", 0.17117, 58.10), ("UD", 0.03734, 61.68)):
+    for comp, peak_g, t_peak in (("NS", 0.09953, 54.18), ("EW", 0.17117, 58.10), ("UD", 0.03734, 61.68)):
         record = load_record(path, component=comp)
-        assert record.peak_acceleration_m_s2 / G == pytest.approx(pga, abs=5e-6)
+        assert record.peak_acceleration_m_s2 / G == pytest.approx(peak_g, abs=5e-6)
         assert record.time_s[np.argmax(np.abs(record.acceleration_m_s2))] == pytest.approx(t_peak, abs=1e-9)
         assert record.component == comp
     record = load_record(path, component=2)  # channel numbers do not count the time column

@@ -768,10 +768,10 @@ def score_warnings(metrics: dict[str, Any], outside: dict[str, Any] | None = Non
     """
     out = []
     band = f"{metrics['psa_band_lo_hz']:.3g}-{metrics['psa_band_hi_hz']:.3g} Hz"
-    pga = metrics.get("pga_ratio")
-    if pga is not None and abs(pga - 1.0) > PSA_TOLERANCE:
-        out.append(f"PGA ratio {pga:.2f}: the table's peak acceleration is {100 * abs(pga - 1.0):.0f} % "
-                   f"{'below' if pga < 1.0 else 'above'} the target's, whatever the scores over {band} say")
+    peak_ratio = metrics.get("pga_ratio")
+    if peak_ratio is not None and abs(peak_ratio - 1.0) > PSA_TOLERANCE:
+        out.append(f"PGA ratio {peak_ratio:.2f}: the table's peak acceleration is {100 * abs(peak_ratio - 1.0):.0f} % "
+                   f"{'below' if peak_ratio < 1.0 else 'above'} the target's, whatever the scores over {band} say")
     if outside is not None and outside["psa_ratio_min"] is not None:
         lo, hi = outside["psa_ratio_min"], outside["psa_ratio_max"]
         if lo < 1.0 - PSA_TOLERANCE or hi > 1.0 + PSA_TOLERANCE:
