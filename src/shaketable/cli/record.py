@@ -70,9 +70,10 @@ def info(file, component, units, dt_s, paper, synthetic, seed, highpass_hz, lowp
         ("dt", f"{data['dt_s']:g} s"),
         ("npts", f"{data['npts']}"),
         ("duration", f"{data['duration_s']:.3f} s (from t = {data['t0_s']:g} s)"),
-        ("PGA", f"{data['pga_m_s2']:.4f} m/s² = {data['pga_g']:.4f} g at t = {data['pga_time_s']:.3f} s"),
-        ("PGV", f"{data['pgv_m_s']:.4f} m/s (processed)"),
-        ("PGD", f"{data['pgd_m']:.4f} m (processed)"),
+        ("PGA", f"{data['peak_acceleration_m_s2']:.4f} m/s² = {data['peak_acceleration_g']:.4f} g at t = "
+                f"{data['peak_acceleration_time_s']:.3f} s"),
+        ("PGV", f"{data['peak_velocity_m_s']:.4f} m/s (processed)"),
+        ("PGD", f"{data['peak_displacement_m']:.4f} m (processed)"),
         ("Arias intensity", f"{data['arias_m_s']:.4f} m/s"),
         ("D5-95", f"{data['significant_duration_s']:.2f} s (from t = {data['significant_duration_start_s']:.2f} s)"),
         ("dominant frequency", f"{data['dominant_frequency_hz']:.3f} Hz (1/3-octave smoothed FAS peak)"),

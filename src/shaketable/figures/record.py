@@ -38,9 +38,10 @@ def draw_record(processed: ProcessedMotion, out_dir: Path, stem: str) -> list[Pa
     axes[2].plot(t, processed.displacement_m * 100.0, lw=0.8, color="C2")
     axes[2].set_ylabel("displacement (cm)")
     axes[2].set_xlabel("time (s)")
-    for ax, peak, unit in ((axes[1], processed.pgv_m_s * 100, "cm/s"), (axes[2], processed.pgd_m * 100, "cm")):
+    for ax, peak, unit in ((axes[1], processed.peak_velocity_m_s * 100, "cm/s"),
+                           (axes[2], processed.peak_displacement_m * 100, "cm")):
         ax.text(0.01, 0.92, f"peak {peak:.3g} {unit}", transform=ax.transAxes, fontsize=8, va="top")
-    axes[0].text(0.01, 0.92, f"PGA {record.pga_m_s2 / STANDARD_GRAVITY:.4g} g", transform=axes[0].transAxes,
+    axes[0].text(0.01, 0.92, f"PGA {record.peak_acceleration_m_s2 / STANDARD_GRAVITY:.4g} g", transform=axes[0].transAxes,
                  fontsize=8, va="top")
     for ax in axes:
         ax.grid(True, lw=0.3)
