@@ -28,8 +28,8 @@ NUMERIC_MODULES = frozenset({
 
 def pytest_configure(config):
     """Refuse a name in :data:`NUMERIC_MODULES` that is no test module (its tests would silently lose the mark)."""
-    here = Path(__file__).parent
-    missing = sorted(name for name in NUMERIC_MODULES if not (here / f"{name}.py").is_file())
+    modules = {path.stem for path in Path(__file__).parent.rglob("test_*.py")}
+    missing = sorted(NUMERIC_MODULES - modules)
     if missing:
         raise pytest.UsageError(f"tests/conftest.py NUMERIC_MODULES names no test module: {', '.join(missing)}")
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 from scipy import signal
-from test_processing import wavelet
+from signals_helper import wavelet
 
 from shaketable.errors import ParameterError
 from shaketable.metrics import (METRIC_NAMES, PSA_TOLERANCE, acceleration_from_displacement, acceleration_scores,

@@ -1,6 +1,6 @@
 """Contracts every registered entry keeps, parametrised over the registries themselves: a controller, drive shaper or
 metric added to its registry is tested here without a new test (the plant models' contract is in
-tests/test_plant_registry.py)."""
+tests/plants/test_plant_registry.py)."""
 
 from __future__ import annotations
 

@@ -68,7 +68,7 @@ from .sensors import Sensors
 #: part. RK4 is stable up to 2.83 on the imaginary axis; 2 keeps a margin for any damping of
 #: the fastest mode. The laminar box's plate modes are integrated exactly (ETDRK4); against
 #: Radau (rtol 1e-8) its table displacement differs by 1e-6 of its peak with 20 plates and
-#: 7e-6 with 100, at one substep per 5 kHz sample (tests/test_exponential.py).
+#: 7e-6 with 100, at one substep per 5 kHz sample (tests/plants/test_exponential.py).
 STEP_STIFFNESS = 2.0
 
 #: Most RK4 substeps per output sample :func:`substeps_for` allows (beyond: minutes per simulated second).

@@ -374,7 +374,7 @@ def test_iterate_record_checks_first_and_takes_a_dither_that_follows_the_drive(s
 def pulse(setup):
     """A near-fault velocity pulse (prototype PGV 1.57 m/s, PGA 1.05 g, PGD 0.21 m; 1 Hz, 12 s) at 10 g: its
     velocity is 1.45 times the machine's no-load velocity, its stroke 0.43 of the half stroke."""
-    from test_processing import wavelet
+    from signals_helper import wavelet
 
     from shaketable.motion import Record
 

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from test_processing import wavelet
+from signals_helper import wavelet
 
 from shaketable.cli import main
 from shaketable.motion import synthetic_record

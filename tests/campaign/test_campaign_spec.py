@@ -345,6 +345,6 @@ def test_an_unreadable_spec_names_the_file(tmp_path):
 def test_the_shipped_example_reads():
     from pathlib import Path
 
-    spec = load_campaign_spec(Path(__file__).resolve().parents[1] / "examples" / "robustness.toml")
+    spec = load_campaign_spec(Path(__file__).resolve().parents[2] / "examples" / "robustness.toml")
     runs = spec.samples * len(spec.controllers) * len(spec.g_levels) * len(spec.records) * len(spec.benches)
     assert 150 <= runs <= 250 and all(math.isfinite(c["threshold"]) for c in spec.criteria)

@@ -19,7 +19,7 @@ from shaketable.campaign.store import Store
 from shaketable.cli import campaign as campaign_cli
 from shaketable.cli import main
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "robustness.toml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "robustness.toml"
 
 
 def test_the_shipped_example_end_to_end_then_resumed(tmp_path):

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 from records_helper import real_record_path
-from test_processing import wavelet
+from signals_helper import wavelet
 
 from shaketable.errors import ParameterError
 from shaketable.metrics import acceleration_from_displacement

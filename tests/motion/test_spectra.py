@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import signal
 from scipy.linalg import expm
-from test_processing import wavelet
+from signals_helper import wavelet
 
 from shaketable.motion import spectra
 from shaketable.motion.spectra import (
