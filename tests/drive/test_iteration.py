@@ -14,7 +14,7 @@ from shaketable.controllers.analysis import tracking_response
 from shaketable.drive import NoShaping, iterate_record
 from shaketable.drive.identification import (CHANNELS, FrequencyResponse, broadband_drive, identify,
                                              identify_for_reference, smooth_spectrum, update_from_runs)
-from shaketable.errors import SimulationError
+from shaketable.errors import SettingsError, SimulationError
 from shaketable.drive.iteration import (DRIVE_LIMITS, IdentifiedInverseDrive, IterativeDrive, Regularisation,
                                         drive_utilisation, error_size, iterate, noise_crossover_hz)
 from shaketable.linearize import linearize
@@ -140,7 +140,7 @@ def test_feedforward_with_the_exact_response_tracks_like_one_iteration(setup):
                                       ({"first_level": 1.5}, "first_level")])
 def test_bad_settings_are_refused(setup, kw, word):
     params, ctrl, _, ref = setup
-    with pytest.raises(SimulationError, match=word):
+    with pytest.raises(SettingsError, match=rf"IterativeDrive\.{word}: "):
         IterativeDrive(exact_frf(ctrl, params), params, ref, **kw)
 
 
