@@ -51,10 +51,11 @@ def case(plant, ctrl, ref, params, dither, sensors, args) -> dict:
     frf = identify_for_reference(plant, ctrl, ref, sensors=sensors, safety=args.safety,
                                  dither=dither(ref.displacement_m) if callable(dither) else dither)
     t_ident = time.perf_counter() - start
-    shaper = IterativeDrive(frf, params, ref, gain=args.gain, domain=args.domain, sensors=sensors)
+    shaper = IterativeDrive(frf, params, ref, gain=args.gain, domain=args.domain, sensors=sensors, model=plant.model)
     band = {"band_hz": ref.band_hz, "f_max_hz": args.f_max}  # the README's band: the record's up to --f-max
     run = iterate(plant, ctrl, ref, shaper, args.iterations, sensors=sensors, dither=dither, **band)
-    ff = iterate(plant, ctrl, ref, IdentifiedInverseDrive(frf, params, ref, domain=args.domain, sensors=sensors), 0,
+    ff = iterate(plant, ctrl, ref, IdentifiedInverseDrive(frf, params, ref, domain=args.domain, sensors=sensors,
+                                                        model=plant.model), 0,
                  sensors=sensors, dither=dither, **band)
     return {"identification_s": t_ident, "iterations": run.scores, "steps": shaper.steps_,
             "reverted": shaper.reverted_, "stiffenings": shaper.stiffenings_,

@@ -420,3 +420,16 @@ def test_a_stall_after_a_move_names_the_corrections_stopped():
                          "scale: --amplitude-scale 0.688)")
     assert iteration.iteration_warnings({**report, "stalled": False}) == []
     assert iteration.iteration_warnings(None) == []
+
+
+def test_the_drive_limits_are_the_machine_s_own_model(setup):
+    """A drive is checked by the inverse dynamics of the machine's plant model: on the laminar box the
+    layers' pull changes the force, the load pressure and so the valve current the same drive takes."""
+    params, ctrl, _, ref = setup
+    drive = Motion.from_displacement(3.0 * ref.displacement_m, ref.dt_s)
+    rigid, laminar = (drive_utilisation(params, drive, model) for model in ("rigid", "laminar"))
+    assert abs(laminar["current"] - rigid["current"]) > 1e-2 * rigid["current"]  # 3 % on this drive
+    assert laminar["stroke"] == rigid["stroke"] and laminar["velocity"] == rigid["velocity"]  # kinematic limits
+    assert IterativeDrive(exact_frf(ctrl, params), params, ref, model="laminar").model == "laminar"
+    with pytest.raises(SettingsError, match="IterativeDrive.model: "):
+        IterativeDrive(exact_frf(ctrl, params), params, ref, model="nothing")

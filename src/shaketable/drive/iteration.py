@@ -79,6 +79,7 @@ from ..fftfilter import fft_filter, fft_length
 from ..metrics import acceleration_from_displacement, acceleration_scores, band_limited, metric_names, metrics_band
 from ..motion import Motion, Reference
 from ..params import ShakerParameters
+from ..plants import PLANT_MODELS
 from ..plants.base import PlantModel
 from ..sensors import Sensors
 from ..settings import Settings, setting
@@ -185,17 +186,18 @@ def target_of(desired_m: np.ndarray, dt_s: float, channel: str) -> np.ndarray:
     return acceleration_from_displacement(desired_m, dt_s) if channel == "acceleration_m_s2" else desired_m
 
 
-def drive_utilisation(params: ShakerParameters, drive: Motion) -> dict[str, float]:
-    """Utilisation of :data:`DRIVE_LIMITS` by a drive played as a motion (capacity check; a drive displacement
-    is one by :meth:`~shaketable.motion.Motion.from_displacement`)."""
-    util = utilisation(params, drive)
+def drive_utilisation(params: ShakerParameters, drive: Motion, model: str = "rigid") -> dict[str, float]:
+    """Utilisation of :data:`DRIVE_LIMITS` by a drive played as a motion on the plant ``model`` (capacity check,
+    the force and so the valve current by that model's inverse dynamics; a drive displacement is a motion by
+    :meth:`~shaketable.motion.Motion.from_displacement`)."""
+    util = utilisation(params, drive, model=model)
     return {name: util[name] for name in DRIVE_LIMITS}
 
 
-def limited_step(params: ShakerParameters, reference: Reference, base_m: np.ndarray, step_m: np.ndarray
-                 ) -> tuple[np.ndarray, float, dict[str, float]]:
-    """``base + α step`` with the largest ``α ∈ {1, 1/2, …}`` that respects :data:`DRIVE_LIMITS`,
-    ``α``, and the utilisations of the last drive refused (empty when ``α = 1``).
+def limited_step(params: ShakerParameters, reference: Reference, base_m: np.ndarray, step_m: np.ndarray,
+                 model: str = "rigid") -> tuple[np.ndarray, float, dict[str, float]]:
+    """``base + α step`` with the largest ``α ∈ {1, 1/2, …}`` that respects :data:`DRIVE_LIMITS` on the plant
+    ``model``, ``α``, and the utilisations of the last drive refused (empty when ``α = 1``).
 
     ``α = 0`` (the base unchanged) when no halving fits.
     """
@@ -203,7 +205,7 @@ def limited_step(params: ShakerParameters, reference: Reference, base_m: np.ndar
     refused: dict[str, float] = {}
     for _ in range(MAX_HALVINGS + 1):
         drive = base_m + alpha * step_m
-        util = drive_utilisation(params, Motion.from_displacement(drive, reference.dt_s))
+        util = drive_utilisation(params, Motion.from_displacement(drive, reference.dt_s), model)
         if max(util.values()) <= 1.0:
             return drive, alpha, refused
         alpha, refused = 0.5 * alpha, util
@@ -280,6 +282,8 @@ class IterativeDrive(Settings):
                                  doc="Level of the first run (1: the full target).")
     guard: bool = setting(True, doc="Go back to the best run when a run's error exceeds it (class docstring).")
     update: bool = setting(True, doc="Update the response from the last two runs (class docstring).")
+    model: str = setting("rigid", choices=PLANT_MODELS,
+                         doc="Plant model of the machine: its inverse dynamics give the force and current a drive takes.")
     frf_: FrequencyResponse = field(init=False, repr=False)
     gain_: float = field(init=False)
     steps_: list[float] = field(default_factory=list, init=False)
@@ -323,13 +327,13 @@ class IterativeDrive(Settings):
         else:
             self._best = (size, base, full, errors, level)
             self.reverted_.append(False)
-        drive, alpha, refused = limited_step(self.params, self.reference, base, self.gain_ * full)
+        drive, alpha, refused = limited_step(self.params, self.reference, base, self.gain_ * full, self.model)
         stiffening = 1.0
         while alpha < 1.0 and stiffening < MAX_STIFFENING and self.regularisation.min_gain > 0.0:
             stiffening *= 2.0  # a trust region: first give up the frequencies the loop hardly passes
             stiffer = dataclasses.replace(self.regularisation, min_gain=stiffening * self.regularisation.min_gain)
             step = self.gain_ * correction(self.frf_, errors, dt, stiffer, crossover) / level
-            drive, alpha, refused = limited_step(self.params, self.reference, base, step)
+            drive, alpha, refused = limited_step(self.params, self.reference, base, step, self.model)
         self.steps_.append(alpha)
         self.limits_.append(max(refused.items(), key=lambda item: item[1]) if refused else None)
         self.stiffenings_.append(stiffening)
@@ -343,8 +347,8 @@ class IterativeDrive(Settings):
         stalled = bool(self.steps_) and self.steps_[-1] == 0.0
         scale = None
         if stalled:
-            scale = check_capacity(self.params, self.reference, controllers={}, search_g_level=False
-                                   ).max_amplitude_scale
+            scale = check_capacity(self.params, self.reference, controllers={}, search_g_level=False,
+                                   model=self.model).max_amplitude_scale
         return {"steps": list(self.steps_),
                 "limited_by": [None if cut is None else {"limit": cut[0], "utilisation": cut[1]}
                                for cut in self.limits_],
@@ -358,7 +362,7 @@ class IdentifiedInverseDrive:
 
     Attributes as :class:`IterativeDrive` (``frf``, ``params``, ``reference``,
     ``domain``, ``sensors``: below their noise crossover the displacement
-    error is inverted, ``regularisation``); it ignores any previous run. Its
+    error is inverted, ``regularisation``, ``model``); it ignores any previous run. Its
     correction is confined to the reference's band: below it the target is
     empty. Without the sensors (acceleration inverted everywhere) Mammoth
     Lakes at 20 g on the realistic bench drifts to NRMSE 20 unconfined, 4.7
@@ -371,6 +375,7 @@ class IdentifiedInverseDrive:
     domain: str = "acceleration"
     regularisation: Regularisation = field(default_factory=Regularisation)
     sensors: Sensors = field(default_factory=Sensors)
+    model: str = "rigid"
 
     def next_drive(self, desired_m: np.ndarray, previous_drive_m: np.ndarray | None,
                    previous_result) -> np.ndarray:
@@ -381,7 +386,7 @@ class IdentifiedInverseDrive:
         errors = {c: target_of(desired, dt, c) - predicted(self.frf, desired, dt, c) for c in channels}
         step = band_limited(correction(self.frf, errors, dt, self.regularisation, crossover), dt,
                             (self.reference.band_hz[0], math.inf))  # nothing to correct where the target is empty
-        return limited_step(self.params, self.reference, desired, step)[0]
+        return limited_step(self.params, self.reference, desired, step, self.model)[0]
 
 
 def check_gain(gain: float) -> float:

@@ -122,12 +122,14 @@ def _identified(setup: DriveSetup):
 
 
 def _identified_inverse(setup: DriveSetup) -> DriveShaper:
-    return IdentifiedInverseDrive(_identified(setup), setup.machine, setup.reference, sensors=setup.sensors)
+    return IdentifiedInverseDrive(_identified(setup), setup.machine, setup.reference, sensors=setup.sensors,
+                                  model=setup.plant.model)
 
 
 def _iteration(setup: DriveSetup) -> DriveShaper:
     check_gain(setup.gain)
-    return IterativeDrive(_identified(setup), setup.machine, setup.reference, gain=setup.gain, sensors=setup.sensors)
+    return IterativeDrive(_identified(setup), setup.machine, setup.reference, gain=setup.gain, sensors=setup.sensors,
+                          model=setup.plant.model)
 
 
 #: Registered drive shapers by name.
