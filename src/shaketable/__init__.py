@@ -19,6 +19,7 @@ reference → controller ↔ plant → metrics → tables/figures):
 - the simulated machine: :class:`Bench`, :data:`BENCHES` (ideal, realistic), :func:`bench_preset`, :func:`register_bench`;
 - metrics: :func:`index_eq17`, :func:`run_metrics`, :func:`acceleration_scores`, :func:`prepare_target`
   and :func:`reference_target` (the reference's side once, for many runs);
+- a lab's recorded runs: :class:`LabRun`, :func:`read_lab_file`, :func:`write_lab_file`;
 - the paper's study: :func:`run_paper_study`, :func:`write_study`;
 - campaigns (Monte Carlo, sweeps): :func:`load_campaign_spec`, :func:`run_campaign`, :func:`robustness_tables`;
 - HTML reports: :func:`write_paper_report`, :func:`write_campaign_report`.
@@ -44,8 +45,8 @@ _API = {
     **dict.fromkeys(("CONTROLLERS", "Analysis", "ControllerType", "DiscreteController", "Dither", "GpcSettings",
                      "LqgLtrSettings", "analyze", "design_controller", "design_gpc_rst", "design_lqg_ltr",
                      "friction_dither", "register_controller"), "controllers"),
-    **dict.fromkeys(("DesignError", "DivergedError", "ParameterError", "RecordError", "ShaketableError",
-                     "SimulationError"), "errors"),
+    **dict.fromkeys(("DesignError", "DivergedError", "LabDataError", "ParameterError", "RecordError",
+                     "ShaketableError", "SimulationError"), "errors"),
     **dict.fromkeys(("DRIVES", "DriveShaper", "IdentifiedInverseDrive", "InverseDrive", "InverseSettings", "IterativeDrive",
                      "NoShaping", "compensate_reference", "iterate", "iterate_record", "play", "register_drive"),
                     "drive"),
@@ -66,6 +67,7 @@ _API = {
     **dict.fromkeys(("write_campaign_report", "write_paper_report"), "htmlreport"),
     "from_control": "controllers.interop",
     **dict.fromkeys(("to_dataframe", "to_xarray", "write_columns"), "export"),
+    **dict.fromkeys(("LabRun", "read_lab_file", "write_lab_file"), "labdata"),
     "ThreeVariableSettings": "controllers",
     "design_three_variable": "controllers",
     "Robustness": "controllers",

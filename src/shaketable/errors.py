@@ -32,6 +32,10 @@ class RecordError(ShaketableError):
     """A strong-motion record that cannot be read as it stands."""
 
 
+class LabDataError(ShaketableError):
+    """A lab's test file (a recorded run of its machine) that cannot be read as it stands."""
+
+
 class DesignError(ShaketableError):
     """A controller design that is unstable, has no margin, or cannot be computed."""
 

@@ -14,19 +14,15 @@ import numpy as np
 
 from .errors import SimulationError
 from .output import atomic_path
+from .units import column_unit
 
 FORMATS = ("csv", "npz", "mat", "parquet")
 
-#: Unit of each column name suffix.
-_UNITS = {"_s": "s", "_m": "m", "_m_s": "m/s", "_m_s2": "m/s^2", "_pa": "Pa", "_a": "A", "spool": "1"}
-
-
 def unit_of(name: str) -> str:
-    """The unit a column name carries (``displacement_m`` -> ``m``), ``"1"`` if none."""
-    for suffix in sorted(_UNITS, key=len, reverse=True):
-        if name.endswith(suffix):
-            return _UNITS[suffix]
-    return "1"
+    """The unit a column name carries (``displacement_m`` -> ``m``: :func:`shaketable.units.column_unit`),
+    ``"1"`` if none."""
+    parsed = column_unit(name)
+    return "1" if parsed is None else parsed[2]
 
 
 def _checked(columns: dict[str, np.ndarray], decimate: int) -> dict[str, np.ndarray]:

@@ -45,6 +45,39 @@ UNITS: dict[str, dict[str, float]] = {
     "leakage": {"m^3/(s*Pa)": 1.0},
 }
 
+#: Unit suffixes of a column name (``displacement_mm``, ``acceleration_g``, ``load_pressure_bar``): ``{suffix:
+#: (dimension, unit of UNITS)}``, the letters after the quantity's name, lower case, ``/`` and ``^`` spelt ``_``
+#: and nothing; the first of each dimension is its SI spelling, the one ``simulate`` writes (``t_s``,
+#: ``velocity_m_s``, ``acceleration_m_s2``, ``load_pressure_pa``, ``current_a``).
+COLUMN_SUFFIXES: dict[str, tuple[str, str]] = {
+    "s": ("time", "s"), "ms": ("time", "ms"),
+    "m": ("length", "m"), "mm": ("length", "mm"), "cm": ("length", "cm"),
+    "m_s": ("velocity", "m/s"), "mm_s": ("velocity", "mm/s"), "cm_s": ("velocity", "cm/s"),
+    "m_s2": ("acceleration", "m/s^2"), "cm_s2": ("acceleration", "cm/s^2"), "g": ("acceleration", "g"),
+    "pa": ("pressure", "Pa"), "kpa": ("pressure", "kPa"), "mpa": ("pressure", "MPa"), "bar": ("pressure", "bar"),
+    "psi": ("pressure", "psi"),
+    "a": ("current", "A"), "ma": ("current", "mA"),
+}
+
+
+def column_unit(name: str) -> tuple[str, str, str] | None:
+    """Split a column name into its quantity, dimension and unit by its longest known suffix.
+
+    ``column_unit("displacement_mm")`` is ``("displacement", "length", "mm")``,
+    ``column_unit("velocity_m_s")`` ``("velocity", "velocity", "m/s")``; None when
+    the name ends in no suffix of :data:`COLUMN_SUFFIXES` (matched case-blind).
+    """
+    lower = name.lower()
+    for suffix in sorted(COLUMN_SUFFIXES, key=len, reverse=True):
+        stem = lower.removesuffix("_" + suffix)
+        if stem != lower and stem:
+            return name[: len(stem)], *COLUMN_SUFFIXES[suffix]
+    return None
+
+
+def si_suffix(dimension: str) -> str:
+    """The column-name suffix of the SI unit of ``dimension`` (``"acceleration"`` -> ``"m_s2"``)."""
+    return next(s for s, (dim, unit) in COLUMN_SUFFIXES.items() if dim == dimension and UNITS[dim][unit] == 1.0)
 
 
 def to_si(value: float, unit: str, dimension: str) -> float:
