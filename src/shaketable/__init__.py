@@ -19,7 +19,8 @@ reference → controller ↔ plant → metrics → tables/figures):
 - the simulated machine: :class:`Bench`, :data:`BENCHES` (ideal, realistic), :func:`bench_preset`, :func:`register_bench`;
 - metrics: :func:`index_eq17`, :func:`run_metrics`, :func:`acceleration_scores`, :func:`prepare_target`
   and :func:`reference_target` (the reference's side once, for many runs);
-- a lab's recorded runs: :class:`LabRun`, :func:`read_lab_file`, :func:`write_lab_file`;
+- a lab's recorded runs: :class:`LabRun`, :func:`read_lab_file`, :func:`write_lab_file`; a shake it ran scored
+  like a simulation: :func:`score_shake`, :class:`ShakeScore`;
 - the paper's study: :func:`run_paper_study`, :func:`write_study`;
 - campaigns (Monte Carlo, sweeps): :func:`load_campaign_spec`, :func:`run_campaign`, :func:`robustness_tables`;
 - HTML reports: :func:`write_paper_report`, :func:`write_campaign_report`.
@@ -68,6 +69,7 @@ _API = {
     "from_control": "controllers.interop",
     **dict.fromkeys(("to_dataframe", "to_xarray", "write_columns"), "export"),
     **dict.fromkeys(("LabRun", "read_lab_file", "write_lab_file"), "labdata"),
+    **dict.fromkeys(("ShakeScore", "score_shake"), "score"),
     "ThreeVariableSettings": "controllers",
     "design_three_variable": "controllers",
     "Robustness": "controllers",

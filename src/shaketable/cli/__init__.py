@@ -43,6 +43,7 @@ COMMANDS = {
     "paper": ("paper", "Reproduce the paper's study (Tables 2-4, Figures 5-6)."),
     "capacity": ("capacity", "Can this shaker play this record at N g? Capacity, bandwidth and friction limits."),
     "campaign": ("campaign", "Run a robustness Monte Carlo or sweep from a TOML spec (Dask, resumable)."),
+    "score": ("score", "Score a shake a lab ran (its recorded response) against its target, as simulate scores."),
 }
 
 
