@@ -44,6 +44,7 @@ COMMANDS = {
     "capacity": ("capacity", "Can this shaker play this record at N g? Capacity, bandwidth and friction limits."),
     "campaign": ("campaign", "Run a robustness Monte Carlo or sweep from a TOML spec (Dask, resumable)."),
     "score": ("score", "Score a shake a lab ran (its recorded response) against its target, as simulate scores."),
+    "testsignal": ("testsignal", "Write an identification drive (noise or sweep) at a safe level for a lab to play."),
 }
 
 

@@ -6,7 +6,7 @@ reference→acceleration frequency responses of the *machine*, not of the
 design model. :func:`identify` does that on a simulated machine (any plant,
 sensors, dither):
 
-Excitation (:func:`broadband_drive`)
+Excitation (:func:`broadband_drive`; a sine sweep: :func:`sweep_drive`)
     Band-limited white noise (flat spectrum between ``band_hz``, random
     phase, seeded), faded in and out by a cosine taper so that the table
     starts and ends at rest, scaled to a safe amplitude: its peak
@@ -138,12 +138,7 @@ def broadband_drive(params, n_samples: int, dt_s: float, band_hz: tuple[float, f
     seed : int
         Seed of the random phases.
     """
-    f_lo, f_hi = (float(b) for b in band_hz)
-    if not (0.0 < f_lo < f_hi < 0.5 / dt_s):
-        raise SimulationError(f"identification band {f_lo:g}-{f_hi:g} Hz: need 0 < low < high < Nyquist "
-                              f"{0.5 / dt_s:g} Hz")
-    if not 0.0 < safety <= 1.0:
-        raise SimulationError(f"identification safety: must be in (0, 1], got {safety!r}")
+    f_lo, f_hi = _checked(band_hz, dt_s, safety)
     if not 0.0 <= floor <= 1.0:
         raise SimulationError(f"identification floor: must be in [0, 1], got {floor!r}")
     f = np.fft.rfftfreq(n_samples, dt_s)
@@ -160,7 +155,90 @@ def broadband_drive(params, n_samples: int, dt_s: float, band_hz: tuple[float, f
             least = floor * np.max(np.where(band, amplitude * f2, 0.0)) / f2
             amplitude = np.maximum(amplitude, np.minimum(least, np.max(np.where(band, amplitude, 0.0))))
         spectrum *= amplitude
-    x = np.fft.irfft(spectrum, n_samples)
+    return _at_safe_level(params, np.fft.irfft(spectrum, n_samples), dt_s, safety, taper_s)
+
+
+def sweep_drive(params, n_samples: int, dt_s: float, band_hz: tuple[float, float], *, safety: float = 0.2,
+                taper_s: float = 0.25) -> np.ndarray:
+    """Logarithmic sine-sweep drive displacement (m) over ``band_hz``, at rest at both ends, at a safe amplitude.
+
+    The frequency rises from ``band_hz[0]`` to ``band_hz[1]`` exponentially
+    over the ``n_samples`` (:func:`scipy.signal.chirp`, ``method="logarithmic"``),
+    so that each octave gets the same time; faded in and out and scaled as
+    :func:`broadband_drive` (the same ``safety`` of the half stroke and the
+    no-load velocity).
+    """
+    f_lo, f_hi = _checked(band_hz, dt_s, safety)
+    t = np.arange(n_samples) * dt_s
+    x = signal.chirp(t, f0=f_lo, t1=max(t[-1], dt_s), f1=f_hi, method="logarithmic", phi=-90.0)
+    return _at_safe_level(params, x, dt_s, safety, taper_s)
+
+
+#: Kinds of identification drive a lab may play (:func:`test_drive`).
+TEST_DRIVES = ("noise", "sweep")
+#: The limits (:func:`shaketable.capacity.utilisation`'s) a test drive keeps within its safety fraction, the largest
+#: of them at it to within :data:`SAFE_LEVEL_TOLERANCE` (relative).
+SAFE_LIMITS = ("stroke", "velocity", "current")
+SAFE_LEVEL_TOLERANCE = 1e-3
+
+
+def test_drive(params, kind: str, n_samples: int, dt_s: float, band_hz: tuple[float, float], *, safety: float = 0.2,
+               seed: int = 0) -> tuple[np.ndarray, dict[str, float]]:
+    """The identification drive a lab plays (m), and its utilisation of each of the machine's limits.
+
+    ``kind`` ``"noise"`` (:func:`broadband_drive`, flat, phases from
+    ``seed``) or ``"sweep"`` (:func:`sweep_drive`); beyond their stroke and
+    velocity fractions, scaled so that the largest of its stroke, velocity
+    and valve current (:data:`SAFE_LIMITS`: the current the motion takes on
+    the rigid model's inverse dynamics, :func:`shaketable.capacity.utilisation`)
+    is ``safety`` of its limit.
+    """
+    from ..capacity import utilisation
+
+    if kind not in TEST_DRIVES:
+        raise SimulationError(f"identification drive: kind must be one of {', '.join(TEST_DRIVES)}, got {kind!r}")
+    x = (broadband_drive(params, n_samples, dt_s, band_hz, safety=safety, seed=seed) if kind == "noise"
+         else sweep_drive(params, n_samples, dt_s, band_hz, safety=safety))
+
+    def use(x: np.ndarray) -> dict[str, float]:
+        v = np.gradient(x, dt_s)  # as the drive's velocity limit is taken
+        return utilisation(params, _Motion(x, v, np.gradient(v, dt_s), dt_s))
+
+    used = use(x)
+    for _ in range(8):  # the current is nearly proportional to the amplitude: a few steps
+        most = max(used[k] for k in SAFE_LIMITS) / safety
+        if 1.0 - SAFE_LEVEL_TOLERANCE <= most <= 1.0:
+            break
+        x = x / most * (1.0 - 0.1 * SAFE_LEVEL_TOLERANCE)
+        used = use(x)
+    return x, used
+
+
+@dataclass(frozen=True, eq=False)
+class _Motion:
+    """A drive played as a motion (what :func:`shaketable.capacity.utilisation` reads)."""
+
+    displacement_m: np.ndarray
+    velocity_m_s: np.ndarray
+    acceleration_m_s2: np.ndarray
+    sample_time_s: float
+
+
+def _checked(band_hz: tuple[float, float], dt_s: float, safety: float) -> tuple[float, float]:
+    """The band of an identification drive (Hz, 0 < low < high < Nyquist) and its safety in (0, 1], or the error."""
+    f_lo, f_hi = (float(b) for b in band_hz)
+    if not (0.0 < f_lo < f_hi < 0.5 / dt_s):
+        raise SimulationError(f"identification band {f_lo:g}-{f_hi:g} Hz: need 0 < low < high < Nyquist "
+                              f"{0.5 / dt_s:g} Hz")
+    if not 0.0 < safety <= 1.0:
+        raise SimulationError(f"identification safety: must be in (0, 1], got {safety!r}")
+    return f_lo, f_hi
+
+
+def _at_safe_level(params, x: np.ndarray, dt_s: float, safety: float, taper_s: float) -> np.ndarray:
+    """``x`` faded in and out over ``taper_s`` (cosine) and scaled so that its peak displacement and velocity are
+    ``safety`` times the half stroke and the no-load velocity (:func:`~shaketable.capacity.machine_capacity`)."""
+    n_samples = x.size
     k = min(int(round(taper_s / dt_s)), n_samples // 2)
     fade = 0.5 * (1.0 - np.cos(np.pi * np.arange(k) / max(k, 1)))
     x[:k] *= fade
