@@ -137,7 +137,7 @@ SCALING_OPTIONS = (
 
 
 def scaling_options(func):
-    """:data:`SCALING_OPTIONS` on a command (``simulate``, ``capacity``)."""
+    """:data:`SCALING_OPTIONS` on a command (``simulate``, ``capacity``, ``score``)."""
     for option in reversed(SCALING_OPTIONS):
         func = option(func)
     return func
