@@ -1,0 +1,162 @@
+"""Identify a machine from its test data: ``shaketable identify`` and its Python API.
+
+:func:`identify_machine` takes a lab's identification tests (each a run with
+``current_a``, ``displacement_m`` and ``acceleration_m_s2`` and/or
+``load_pressure_pa``, e.g. a :class:`shaketable.labdata.LabRun`) and returns
+the :class:`~.result.Identification` of the machine:
+
+1. the frequency responses valve current → acceleration and → load
+   pressure and a linear fit of the plant model to them (:mod:`.frf`): the
+   starting values;
+2. the time-domain fit of the nonlinear model with friction, driven by the
+   recorded valve current, over the first :data:`FIT_WINDOW_S` of each test
+   (:mod:`.fit`), with the covariance of the parameters;
+3. each parameter identified or not (pinned at a bound, too uncertain, not
+   told apart from 0: :func:`.result.parameter_entries`); the model refused
+   when its refit error is far above the sensors' noise
+   (:data:`REFUSE_FACTOR`, :func:`noise_floor`).
+
+:func:`predict_run` replays a held-out run through the controller on a
+parameter set (``--validate``): the identified machine's prediction of it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..errors import SimulationError
+from ..params import ShakerParameters, default_parameters
+from ..plants import build_plant
+from ..sensors import Sensors
+from ..simulate import simulate
+from .fit import FIT_CHANNELS, refine
+from .frf import measure_frf, fit_frf
+from .result import Identification, correlations, derived_quantities, parameter_entries
+from .space import ParameterSpace
+
+#: Length of each test the time-domain fit runs on (from its start, where the table rests), s.
+FIT_WINDOW_S = 6.0
+#: The model is refused when a test's refit NRMSE of acceleration or pressure exceeds the noise floor's by this
+#: factor and by :data:`REFUSE_MARGIN` (absolute).
+REFUSE_FACTOR = 3.0
+REFUSE_MARGIN = 0.05
+#: Least length of a test, s.
+MIN_TEST_S = 4.0
+
+
+class _Window:
+    """The first ``n`` samples of a run (the same interface)."""
+
+    def __init__(self, run, n: int):
+        self.source, self.dt_s = run.source, run.dt_s
+        self.channels = {name: np.asarray(run.channel(name))[:n] for name in run.channels}
+
+    def channel(self, name: str) -> np.ndarray:
+        return self.channels[name]
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.channels
+
+
+def noise_floor(run, name: str) -> float:
+    """The NRMSE a perfect model leaves on channel ``name`` of ``run``: its white noise over its RMS (means
+    removed), the noise estimated from the second difference (``var(Δ²x) = 6σ²`` for white noise; the signal's own
+    second difference, ``(2πf dt)²`` of it, is small at the sample rates of a controller)."""
+    x = np.asarray(run.channel(name), dtype=float)
+    sigma = float(np.sqrt(np.mean(np.diff(x, 2) ** 2) / 6.0))
+    rms = float(np.sqrt(np.mean((x - x.mean()) ** 2)))
+    return sigma / rms if rms > 0 else float("inf")
+
+
+def identify_machine(runs, base: ShakerParameters | None = None, *, g_level: float | None = None,
+                     model: str = "rigid", friction: bool = True, window_s: float = FIT_WINDOW_S,
+                     max_evaluations: int = 40, base_origin: str = "the default parameter set") -> Identification:
+    """Identify the machine that recorded ``runs`` (module docstring).
+
+    Parameters
+    ----------
+    runs : list
+        The identification tests (:class:`shaketable.labdata.LabRun` or alike: ``source``, ``dt_s``,
+        ``channel(name)``, ``name in run``), recorded at the same g-level.
+    base : ShakerParameters, optional
+        The parameter set the fit starts from and whose unfitted entries the machine keeps (default: the shipped
+        set), at ``g_level`` if given.
+    model : str
+        Plant model fitted (:data:`shaketable.plants.PLANT_MODELS`).
+    friction : bool
+        Fit the valve friction of eq. 2 (at g > 0).
+    window_s : float
+        Length of each test the time-domain fit runs on, s.
+    max_evaluations : int
+        Most steps of the time-domain fit.
+    """
+    start = time.perf_counter()
+    base = default_parameters() if base is None else base
+    if g_level is not None:
+        base = base.at_g(g_level)
+    if not runs:
+        raise SimulationError("identify: give at least one test")
+    for run in runs:
+        run.channel("current_a"), run.channel("displacement_m")
+        n = run.channel("current_a").size
+        if n * run.dt_s < MIN_TEST_S:
+            raise SimulationError(f"{run.source}: {n * run.dt_s:.3g} s is too short a test (at least {MIN_TEST_S:g} s)")
+    space = ParameterSpace.around(base, model, friction)
+    frfs = [measure_frf(run) for run in runs]
+    theta0, misfit = fit_frf(frfs, space)
+    windows = [_Window(run, min(run.channel("current_a").size, int(round(window_s / run.dt_s)))) for run in runs]
+    fit = refine(windows, space, theta0, friction=friction, max_evaluations=max_evaluations)
+    entries = parameter_entries(space, fit.theta, fit.cov, fit.at_bound)
+    kept = fit.theta.copy()
+    for j, key in enumerate(space.keys):  # what the data cannot tell keeps its base value
+        if entries[key].value is None:
+            kept[j] = space.start[j]
+    scores, refused = {}, []
+    for run, window, nrmse in zip(runs, windows, fit.nrmse):
+        floors = {name: noise_floor(window, name) for name in nrmse if FIT_CHANNELS[name]}
+        scores[run.source] = {"nrmse": nrmse, "noise_floor": floors}
+        for name, floor in floors.items():
+            if nrmse[name] > max(REFUSE_FACTOR * floor, floor + REFUSE_MARGIN):
+                refused.append(f"{run.source}: {name} refits with NRMSE {nrmse[name]:.3g}, its noise alone leaves "
+                               f"{floor:.3g}")
+    verdict = None
+    if refused:
+        verdict = (f"the {model} model does not fit these tests ({'; '.join(refused)}): its parameters would be a "
+                   "wrong fit (another plant model, an unmodelled delay or a nonlinearity?)")
+    return Identification(space.params(kept), model, [run.source for run in runs], entries,
+                          correlations(space, fit.theta, fit.cov), derived_quantities(space, fit.theta, fit.cov), scores,
+                          verdict, frfs, misfit, base_origin, fit.evaluations, time.perf_counter() - start)
+
+
+#: The channels a prediction is scored on, with the mean removed (True) or not.
+PREDICTED = {"current_a": True, "load_pressure_pa": True, "displacement_m": False}
+
+
+def predict_run(params: ShakerParameters, run, controller, *, model: str = "rigid", delay_samples: int = 1,
+                dither=None) -> dict[str, float]:
+    """NRMSE of ``params``'s prediction of a held-out ``run`` through ``controller`` (``--validate``).
+
+    The plant ``params`` (at the run's g-level, ``params``') tracks the run's ``reference_m`` through the
+    controller with ``delay_samples`` of computation delay and the ``dither``; the predicted valve current and
+    load pressure (each with its mean removed) and displacement are scored against the recorded ones (RMS of the
+    error over RMS of the recorded).
+    """
+    reference = run.channel("reference_m")
+    res = simulate(build_plant(params, model), controller, reference, sample_time_s=run.dt_s,
+                   sensors=Sensors(delay_samples=delay_samples), dither=dither)
+    out = {}
+    for name, centred in PREDICTED.items():
+        if name not in run:
+            continue
+        measured, predicted = np.asarray(run.channel(name)), getattr(res, name)
+        if centred:
+            measured, predicted = measured - measured.mean(), predicted - predicted.mean()
+        rms = math.sqrt(float(np.mean(measured**2)))
+        out[name] = math.sqrt(float(np.mean((predicted - measured) ** 2))) / rms if rms > 0 else float("nan")
+    return out
+
+
+__all__ = ["FIT_WINDOW_S", "Identification", "identify_machine", "noise_floor", "predict_run"]
