@@ -44,6 +44,7 @@ COMMANDS = {
     "capacity": ("capacity", "Can this shaker play this record at N g? Capacity, bandwidth and friction limits."),
     "identify": ("identify", "Identify the machine from its test data: machine.toml with each parameter's 1-sigma."),
     "campaign": ("campaign", "Run a robustness Monte Carlo or sweep from a TOML spec (Dask, resumable)."),
+    "score": ("score", "Score a shake a lab ran (its recorded response) against its target, as simulate scores."),
 }
 
 
