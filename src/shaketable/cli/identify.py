@@ -56,6 +56,8 @@ def command(tests, g_level, model, validate, controller, delay_samples, dither_a
     held = None if validate is None else read_lab_file(validate, ("reference_m", "current_a", "displacement_m"))
     ident = identify_machine(runs, base, model=model,
                              base_origin=f"{param_file}" if param_file else "the default parameter set")
+    if ident.refused:
+        raise SimulationError(f"identify: refused: {ident.refused}")
     machine_file = ident.write_toml(out_dir / "machine.toml")
     summary = ident.as_dict()
     summary["machine_file"] = str(machine_file)
