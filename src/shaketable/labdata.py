@@ -35,6 +35,7 @@ import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
@@ -91,7 +92,8 @@ class LabRun:
             raise LabDataError(f"{where}: the sample period must be a positive number of s, got {self.dt_s!r}")
         if not math.isfinite(float(self.t0_s)):
             raise LabDataError(f"{where}: the start time must be finite, got {self.t0_s!r}")
-        channels, sizes = {}, set()
+        channels: dict[str, np.ndarray] = {}
+        sizes: set[int] = set()
         for name, values in self.channels.items():
             canonical = _si_name(name, where)
             if canonical != name:
@@ -251,7 +253,8 @@ class _Raw:
 
 def _lab_run(path: Path, raw: _Raw, csv: bool) -> LabRun:
     what = "column" if csv else "variable"
-    si, factors = [], []
+    si: list[str] = []
+    factors: list[float] = []
     for name in raw.names:
         parsed = _dimension(name, str(path))
         canonical = name if parsed is None else f"{parsed[0].lower()}_{si_suffix(parsed[1])}"
@@ -327,7 +330,7 @@ def _read_csv(path: Path) -> _Raw:
     return _Raw(names, [np.ascontiguousarray(data[:, k]) for k in range(len(names))], lines)
 
 
-def _locate_bad_cell(path: Path, names: list[str], rows: list[tuple[int, str]], delimiter: str | None) -> None:
+def _locate_bad_cell(path: Path, names: list[str], rows: list[tuple[int, str]], delimiter: str | None) -> NoReturn:
     """Raise the error of the first ragged line or non-numeric cell (numpy's fast read refused the file)."""
     for lineno, line in rows:
         cells = line.split(delimiter)

@@ -70,7 +70,7 @@ class ShakeTarget:
 
     dt_s: float
     displacement_m: np.ndarray | None
-    acceleration_m_s2: np.ndarray | None
+    acceleration_m_s2: np.ndarray  # the displacement's second difference when the target has none
     psa_band_hz: tuple[float, float]
     band_how: str
     band_hz: tuple[float, float] | None  # the record's band (displacement-side ratios), None for a target file
@@ -80,8 +80,7 @@ class ShakeTarget:
 
     @property
     def npts(self) -> int:
-        x = self.displacement_m if self.displacement_m is not None else self.acceleration_m_s2
-        return int(x.size)
+        return int(self.acceleration_m_s2.size)
 
     @property
     def t_s(self) -> np.ndarray:
@@ -103,7 +102,7 @@ def shake_target(target, psa_band_hz: tuple[float, float] | None = None,
 
     if isinstance(target, Reference):
         band, how = metrics_band(target, psa_band_hz, "psa_band_hz")
-        return ShakeTarget(target.sample_time_s, target.displacement_m, target.acceleration_m_s2, band, how,
+        return ShakeTarget(target.dt_s, target.displacement_m, target.acceleration_m_s2, band, how,
                            target.band_hz, "the reference", reference=target)
     if not isinstance(target, LabRun):
         raise ParameterError(f"score: the target must be a Reference or a LabRun, got {type(target).__name__}")
@@ -111,8 +110,9 @@ def shake_target(target, psa_band_hz: tuple[float, float] | None = None,
     acc = target.channels.get("acceleration_m_s2")
     if disp is None and acc is None:
         target.channel("displacement_m")  # the error naming the file and its columns
-    notes = ()
+    notes: tuple[str, ...] = ()
     if acc is None:
+        assert disp is not None  # one of the two, checked above
         acc = acceleration_from_displacement(disp, target.dt_s)
         notes = (f"{target.source} has no acceleration_m_s2: the target acceleration is its displacement's second "
                  "difference",)
@@ -286,7 +286,9 @@ def score_shake(target, response: LabRun, *, psa_band_hz: tuple[float, float] | 
             response.channel(channel)
         raise ParameterError(f"align_on {align_on}: the target has no {history}")
     channel, history = ALIGNMENTS[align_on]
-    lag = correlation_lag(histories[history], response.channel(channel), response.dt_s)
+    goal_history = histories[history]
+    assert goal_history is not None  # usable, checked above
+    lag = correlation_lag(goal_history, response.channel(channel), response.dt_s)
     n, dt = goal.npts, goal.dt_s
     aligned = {name: shifted(x, dt, lag, n) for name, x in response.channels.items() if name in SCORED_CHANNELS}
     warnings = list(goal.notes)
@@ -300,6 +302,7 @@ def score_shake(target, response: LabRun, *, psa_band_hz: tuple[float, float] | 
                         f"target's {(n - 1) * dt:.3g} s: those samples are taken as its first and last values")
     disp, acc = aligned.get("displacement_m"), aligned.get("acceleration_m_s2")
     if acc is None:
+        assert disp is not None  # the response holds one of the two, checked above
         acc = acceleration_from_displacement(disp, dt)
         warnings.append(f"{response.source} has no acceleration_m_s2: the table acceleration scored is its "
                         "displacement's second difference")

@@ -46,6 +46,7 @@ from scipy import signal
 from ..capacity import machine_capacity
 from ..controllers.base import DiscreteController
 from ..errors import SimulationError
+from ..motion import Motion
 from ..plants.base import PlantModel
 from ..sensors import Sensors
 from ..simulate import SimulationResult, simulate
@@ -202,7 +203,7 @@ def test_drive(params, kind: str, n_samples: int, dt_s: float, band_hz: tuple[fl
 
     def use(x: np.ndarray) -> dict[str, float]:
         v = np.gradient(x, dt_s)  # as the drive's velocity limit is taken
-        return utilisation(params, _Motion(x, v, np.gradient(v, dt_s), dt_s))
+        return utilisation(params, Motion(dt_s, x, v, np.gradient(v, dt_s)))
 
     used = use(x)
     for _ in range(8):  # the current is nearly proportional to the amplitude: a few steps
@@ -212,16 +213,6 @@ def test_drive(params, kind: str, n_samples: int, dt_s: float, band_hz: tuple[fl
         x = x / most * (1.0 - 0.1 * SAFE_LEVEL_TOLERANCE)
         used = use(x)
     return x, used
-
-
-@dataclass(frozen=True, eq=False)
-class _Motion:
-    """A drive played as a motion (what :func:`shaketable.capacity.utilisation` reads)."""
-
-    displacement_m: np.ndarray
-    velocity_m_s: np.ndarray
-    acceleration_m_s2: np.ndarray
-    sample_time_s: float
 
 
 def _checked(band_hz: tuple[float, float], dt_s: float, safety: float) -> tuple[float, float]:
