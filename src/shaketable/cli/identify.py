@@ -17,11 +17,11 @@ from .simulate import _dither
 
 
 @click.command()
-@click.argument("tests", nargs=-1, required=True, type=click.Path(dir_okay=False, exists=True, path_type=Path))
+@click.argument("tests", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
 @g_option
 @click.option("--model", type=RegistryChoice(PLANT_MODELS), default="rigid", show_default=True,
               help="Plant model fitted.")
-@click.option("--validate", "validate", type=click.Path(dir_okay=False, exists=True, path_type=Path), default=None,
+@click.option("--validate", "validate", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="A held-out run (with reference_m, current_a, load_pressure_pa, displacement_m): predict it "
                    "through --controller with the identified and with the base parameters and score both.")
 @click.option("--controller", type=RegistryChoice(CONTROLLERS), default="three-variable", show_default=True,
