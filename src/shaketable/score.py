@@ -331,5 +331,5 @@ def score_shake(target, response: LabRun, *, psa_band_hz: tuple[float, float] | 
     warnings += score_warnings(out, outside)
     band = (out["psa_band_lo_hz"], out["psa_band_hi_hz"])
     return ShakeScore(lag * dt + response.t0_s, align_on, metrics, band, goal.band_how, outside, warnings, goal,
-                      {"displacement_m": disp, "acceleration_m_s2": acc,
+                      {**({} if disp is None else {"displacement_m": disp}), "acceleration_m_s2": acc,
                        **{k: v for k, v in aligned.items() if k not in ("displacement_m", "acceleration_m_s2")}})

@@ -67,6 +67,7 @@ class RecordedCurrent:
 
     samples_a: np.ndarray
     i0_a: float
+    dt_s: float
 
     def current(self, t_s: np.ndarray) -> np.ndarray:
         """The recorded current less ``i0_a`` at the sample nearest each time (A)."""
@@ -90,7 +91,8 @@ def replay(params, model: str, run, friction: bool = True):
     hold = DiscreteController("drift correction", run.dt_s, np.zeros((1, 1)), np.zeros((1, 2)), np.zeros((1, 1)),
                               np.array([[gain, -gain]]), params.valve.current_limit)
     _, i0 = plant.equilibrium(float(y[0]))
-    return simulate(plant, hold, y, sample_time_s=run.dt_s, dither=RecordedCurrent(run.channel("current_a"), i0))
+    return simulate(plant, hold, y, sample_time_s=run.dt_s, dither=RecordedCurrent(run.channel("current_a"), i0,
+                                                                                       run.dt_s))
 
 
 def _channels(run) -> list[str]:

@@ -88,7 +88,10 @@ class ParameterSpace:
 
     def _scale(self, key: str) -> float:
         kind, typical = FITTED[key]
-        return value_of(self.base, key) if kind == "log" else max(typical, value_of(self.base, key))
+        if kind == "log":
+            return value_of(self.base, key)
+        assert typical is not None  # every linear parameter has its typical size
+        return max(typical, value_of(self.base, key))
 
     @property
     def start(self) -> np.ndarray:
