@@ -21,6 +21,7 @@ from ..controllers.base import DiscreteController
 from ..errors import SimulationError
 from ..motion.scaling import Reference
 from ..params import ShakerParameters
+from ..plants import checked_model
 from ..plants.base import PlantModel
 from ..registry import Registry
 from ..sensors import Sensors
@@ -123,13 +124,13 @@ def _identified(setup: DriveSetup):
 
 def _identified_inverse(setup: DriveSetup) -> DriveShaper:
     return IdentifiedInverseDrive(_identified(setup), setup.machine, setup.reference, sensors=setup.sensors,
-                                  model=setup.plant.model)
+                                  model=checked_model(setup.plant))
 
 
 def _iteration(setup: DriveSetup) -> DriveShaper:
     check_gain(setup.gain)
     return IterativeDrive(_identified(setup), setup.machine, setup.reference, gain=setup.gain, sensors=setup.sensors,
-                          model=setup.plant.model)
+                          model=checked_model(setup.plant))
 
 
 #: Registered drive shapers by name.

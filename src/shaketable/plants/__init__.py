@@ -56,5 +56,13 @@ def build_plant(params: ShakerParameters, model: str = "rigid", friction: bool =
     return PlantModel(definition, params, coeffs, names, friction)
 
 
+def checked_model(plant: PlantModel) -> str:
+    """The registered model a capacity check of ``plant``'s machine reads the inverse dynamics of: its own, or,
+    for a plant built from matrices (:func:`build_linear_plant`: the design model linearised, eqs. 9-10, whose
+    force is the rigid payload's), ``"rigid"``."""
+    return plant.model if plant.model in PLANT_MODELS else "rigid"
+
+
 __all__ = ["FRICTION_REGULARIZATION", "INPUTS", "INPUT_UNITS", "OUTPUTS", "PLANT_MODELS", "STATE_UNITS",
-           "PlantDefinition", "PlantLimits", "PlantModel", "build_linear_plant", "build_plant", "register_plant"]
+           "PlantDefinition", "PlantLimits", "PlantModel", "build_linear_plant", "build_plant", "checked_model",
+           "register_plant"]
