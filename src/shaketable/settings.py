@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import re
 import textwrap
 from collections.abc import Container
 from dataclasses import MISSING, dataclass, field
@@ -70,7 +71,7 @@ class Settings:
             declared = cls.__dict__.get(name)
             if isinstance(declared, dataclasses.Field) and "setting" in declared.metadata:
                 text = textwrap.wrap(_described(declared.metadata["setting"], declared), 110)
-                lines += [f"{name} : {annotation}", *(f"    {line}" for line in text)]
+                lines += [f"{name} : {_doc_type(annotation)}", *(f"    {line}" for line in text)]
         if lines and "Attributes\n" not in (cls.__doc__ or ""):  # a class documenting its fields itself keeps its text
             cls.__doc__ = ((cls.__doc__ or "").rstrip() + "\n\n    Attributes\n    ----------\n"
                            + "".join(f"    {line}\n" for line in lines))
@@ -148,6 +149,16 @@ def bounds_text(meta: dict) -> str:
     if hi is not None:
         return f"{'<' if meta['high_open'] else '<='} {hi:g}"
     return ""
+
+
+def _doc_type(annotation: object) -> str:
+    """An annotation as numpydoc writes a type (``Dither or "auto"``, ``float or None``, ``tuple of Bench``): Sphinx's
+    numpy-docstring reader takes ``|``, ``Literal['auto']`` and ``tuple[Bench, ...]`` apart into broken markup."""
+    text = annotation if isinstance(annotation, str) else getattr(annotation, "__name__", str(annotation))
+    text = re.sub(r"Literal\[([^\]]*)\]",
+                  lambda m: " | ".join('"' + v.strip().strip("'\"") + '"' for v in m.group(1).split(",")), text)
+    text = re.sub(r"^tuple\[(.+), \.\.\.\]", r"tuple of \1", text.strip())
+    return " or ".join(part.strip() for part in text.split("|"))
 
 
 def _described(meta: dict, f: dataclasses.Field) -> str:
