@@ -9,7 +9,7 @@ import pytest
 from records_helper import real_record_path
 from signals_helper import wavelet
 
-from shaketable.errors import ParameterError
+from shaketable.errors import ParameterError, SettingsError
 from shaketable.motion import ProcessingSettings, Record, load_record, process
 from shaketable.motion.motion import integrate
 from shaketable.motion.processing import effective_band, trim_quiet
@@ -127,10 +127,13 @@ def test_lowpass_lowered_below_nyquist_and_reported():
         effective_band(ProcessingSettings(highpass_hz=30.0, lowpass_hz=None), 0.02)
 
 
-@pytest.mark.parametrize("kwargs", [{"baseline": "cubic"}, {"taper_fraction": 1.5}, {"highpass_hz": -1.0},
-                                    {"highpass_hz": 30.0, "lowpass_hz": 20.0}, {"filter_order": 0}])
-def test_bad_settings(kwargs):
-    with pytest.raises(ParameterError):
+@pytest.mark.parametrize("kwargs, field", [({"baseline": "cubic"}, "baseline"), ({"taper_fraction": 1.5}, "taper_fraction"),
+                                           ({"highpass_hz": -1.0}, "highpass_hz"), ({"filter_order": 0}, "filter_order"),
+                                           ({"highpass_hz": 30.0, "lowpass_hz": 20.0}, "highpass_hz"),
+                                           ({"filter_order": 2.5}, "filter_order"), ({"pad": "yes"}, "pad")])
+def test_bad_settings_are_refused_naming_the_field(kwargs, field):
+    """Declared by field metadata and checked by the one settings check (the error names the class and field)."""
+    with pytest.raises(SettingsError, match=rf"^ProcessingSettings\.{field}: "):
         ProcessingSettings(**kwargs)
 
 

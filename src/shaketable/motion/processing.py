@@ -41,67 +41,44 @@ import numpy as np
 from scipy import signal
 
 from ..errors import ParameterError, RecordError
+from ..settings import Settings, refuse, setting
 from .motion import Motion, integrate
 from .records import MAX_SAMPLES, Record
 
-_BASELINES = (None, "mean", "linear")
+_BASELINES = ("mean", "linear")
 
 
 @dataclass(frozen=True)
-class ProcessingSettings:
-    """Settings of :func:`process`; every step can be turned off.
+class ProcessingSettings(Settings):
+    """Settings of :func:`process`; every step can be turned off."""
 
-    Parameters
-    ----------
-    baseline : {"linear", "mean", None}
-        Remove the least-squares line ("linear", default) or the mean of the
-        acceleration, or nothing.
-    taper_fraction : float
-        Fraction of the record tapered by a cosine (Tukey window parameter
-        alpha: half of it at each end). Default 0.05 (2.5 % at each end,
-        0.75 s of a 30 s record); 0 turns it off.
-    highpass_hz : float or None
-        High-pass (low-cut) corner at prototype scale, Hz. Default 0.1 Hz
-        (10 s), the usual long-period limit of analogue and digital records
-        of moderate earthquakes and well below the 0.5 Hz of the SCT site;
-        None turns it off.
-    lowpass_hz : float or None
-        Low-pass (high-cut) corner, Hz. Default 25 Hz; lowered to 0.8 ×
-        Nyquist for records sampled too coarsely (SCT, dt = 0.02 s: 20 Hz);
-        None turns it off.
-    filter_order : int
-        Order n of the Butterworth design (run twice: zero phase). Default 4.
-    pad : bool
-        Zero-pad before filtering (default True), ``0.75 n / f_c`` at each
-        end for the lowest corner f_c.
-    end_correction : bool
-        Remove the linear acceleration baseline that brings the final
-        velocity and displacement to zero (default True).
-    """
+    baseline: str | None = setting("linear", choices=_BASELINES,
+                                   doc="Remove the least-squares line (linear, default) or the mean of the "
+                                       "acceleration, or nothing (None).")
+    taper_fraction: float = setting(0.05, low=0.0, high=1.0,
+                                    doc="Fraction of the record tapered by a cosine (Tukey window parameter alpha: "
+                                        "half of it at each end). Default 0.05 (2.5 % at each end, 0.75 s of a 30 s "
+                                        "record); 0 turns it off.")
+    highpass_hz: float | None = setting(0.1, low=0.0, low_open=True,
+                                        doc="High-pass (low-cut) corner at prototype scale, Hz. Default 0.1 Hz (10 s), "
+                                            "the usual long-period limit of analogue and digital records of moderate "
+                                            "earthquakes and well below the 0.5 Hz of the SCT site; None turns it off.")
+    lowpass_hz: float | None = setting(25.0, low=0.0, low_open=True,
+                                       doc="Low-pass (high-cut) corner, Hz. Default 25 Hz; lowered to 0.8 x Nyquist "
+                                           "for records sampled too coarsely (SCT, dt = 0.02 s: 20 Hz); None turns it "
+                                           "off.")
+    filter_order: int = setting(4, low=1, high=12,
+                                doc="Order n of the Butterworth design (run twice: zero phase). Default 4.")
+    pad: bool = setting(True, doc="Zero-pad before filtering (default True), 0.75 n / f_c at each end for the lowest "
+                                  "corner f_c.")
+    end_correction: bool = setting(True, doc="Remove the linear acceleration baseline that brings the final velocity "
+                                             "and displacement to zero (default True).")
 
-    baseline: str | None = "linear"
-    taper_fraction: float = 0.05
-    highpass_hz: float | None = 0.1
-    lowpass_hz: float | None = 25.0
-    filter_order: int = 4
-    pad: bool = True
-    end_correction: bool = True
-
-    def __post_init__(self) -> None:
-        if self.baseline not in _BASELINES:
-            raise ParameterError(f"processing baseline must be one of {_BASELINES}, got {self.baseline!r}")
-        if not 0.0 <= self.taper_fraction <= 1.0:
-            raise ParameterError(f"processing taper_fraction must be in [0, 1], got {self.taper_fraction}")
-        for name in ("highpass_hz", "lowpass_hz"):
-            value = getattr(self, name)
-            if value is not None and not (math.isfinite(value) and value > 0.0):
-                raise ParameterError(f"processing {name} must be a positive frequency or None, got {value}")
+    def check_settings(self) -> None:
+        """The high-pass corner below the low-pass one."""
         if self.highpass_hz is not None and self.lowpass_hz is not None and self.highpass_hz >= self.lowpass_hz:
-            raise ParameterError(
-                f"processing highpass_hz ({self.highpass_hz}) must be below lowpass_hz ({self.lowpass_hz})"
-            )
-        if int(self.filter_order) != self.filter_order or not 1 <= self.filter_order <= 12:
-            raise ParameterError(f"processing filter_order must be an integer 1 to 12, got {self.filter_order}")
+            raise refuse(self, "highpass_hz", f"must be below lowpass_hz ({self.lowpass_hz:g} Hz), got "
+                                              f"{self.highpass_hz:g}")
 
     @classmethod
     def none(cls) -> ProcessingSettings:
