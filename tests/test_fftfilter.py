@@ -115,7 +115,7 @@ def test_the_capacitys_tracked_motion_is_the_loop_simulated(loop):
         np.sin(np.pi * t / t[-1]) ** 6
     ref = prepare_reference(Record(dt, acc, source="test motion"), g_level=10.0, time_scale=1.0, length_scale=1.0,
                             sample_time_s=dt, processing=ProcessingSettings.none())
-    disp, vel, acc_t = tracked_motion(params, ctrl, ref)
+    disp = tracked_motion(params, ctrl, ref).displacement_m
     sys = closed_loop(ctrl, params)[0, 0]
     assert ctrl.references == ("displacement_m",)
     simulated = control.forced_response(sys, T=t, U=ref.displacement_m).outputs
