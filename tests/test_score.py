@@ -108,7 +108,7 @@ def test_cli_scores_a_record_target_and_a_target_file_alike(simulated, tmp_path)
     _close(out["metrics"], summary["metrics"], ("nrmse", "acc_nrmse", "psa_ratio_min", "psa_ratio_max", "pga_ratio"))
     assert out["metrics_band_hz"] == summary["metrics_band_hz"]
     ref = _reference(run.dt_s)  # the model-scale target as a file: the same scores over the same band
-    target = write_lab_file(tmp_path / "target.csv", LabRun("target", ref.sample_time_s, {
+    target = write_lab_file(tmp_path / "target.csv", LabRun("target", ref.dt_s, {
         "displacement_m": ref.displacement_m, "acceleration_m_s2": ref.acceleration_m_s2}))
     res = runner.invoke(main, ["score", str(target), str(response), "--g", str(G), "--json", "--out",
                                str(tmp_path / "out")])
