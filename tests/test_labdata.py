@@ -138,9 +138,9 @@ def test_binary_files_name_the_variable_and_sample(tmp_path):
     savemat(tmp_path / "d.mat", {"t_ms": 1e3 * t[::-1, None], "displacement_mm": np.ones((N, 1))})
     with pytest.raises(LabDataError, match=r"d\.mat, sample 2: time .* does not increase"):
         read_lab_file(tmp_path / "d.mat")
-    (tmp_path / "e.txt").write_text("t_s,current_a\n")
-    with pytest.raises(LabDataError, match=r"e\.txt: a lab test file is \.csv, \.npz, \.mat"):
-        read_lab_file(tmp_path / "e.txt")
+    (tmp_path / "e.xls").write_text("t_s,current_a\n")
+    with pytest.raises(LabDataError, match=r"e\.xls: a lab test file is \.csv, \.npz, \.mat, \.txt, \.dat"):
+        read_lab_file(tmp_path / "e.xls")
 
 
 def test_a_run_holds_si_channels_only():
@@ -156,3 +156,57 @@ def test_a_run_holds_si_channels_only():
 def test_exported_from_the_package_root():
     assert shaketable.LabRun is LabRun and shaketable.read_lab_file is read_lab_file
     assert shaketable.write_lab_file is write_lab_file and shaketable.LabDataError is LabDataError
+
+
+# --- Text layouts (issue 25): the sample period first, LNEC's header block, whitespace columns under a header ---
+
+@pytest.mark.parametrize("suffix, layout", [(".txt", "period"), (".txt", "lnec"), (".dat", "columns"),
+                                            (".txt", "columns")])
+def test_every_text_layout_round_trips_bit_for_bit(tmp_path, suffix, layout):
+    run = _run()
+    path = write_lab_file(tmp_path / f"run{suffix}", run, layout=layout, digits=17)
+    names = list(run.channels) if layout == "period" else None
+    back = read_lab_file(path, names=names)
+    assert list(back.channels) == list(run.channels)
+    for name, x in run.channels.items():
+        np.testing.assert_array_equal(back.channel(name), x)
+    assert back.dt_s == pytest.approx(DT, rel=1e-12)
+
+
+def test_the_lnec_layout_reads_its_types_and_units(tmp_path):
+    rows = "\n".join(f"{k * 0.5:.1f}\t{k * 1e-3:.4f}\t{k % 3}" for k in range(N))
+    (tmp_path / "lnec.txt").write_text(
+        "Name:\tPosL\tAccL\tCmd\nType:\tDisplacement\tAcceleration\tCurrent\nUnit:\tmm\tg\tmA\n"
+        f"No. of Samples:\t{N}\t{N}\t{N}\nTime step [s]:\t0.001\t0.001\t0.001\nData:\nPosL\tAccL\tCmd\n{rows}\n")
+    run = read_lab_file(tmp_path / "lnec.txt", required=("displacement_m", "acceleration_m_s2"))
+    assert list(run.channels) == ["displacement_m", "acceleration_m_s2", "current_a"] and run.dt_s == 1e-3
+    assert run.channel("displacement_m")[4] == pytest.approx(2e-3)
+    assert run.channel("acceleration_m_s2")[4] == pytest.approx(4e-3 * STANDARD_GRAVITY)
+    assert run.channel("current_a")[4] == pytest.approx(1e-3)
+
+
+def test_whitespace_columns_take_their_units_from_the_line_under_the_header(tmp_path):
+    rows = "\n".join(f"{k * 1e-3:.3f}   {k * 0.1:.2f} {k}" for k in range(N))
+    (tmp_path / "w.dat").write_text(f"time PosL acceleration\ns mm m/s^2\n{rows}\n")
+    run = read_lab_file(tmp_path / "w.dat")
+    assert list(run.channels) == ["posl_m", "acceleration_m_s2"] and run.dt_s == pytest.approx(1e-3)
+    assert run.channel("posl_m")[10] == pytest.approx(1e-3)
+    (tmp_path / "v.dat").write_text(f"t_s displacement_mm acceleration_g\n{rows}\n")
+    assert list(read_lab_file(tmp_path / "v.dat").channels) == ["displacement_m", "acceleration_m_s2"]
+
+
+@pytest.mark.parametrize("text, message", [
+    ("0.001\n" + "\n".join(["1 2"] * N), r"p\.txt, line 1: a sample period and unnamed columns"),
+    ("-1\n" + "\n".join(["1"] * N), r"p\.txt, line 1: the sample period must be a positive number"),
+    ("Name:\ta\tb\nType:\tDisplacement\nUnit:\tmm\tg\nNo. of Samples:\t2\t2\nTime step [s]:\t0.1\t0.1\nData:\na\tb\n"
+     "1\t2\n", r"p\.txt, line 2: 1 entries where Name: names 2 channels"),
+    ("Name:\ta\nType:\tDisplacement\nUnit:\tfurlong\nNo. of Samples:\t1\nTime step [s]:\t0.1\nData:\na\n1\n",
+     r"p\.txt, line 3, column 'displacement': unknown unit 'furlong'"),
+    ("Name:\ta\nType:\tDisplacement\nUnit:\tmm\nNo. of Samples:\t9\nTime step [s]:\t0.1\nData:\na\n"
+     + "\n".join(["1"] * N), rf"p\.txt, line 4: No\. of Samples: says 9, the data has {N} rows"),
+    ("time x\ns mm\n" + "\n".join(["0 1"] * 3 + ["0.1 x"]), r"p\.txt, line 6, column 'x_mm': 'x' is not a number"),
+])
+def test_a_bad_text_file_is_one_line_naming_where(tmp_path, text, message):
+    (tmp_path / "p.txt").write_text(text + "\n")
+    with pytest.raises(LabDataError, match=message):
+        read_lab_file(tmp_path / "p.txt", names=None)

@@ -52,8 +52,11 @@ def to_xarray(columns: dict[str, np.ndarray], time: str = "t_s"):
     return xr.Dataset(data, coords={"time": ("time", t, {"units": "s"})})
 
 
-def write_columns(columns: dict[str, np.ndarray], path: Path, fmt: str = "csv", decimate: int = 1) -> Path:
+def write_columns(columns: dict[str, np.ndarray], path: Path, fmt: str = "csv", decimate: int = 1,
+                  digits: int = 9) -> Path:
     """Write equal-length columns as ``fmt`` (:data:`FORMATS`), every ``decimate``-th sample; returns the path.
+
+    A CSV's numbers have ``digits`` significant digits (17: every float read back as it was).
 
     ``mat`` holds one MATLAB variable per column plus ``units``, a struct of
     the units (``scipy.io.savemat``); ``parquet`` needs pandas and pyarrow.
@@ -65,7 +68,7 @@ def write_columns(columns: dict[str, np.ndarray], path: Path, fmt: str = "csv", 
         if fmt == "csv":
             names = list(cols)
             np.savetxt(tmp, np.column_stack([cols[k] for k in names]), delimiter=",", header=",".join(names),
-                       comments="", fmt="%.9g")
+                       comments="", fmt=f"%.{digits}g")
         elif fmt == "npz":
             with open(tmp, "wb") as fh:
                 np.savez_compressed(fh, allow_pickle=False, **cols)

@@ -10,7 +10,25 @@ pressure, the reference the controller was given. The files read are
   the header's (``,``, ``;`` or a tab), lines starting with ``#`` are comments;
 * **.npz** (``numpy.savez``) and **.mat** (MATLAB, ``scipy.io.loadmat``): one
   variable a column, by the same names (a ``units`` struct, as
-  :func:`shaketable.export.write_columns` writes it, is skipped).
+  :func:`shaketable.export.write_columns` writes it, is skipped);
+* **.txt** and **.dat**, text in one of three layouts (:data:`LAYOUTS`), told
+  apart by their first line:
+
+  - ``columns``: whitespace-separated columns under a header line
+    (``t_s displacement_mm acceleration_g``), read as a CSV is; the header
+    may be followed by a line of units (``s mm m/s^2``), which name the
+    columns' units (``time PosL`` over ``s mm`` is ``time_s``, ``PosL_mm``);
+  - ``period``: the sample period (s) alone on the first line, then one
+    column per channel and no names (what MTS-class controllers import): the
+    reader names the columns (``names``);
+  - ``lnec``: the layout LNEC's table software exports, a header block of
+    ``Name:``, ``Type:``, ``Unit:``, ``No. of Samples:`` and ``Time step [s]:``
+    lines, tab-separated per channel, then ``Data:``, a line of the channel
+    names and tab-separated rows; a channel's quantity is its ``Type:`` when
+    that is one the reader knows (``Displacement``, ``Acceleration``,
+    ``Reference``, ...), else its name, and its unit the ``Unit:``.
+
+  :func:`write_lab_file` writes each (``.txt`` the ``period`` layout unless told).
 
 Other units are read through the suffixes :data:`shaketable.units.COLUMN_SUFFIXES`
 knows (``t_ms``, ``displacement_mm``, ``acceleration_g``, ``load_pressure_bar``,
@@ -40,7 +58,7 @@ from typing import NoReturn
 import numpy as np
 
 from .errors import LabDataError
-from .units import COLUMN_SUFFIXES, UNITS, column_unit, si_suffix, to_si
+from .units import COLUMN_SUFFIXES, UNITS, column_unit, si_suffix, si_unit, to_si
 
 #: Fewest samples a lab run may hold.
 MIN_SAMPLES = 16
@@ -57,7 +75,13 @@ QUANTITY_DIMENSIONS = {
     "current": "current", "command": "current",
 }
 #: The file formats read and written, by suffix.
-SUFFIXES = (".csv", ".npz", ".mat")
+SUFFIXES = (".csv", ".npz", ".mat", ".txt", ".dat")
+#: The layouts of a text file (.txt, .dat; module docstring), and the one each suffix is written in by default.
+LAYOUTS = ("columns", "period", "lnec")
+DEFAULT_LAYOUT = {".txt": "period", ".dat": "columns"}
+#: The header lines of LNEC's layout, in order, and the line that ends it.
+LNEC_HEADER = ("Name:", "Type:", "Unit:", "No. of Samples:", "Time step [s]:")
+LNEC_DATA = "Data:"
 
 
 @dataclass(frozen=True, eq=False)
@@ -156,8 +180,8 @@ class LabRun:
         return {"t_s": self.time_s, **self.channels}
 
 
-def read_lab_file(path: str | Path, required: Iterable[str] = ()) -> LabRun:
-    """Read one lab test file (CSV, ``.npz`` or ``.mat``, by its suffix; module docstring).
+def read_lab_file(path: str | Path, required: Iterable[str] = (), names: Iterable[str] | None = None) -> LabRun:
+    """Read one lab test file (CSV, ``.npz``, ``.mat`` or text, by its suffix; module docstring).
 
     Parameters
     ----------
@@ -166,6 +190,9 @@ def read_lab_file(path: str | Path, required: Iterable[str] = ()) -> LabRun:
     required : iterable of str
         SI names of the channels the caller needs (e.g. ``("current_a",
         "displacement_m")``); a file without one of them is refused.
+    names : iterable of str, optional
+        Column names (with their units) of a text file in the ``period``
+        layout, which has none; refused for any other.
 
     Returns
     -------
@@ -186,24 +213,62 @@ def read_lab_file(path: str | Path, required: Iterable[str] = ()) -> LabRun:
     try:
         if kind == ".csv":
             raw = _read_csv(path)
+        elif kind in (".txt", ".dat"):
+            raw = _read_text(path, None if names is None else list(names))
         elif kind == ".npz":
             raw = _read_npz(path)
         else:
             raw = _read_mat(path)
     except OSError as exc:
         raise LabDataError(f"{path}: cannot read the file ({exc.strerror or exc})") from None
-    return _lab_run(path, raw, kind == ".csv").require(required)
+    if names is not None and raw.layout != "period":
+        raise LabDataError(f"{path}: names are given to a text file of sample period and columns, this one names its "
+                           "own")
+    return _lab_run(path, raw, raw.lines is not None).require(required)
 
 
-def write_lab_file(path: str | Path, run: LabRun) -> Path:
-    """Write ``run`` as a lab test file (CSV, ``.npz`` or ``.mat``, by the suffix of ``path``), ``t_s`` first,
-    as ``simulate`` writes its histories (:func:`shaketable.export.write_columns`); returns the path."""
+def write_lab_file(path: str | Path, run: LabRun, layout: str | None = None, digits: int = 9) -> Path:
+    """Write ``run`` as a lab test file (CSV, ``.npz``, ``.mat`` or text, by the suffix of ``path``), ``t_s``
+    first, as ``simulate`` writes its histories (:func:`shaketable.export.write_columns`); returns the path.
+
+    A text file (.txt, .dat) is written in ``layout`` (:data:`LAYOUTS`; default :data:`DEFAULT_LAYOUT` of its
+    suffix): ``period`` (the sample period, then the channels, no names nor time), ``lnec`` (each channel's quantity
+    as its name and type, its SI unit) or ``columns`` (a header line of the column names, whitespace-separated).
+    Numbers in text have ``digits`` significant digits (17: read back bit for bit).
+    """
     from .export import write_columns
 
     path = Path(path)
-    if path.suffix.lower() not in SUFFIXES:
+    kind = path.suffix.lower()
+    if kind not in SUFFIXES:
         raise LabDataError(f"{path}: a lab test file is {', '.join(SUFFIXES)}, not {path.suffix or 'without a suffix'!r}")
-    return write_columns(run.columns(), path, path.suffix.lower().lstrip("."))
+    if kind not in DEFAULT_LAYOUT:
+        if layout is not None:
+            raise LabDataError(f"{path}: a layout is for a text file (.txt, .dat), not {kind}")
+        return write_columns(run.columns(), path, kind.lstrip("."), digits=digits)
+    layout = DEFAULT_LAYOUT[kind] if layout is None else layout
+    if layout not in LAYOUTS:
+        raise LabDataError(f"{path}: layout must be one of {', '.join(LAYOUTS)}, got {layout!r}")
+    from .output import write_text
+
+    fmt = f"%.{digits}g"
+    data = np.column_stack(list(run.channels.values()))
+    if layout == "period":
+        head = [repr(run.dt_s)]
+    elif layout == "columns":
+        data = np.column_stack([run.time_s, data])
+        head = [" ".join(run.columns())]
+    else:
+        quantities = [(_dimension(n, str(path)) or (n, "dimensionless", "-"))[:2] for n in run.channels]
+        head = ["\t".join([LNEC_HEADER[0], *(q for q, _ in quantities)]),
+                "\t".join([LNEC_HEADER[1], *(q.replace("_", " ").capitalize() for q, _ in quantities)]),
+                "\t".join([LNEC_HEADER[2], *(si_unit(d) if d != "dimensionless" else "-" for _, d in quantities)]),
+                "\t".join([LNEC_HEADER[3], *([str(run.npts)] * len(quantities))]),
+                "\t".join([LNEC_HEADER[4], *([repr(run.dt_s)] * len(quantities))]),
+                LNEC_DATA, "\t".join(q for q, _ in quantities)]
+    sep = "\t" if layout == "lnec" else " "
+    rows = [sep.join(fmt % v for v in row) for row in data.tolist()]
+    return write_text(path, "\n".join(head + rows) + "\n")
 
 
 # --------------------------------------------------------------------------- columns
@@ -246,6 +311,7 @@ class _Raw:
     names: list[str]
     values: list[np.ndarray]
     lines: np.ndarray | None = None  # the file line of each sample (CSV), else None
+    layout: str = ""  # a text file's layout (LAYOUTS)
 
     def at(self, k: int) -> str:
         return f"line {self.lines[k]}" if self.lines is not None else f"sample {k + 1}"
@@ -308,25 +374,139 @@ def _read_csv(path: Path) -> _Raw:
             if line.strip() and not line.lstrip().startswith("#")]
     if not rows:
         raise LabDataError(f"{path}: the file is empty")
+    return _columns(path, rows)
+
+
+def _columns(path: Path, rows: list[tuple[int, str]]) -> _Raw:
+    """The columns under a header line (``rows``: the file's numbered lines, comments and blank ones out); a line of
+    units may follow the header (module docstring)."""
     header_line, header = rows[0]
-    delimiter = next((d for d in _DELIMITERS if d in header), None)
-    names = [c.strip().strip('"').strip() for c in (header.split(delimiter) if delimiter else [header])]
+    delimiter = next((d for d in _DELIMITERS if d in header), None)  # none: whitespace
+    names = [c.strip().strip('"').strip() for c in header.split(delimiter)]
     if any(_NUMBER.fullmatch(c) for c in names):
         raise LabDataError(f"{path}, line {header_line}: no header (the first line must name the columns with "
                            "their units, e.g. t_s,current_a,displacement_m)")
+    if len(rows) > 1 and not any(_NUMBER.fullmatch(c) for c in rows[1][1].split(delimiter)):
+        units_line, units = rows[1][0], [c.strip().strip('"').strip() for c in rows[1][1].split(delimiter)]
+        if len(units) != len(names):
+            raise LabDataError(f"{path}, line {units_line}: {len(units)} units where the header names "
+                               f"{len(names)} columns")
+        names = [_with_unit(path, units_line, name, unit) for name, unit in zip(names, units, strict=True)]
+        rows = rows[1:]
     for k, name in enumerate(names):
         if not name:
             raise LabDataError(f"{path}, line {header_line}: column {k + 1} has no name")
         if names.index(name) != k:
             raise LabDataError(f"{path}, line {header_line}: column {name!r} is named twice")
-    lines = np.array([k for k, _ in rows[1:]], dtype=np.int64)
-    body = [line for _, line in rows[1:]]
+    return _body(path, names, rows[1:], delimiter)
+
+
+def _unit_suffix(unit: str) -> str:
+    """The column-name suffix of a unit as a header spells it (``m/s^2``, ``m/s2``, ``[mm]`` -> ``m_s2``, ``mm``)."""
+    return unit.strip("[]() ").lower().replace("²", "2").replace("^", "").replace("/", "_").replace("*", "_")
+
+
+def _with_unit(path: Path, line: int, name: str, unit: str) -> str:
+    """Column ``name`` of a header whose units line gives ``unit``: ``name_suffix`` (a dimensionless column, unit
+    ``-`` or ``1``, keeps its name), refused when the unit is unknown."""
+    suffix = _unit_suffix(unit)
+    if suffix in ("", "-", "1"):
+        return name
+    if suffix not in COLUMN_SUFFIXES:
+        raise LabDataError(f"{path}, line {line}, column {name!r}: unknown unit {unit!r} (one of "
+                           f"{', '.join(sorted(COLUMN_SUFFIXES))})")
+    return f"{name}_{suffix}"
+
+
+def _read_text(path: Path, names: list[str] | None) -> _Raw:
+    """A .txt or .dat file in the layout its first line says (module docstring)."""
+    text = path.read_bytes().decode("utf-8", errors="replace").removeprefix("\ufeff")
+    rows = [(k + 1, line) for k, line in enumerate(text.splitlines())
+            if line.strip() and not line.lstrip().startswith("#")]
+    if not rows:
+        raise LabDataError(f"{path}: the file is empty")
+    first = rows[0][1].strip()
+    if first.startswith(LNEC_HEADER[0]):
+        return _read_lnec(path, rows)
+    if _NUMBER.fullmatch(first):
+        return _read_period(path, rows, names)
+    raw = _columns(path, rows)
+    raw.layout = "columns"
+    return raw
+
+
+def _read_period(path: Path, rows: list[tuple[int, str]], names: list[str] | None) -> _Raw:
+    """The ``period`` layout: the sample period (s), then unnamed columns, named by ``names``."""
+    dt = float(rows[0][1])
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise LabDataError(f"{path}, line {rows[0][0]}: the sample period must be a positive number of s, got "
+                           f"{rows[0][1].strip()!r}")
+    if names is None:
+        raise LabDataError(f"{path}, line {rows[0][0]}: a sample period and unnamed columns: say what the columns "
+                           "are (their names with units)")
+    if any(_is_time(_si_name(n, str(path))) for n in names):
+        raise LabDataError(f"{path}: its first line is the sample period: the columns hold no time")
+    raw = _body(path, names, rows[1:], None)
+    n = raw.values[0].size if raw.values else 0
+    return _Raw(["t_s", *names], [dt * np.arange(n), *raw.values], raw.lines, "period")
+
+
+def _read_lnec(path: Path, rows: list[tuple[int, str]]) -> _Raw:
+    """LNEC's layout: the header block, ``Data:``, the names' line, tab-separated rows (module docstring)."""
+    fields: dict[str, tuple[int, list[str]]] = {}
+    k = 0
+    while k < len(rows) and rows[k][1].strip() != LNEC_DATA:
+        line, text = rows[k]
+        key = next((h for h in LNEC_HEADER if text.startswith(h)), None)
+        if key is None:
+            raise LabDataError(f"{path}, line {line}: {text.strip()[:40]!r} is not a header line (one of "
+                               f"{', '.join(LNEC_HEADER)}, then {LNEC_DATA})")
+        fields[key] = (line, [c.strip() for c in text[len(key):].strip("\t ").split("\t")])
+        k += 1
+    missing = [h for h in LNEC_HEADER if h not in fields]
+    if missing or k + 1 >= len(rows):
+        raise LabDataError(f"{path}: the header block lacks {', '.join(missing) or LNEC_DATA + ' and the names line'}")
+    channels = fields[LNEC_HEADER[0]][1]
+    for key in LNEC_HEADER[1:]:
+        line, cells = fields[key]
+        if len(cells) != len(channels):
+            raise LabDataError(f"{path}, line {line}: {len(cells)} entries where {LNEC_HEADER[0]} names "
+                               f"{len(channels)} channels")
+    names_line, data_names = rows[k + 1][0], [c.strip() for c in rows[k + 1][1].split("\t")]
+    if data_names != channels:
+        raise LabDataError(f"{path}, line {names_line}: the data's columns {data_names} are not the channels "
+                           f"{channels} of {LNEC_HEADER[0]}")
+    line, steps = fields[LNEC_HEADER[4]]
+    try:
+        dts = {float(x) for x in steps}
+    except ValueError:
+        raise LabDataError(f"{path}, line {line}: the time steps {steps} are not numbers") from None
+    if len(dts) != 1:
+        raise LabDataError(f"{path}, line {line}: the channels' time steps {sorted(dts)} differ (one rate a file)")
+    names = []
+    for name, kind, unit in zip(channels, fields[LNEC_HEADER[1]][1], fields[LNEC_HEADER[2]][1], strict=True):
+        quantity = kind.strip().lower().replace(" ", "_")
+        known = quantity.rpartition("_")[2] in QUANTITY_DIMENSIONS
+        names.append(_with_unit(path, fields[LNEC_HEADER[2]][0], quantity if known else name, unit))
+    body = _body(path, names, rows[k + 2:], "\t")
+    line, counts = fields[LNEC_HEADER[3]]
+    n = body.values[0].size
+    if any(c.strip() != str(n) for c in counts):
+        raise LabDataError(f"{path}, line {line}: {LNEC_HEADER[3]} says {', '.join(counts)}, the data has {n} rows")
+    dt = dts.pop()
+    return _Raw(["t_s", *names], [dt * np.arange(n), *body.values], body.lines, "lnec")
+
+
+def _body(path: Path, names: list[str], rows: list[tuple[int, str]], delimiter: str | None) -> _Raw:
+    """The rows of numbers under the header, one column a name (:func:`_locate_bad_cell` for a bad one)."""
+    lines = np.array([k for k, _ in rows], dtype=np.int64)
+    body = [line for _, line in rows]
     try:
         data = np.loadtxt(body, delimiter=delimiter, dtype=float, ndmin=2) if body else np.empty((0, len(names)))
     except ValueError:
         data = None
     if data is None or data.shape[1] != len(names):
-        _locate_bad_cell(path, names, rows[1:], delimiter)  # raises
+        _locate_bad_cell(path, names, rows, delimiter)  # raises
     return _Raw(names, [np.ascontiguousarray(data[:, k]) for k in range(len(names))], lines)
 
 

@@ -1,8 +1,8 @@
 """Writing results safely: every file appears whole or not at all, and one run owns an output folder.
 
 :func:`atomic_path` gives a temporary name in the destination folder and
-renames it onto the destination only once the file is complete (``os.replace``
-is atomic on one file system), so an interrupted run (Ctrl-C, a crash) never
+renames it onto the destination only once the file is complete and on the
+disk (``fsync``, then ``os.replace``, atomic on one file system), so an interrupted run (Ctrl-C, a crash) never
 leaves a truncated ``tables.md`` beside a valid ``summary.json``.
 :func:`claim_folder` checks that an output folder can be written before any
 computation and takes a lock file in it, so that two runs into one folder are
@@ -22,8 +22,6 @@ from pathlib import Path
 from .errors import OutputError
 
 LOCK_NAME = ".shaketable.lock"
-
-
 
 #: Mode a new output file is created with, before the user's umask (0o022: ``rw-r--r--``, as any program's).
 FILE_MODE = 0o666
@@ -53,6 +51,8 @@ def atomic_path(path: Path) -> Iterator[Path]:
     tmp = _new_temporary(path)
     try:
         yield Path(tmp)
+        with open(tmp, "rb") as fh:  # on the disk before it takes the name: a power cut leaves the old file or this
+            os.fsync(fh.fileno())
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -63,6 +63,13 @@ def write_text(path: Path, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically; returns the path."""
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8", newline="")
+    return Path(path)
+
+
+def write_bytes(path: Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically; returns the path."""
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
     return Path(path)
 
 
