@@ -305,9 +305,18 @@ class IterativeDrive(Settings):
         desired = np.asarray(desired_m, dtype=float)
         if previous_drive_m is None or previous_result is None:  # the first run (iterate gives both or neither)
             return self.first_level * desired
+        return self.correct(desired, previous_drive_m, measured_channels(previous_result, self.sensors))
+
+    def correct(self, desired_m: np.ndarray, previous_drive_m: np.ndarray,
+                measured: dict[str, np.ndarray]) -> np.ndarray:
+        """The drive (m) after the run of ``previous_drive_m`` whose transducers recorded ``measured``
+        (:data:`~shaketable.drive.identification.CHANNELS` → history on the reference's grid): the one correction
+        step, for a simulated run (:meth:`next_drive`) and for a run a lab recorded
+        (:mod:`shaketable.drive.project`) alike."""
+        desired = np.asarray(desired_m, dtype=float)
         level = self.first_level if len(self.steps_) == 0 else 1.0
         dt = self.reference.dt_s
-        measured = measured_channels(previous_result, self.sensors)
+        measured = {c: np.asarray(measured[c], dtype=float) for c in CHANNELS}
         if self.update and self._last is not None:
             last_drive, last_measured = self._last
             self.frf_ = update_from_runs(self.frf_, np.asarray(previous_drive_m) - last_drive,
@@ -339,6 +348,42 @@ class IterativeDrive(Settings):
         self.stiffenings_.append(stiffening)
         return drive
 
+    def learnt(self) -> tuple[dict[str, object], dict[str, np.ndarray]]:
+        """What it learnt so far (its trailing-underscore attributes and the runs it remembers), as plain values
+        and arrays: :meth:`restore` on an instance of the same settings takes it back (a drive project keeps it
+        between two ``drive next``)."""
+        values: dict[str, object] = {"gain_": self.gain_, "steps_": list(self.steps_),
+                                     "limits_": [None if c is None else list(c) for c in self.limits_],
+                                     "stiffenings_": list(self.stiffenings_), "errors_m_": list(self.errors_m_),
+                                     "reverted_": list(self.reverted_), "frf_band_hz": list(self.frf_.band_hz),
+                                     "frf_estimator": self.frf_.estimator}
+        arrays = {f"frf_{name}": getattr(self.frf_, name) for name in _FRF_ARRAYS}
+        if self._last is not None:
+            arrays["last_drive_m"] = self._last[0]
+            arrays.update({f"last_{c}": self._last[1][c] for c in CHANNELS})
+        if self._best is not None:
+            size, base, full, errors, level = self._best
+            values.update(best_size=size, best_level=level, best_channels=list(errors))
+            arrays.update(best_base_m=base, best_full_m=full, **{f"best_error_{c}": e for c, e in errors.items()})
+        return values, arrays
+
+    def restore(self, values: dict, arrays: dict[str, np.ndarray]) -> IterativeDrive:
+        """This shaper with what :meth:`learnt` gave back (this one's settings kept); returns itself."""
+        self.frf_ = FrequencyResponse(*(np.asarray(arrays[f"frf_{name}"]) for name in _FRF_ARRAYS),
+                                      tuple(values["frf_band_hz"]), values["frf_estimator"])
+        self.gain_ = float(values["gain_"])
+        self.steps_ = [float(a) for a in values["steps_"]]
+        self.limits_ = [None if c is None else (str(c[0]), float(c[1])) for c in values["limits_"]]
+        self.stiffenings_ = [float(x) for x in values["stiffenings_"]]
+        self.errors_m_ = [float(x) for x in values["errors_m_"]]
+        self.reverted_ = [bool(x) for x in values["reverted_"]]
+        self._last = None if "last_drive_m" not in arrays else (
+            np.asarray(arrays["last_drive_m"]), {c: np.asarray(arrays[f"last_{c}"]) for c in CHANNELS})
+        self._best = None if "best_size" not in values else (
+            float(values["best_size"]), np.asarray(arrays["best_base_m"]), np.asarray(arrays["best_full_m"]),
+            {c: np.asarray(arrays[f"best_error_{c}"]) for c in values["best_channels"]}, float(values["best_level"]))
+        return self
+
     def limit_report(self) -> dict:
         """What the machine's limits did to the corrections: ``steps`` (``α`` of each), ``limited_by`` (each cut
         step's limit and utilisation, or None), ``stalled`` (the last correction could not move the drive at all)
@@ -353,6 +398,10 @@ class IterativeDrive(Settings):
                 "limited_by": [None if cut is None else {"limit": cut[0], "utilisation": cut[1]}
                                for cut in self.limits_],
                 "stalled": stalled, "max_amplitude_scale": scale}
+
+
+#: The array fields of a :class:`~shaketable.drive.identification.FrequencyResponse`, in its order.
+_FRF_ARRAYS = ("f_hz", "displacement", "acceleration", "coherence_displacement", "coherence_acceleration")
 
 
 @dataclass(frozen=True)
@@ -423,9 +472,16 @@ def iteration_scores(target_acceleration_m_s2: np.ndarray, desired_m: np.ndarray
     """
     dt = float(result.t_s[1] - result.t_s[0])
     band = (float(band_hz[0]), float(band_hz[1]) if f_max_hz is None else min(float(band_hz[1]), f_max_hz))
-    acc = acceleration_scores(target_acceleration_m_s2, result.acceleration_m_s2, dt, band)
+    return run_scores(target_acceleration_m_s2, desired_m, result.displacement_m, result.acceleration_m_s2, dt, band)
+
+
+def run_scores(target_acceleration_m_s2: np.ndarray, desired_m: np.ndarray, displacement_m: np.ndarray,
+               acceleration_m_s2: np.ndarray, dt_s: float, band_hz: tuple[float, float]) -> dict[str, float]:
+    """:func:`iteration_scores` of a run's displacement (m) and acceleration (m/s²) histories, simulated or
+    recorded, sampled every ``dt_s`` on the target's grid."""
+    acc = acceleration_scores(target_acceleration_m_s2, acceleration_m_s2, dt_s, band_hz)
     rms = lambda x: float(np.sqrt(np.mean(np.square(x))))  # noqa: E731
-    scores = {**acc, "nrmse": rms(result.displacement_m - desired_m) / rms(desired_m)}
+    scores = {**acc, "nrmse": rms(np.asarray(displacement_m) - desired_m) / rms(desired_m)}
     return {k: scores[k] for k in metric_names("iterated")}
 
 
