@@ -192,7 +192,7 @@ def read_lab_file(path: str | Path, required: Iterable[str] = (), names: Iterabl
         "displacement_m")``); a file without one of them is refused.
     names : iterable of str, optional
         Column names (with their units) of a text file in the ``period``
-        layout, which has none; refused for any other.
+        layout, which has none (a file that names its columns is read by its own names).
 
     Returns
     -------
@@ -221,9 +221,6 @@ def read_lab_file(path: str | Path, required: Iterable[str] = (), names: Iterabl
             raw = _read_mat(path)
     except OSError as exc:
         raise LabDataError(f"{path}: cannot read the file ({exc.strerror or exc})") from None
-    if names is not None and raw.layout != "period":
-        raise LabDataError(f"{path}: names are given to a text file of sample period and columns, this one names its "
-                           "own")
     return _lab_run(path, raw, raw.lines is not None).require(required)
 
 

@@ -46,6 +46,8 @@ COMMANDS = {
     "campaign": ("campaign", "Run a robustness Monte Carlo or sweep from a TOML spec (Dask, resumable)."),
     "score": ("score", "Score a shake a lab ran (its recorded response) against its target, as simulate scores."),
     "testsignal": ("testsignal", "Write an identification drive (noise or sweep) at a safe level for a lab to play."),
+    "drive": ("drive", "Iterate a test day's drive by files: init a project, read each response, write the next."),
+    "play": ("play", "Play a drive file through a simulated machine and write its response (rehearse a test day)."),
 }
 
 

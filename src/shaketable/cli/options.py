@@ -228,3 +228,26 @@ def reference_scales(motion: Motion, length_scale: float | None, peak_mm: float 
                              f"({motion.peak_displacement_m * 1e3:.4g} mm): the amplitude scale must be from {least:g} "
                              f"to {most:g}")
     return 1.0, amplitude
+
+
+#: The simulated machine's transducer options of a command that plays or iterates a drive on a model (``play``,
+#: ``drive init``), as ``simulate`` spells them; :func:`shaketable.cli.simulate._bench` applies them to a bench.
+SENSOR_OPTIONS = (
+    click.option("--noise-um", type=click.FloatRange(min=0.0), default=None,
+                 help="RMS noise of the displacement sensor, micrometres (default: the bench's)."),
+    click.option("--accel-noise-m-s2", "accel_noise_m_s2", type=click.FloatRange(min=0.0), default=None,
+                 help="RMS noise of the table accelerometer, m/s^2 (default: the bench's)."),
+    click.option("--pressure-noise-pa", "pressure_noise_pa", type=click.FloatRange(min=0.0), default=None,
+                 help="RMS noise of the load-pressure transducer, Pa (default: the bench's)."),
+    click.option("--delay-samples", type=click.IntRange(min=0), default=None,
+                 help="Controller samples between a measurement and the command it gives (default: the bench's)."),
+    click.option("--noise-seed", type=click.IntRange(min=0), default=0, show_default=True,
+                 help="Seed of the sensor noise."),
+)
+
+
+def sensor_options(func):
+    """:data:`SENSOR_OPTIONS` on a command."""
+    for option in reversed(SENSOR_OPTIONS):
+        func = option(func)
+    return func

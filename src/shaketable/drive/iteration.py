@@ -476,13 +476,15 @@ def iteration_scores(target_acceleration_m_s2: np.ndarray, desired_m: np.ndarray
 
 
 def run_scores(target_acceleration_m_s2: np.ndarray, desired_m: np.ndarray, displacement_m: np.ndarray,
-               acceleration_m_s2: np.ndarray, dt_s: float, band_hz: tuple[float, float]) -> dict[str, float]:
+               acceleration_m_s2: np.ndarray, dt_s: float, band_hz: tuple[float, float],
+               keys: tuple[str, ...] | None = None) -> dict[str, float]:
     """:func:`iteration_scores` of a run's displacement (m) and acceleration (m/s²) histories, simulated or
-    recorded, sampled every ``dt_s`` on the target's grid."""
+    recorded, sampled every ``dt_s`` on the target's grid; ``keys``: the scores given (default the "iterated"
+    view's; any of :func:`~shaketable.metrics.acceleration_scores`' and ``nrmse``)."""
     acc = acceleration_scores(target_acceleration_m_s2, acceleration_m_s2, dt_s, band_hz)
     rms = lambda x: float(np.sqrt(np.mean(np.square(x))))  # noqa: E731
     scores = {**acc, "nrmse": rms(np.asarray(displacement_m) - desired_m) / rms(desired_m)}
-    return {k: scores[k] for k in metric_names("iterated")}
+    return {k: scores[k] for k in (metric_names("iterated") if keys is None else keys)}
 
 
 def iteration_warnings(report: dict | None, suggest=None) -> list[str]:

@@ -1,0 +1,176 @@
+"""``shaketable drive init|next|status``: the test day's drive iteration by files, in a project folder
+(:mod:`shaketable.drive.project`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from ..controllers import CONTROLLERS
+from ..output import claim_folder
+from .options import (RegistryChoice, echo_json, g_option, json_option, param_file_option, parameters,
+                      record_options, reference_scales, scaling_options, sensor_options)
+
+
+@click.group("drive")
+def command() -> None:
+    """The drive iteration of a test day by files: init, next, status."""
+
+
+@command.command("init")
+@click.argument("target")
+@g_option
+@scaling_options
+@click.option("--controller", type=RegistryChoice(CONTROLLERS), default="three-variable", show_default=True,
+              help="The lab's controller (its rate is the drives'); the inverse model is identified through it.")
+@click.option("--first-level", type=click.FloatRange(0.0, 1.0, min_open=True), default=1.0, show_default=True,
+              help="Level of the first drive, a fraction of the target (labs often start at 0.5).")
+@click.option("--gain", "gain", type=click.FloatRange(0.0, 2.0, min_open=True), default=1.0, show_default=True,
+              help="Gain of every correction (drive next --gain changes it).")
+@click.option("--friction/--no-friction", default=True, show_default=True,
+              help="Valve friction in the identification on the given machine.")
+@click.option("--dither-ma", "dither_amplitude", default=None, metavar="MA|auto",
+              help="Dither on the valve current during the identification, mA or 'auto' (default none).")
+@sensor_options
+@record_options
+@param_file_option
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="The project folder (new or empty).")
+@json_option
+def init(target, g_level, time_scale, length_scale, peak_mm, amplitude_scale, controller, first_level, gain,
+         friction, dither_amplitude, noise_um, accel_noise_m_s2, pressure_noise_pa, delay_samples, noise_seed,
+         component, units, dt_s, seed, param_file, out_dir, as_json):
+    """Start a drive project for TARGET: the target, the inverse model and the first drive.
+
+    TARGET is a record (a file, a paper earthquake name, or 'synthetic'),
+    scaled to model scale as `simulate` scales it, at the controller's rate.
+    The inverse model is the closed loop's response identified on the given
+    machine (--file) with a test shaped like the record; the first drive is
+    --first-level times the target, checked against the machine's stroke,
+    velocity and current. Writes PROJECT/drive_00.csv (and drive_00.txt, the
+    sample period then the drive, for controllers that import that).
+    """
+    from ..controllers import design_controller
+    from ..drive.identification import identify_for_reference
+    from ..drive.project import DriveProject, Recipe
+    from ..motion import PAPER_EARTHQUAKES, process
+    from ..params import default_parameters_toml
+    from .options import record_argument
+    from .simulate import _bench, _dither
+
+    params = parameters(param_file, g_level)
+    click.get_current_context().with_resource(claim_folder(out_dir))
+    motion = process(record_argument(target, component, units, dt_s, seed))
+    length_scale, amplitude = reference_scales(motion, length_scale, peak_mm, amplitude_scale)
+    ctrl = design_controller(controller, params)
+    is_paper = target.lower() in PAPER_EARTHQUAKES and not Path(target).exists()
+    source = "synthetic" if target == "synthetic" else target.lower() if is_paper else "file"
+    recipe = Recipe(source, params.centrifuge.g_level, ctrl.Ts_s, component=component, units=units,
+                    record_dt_s=dt_s, seed=seed, time_scale=time_scale, length_scale=length_scale,
+                    amplitude_scale=amplitude)
+    bench = _bench("ideal", None, None, noise_um, accel_noise_m_s2, pressure_noise_pa, delay_samples, noise_seed)
+    plant = bench.plant(params, friction=friction)
+    dither = _dither(dither_amplitude or "0", "sine", None, params, ctrl.Ts_s)
+
+    def identified(reference):
+        return identify_for_reference(plant, ctrl, reference, sensors=bench.sensors, dither=dither)
+
+    toml = default_parameters_toml() if param_file is None else Path(param_file).read_text(encoding="utf-8")
+    project = DriveProject.create(out_dir, recipe, toml, identified, controller=controller, sensors=bench.sensors,
+                                  gain=gain, first_level=first_level, model=bench.model,
+                                  record_path=Path(target) if source == "file" else None)
+    first = project.last
+    summary = {"drive": str(project.folder / first.drive), "target": str(project.folder / "target.csv"),
+               "project": str(project.folder), "sample_time_s": project.dt_s, "utilisation": first.utilisation,
+               "warnings": first.warnings}
+    _say(summary, as_json, f"drive project {project.folder}: play {summary['drive']}")
+
+
+@command.command("next")
+@click.argument("project", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--response", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="The response recorded while the last drive played (t_s, reference_m, displacement_m, "
+                   "acceleration_m_s2; other units by their suffix or header).")
+@click.option("--gain", type=click.FloatRange(0.0, 2.0, min_open=True), default=None,
+              help="Gain of this correction and the next ones (default: the project's, halved after a worse run).")
+@click.option("--undo", is_flag=True, help="Go back to the previous drive (drop the last one and its response).")
+@json_option
+def next_(project, response, gain, undo, as_json):
+    """Read the RESPONSE to the project's last drive and write the next drive.
+
+    The response is aligned on the last drive by cross-correlation of its
+    recorded reference_m, checked (a response of another iteration, run or
+    project, cut short or in other units than it says is refused with the
+    reason), scored, and the drive corrected by the inverse model updated
+    from the runs, within the machine's limits.
+    """
+    from ..drive.project import DriveProject
+
+    click.get_current_context().with_resource(claim_folder(project))
+    drive_project = DriveProject(project)
+    if undo:
+        if response is not None or gain is not None:
+            raise click.UsageError("--undo takes neither --response nor --gain")
+        back = drive_project.undo()
+        _say({"iteration": back.index, "drive": str(drive_project.folder / back.drive), "warnings": []}, as_json,
+             f"back to {drive_project.folder / back.drive}")
+        return
+    if response is None:
+        raise click.UsageError("give the response to the last drive: --response FILE")
+    k = drive_project.last.index
+    entry = drive_project.next(response, gain)
+    read = drive_project.iterations[k]
+    summary = {"iteration": k, "scores": read.scores, "alignment_shift_s": read.alignment_shift_s,
+               "drive": str(drive_project.folder / entry.drive), "utilisation": entry.utilisation,
+               "warnings": entry.warnings}
+    scores = " ".join(f"{key} {value:.4g}" for key, value in read.scores.items())
+    _say(summary, as_json, f"iteration {k}: {scores}\nnext drive: {summary['drive']}")
+
+
+@command.command("status")
+@click.argument("project", type=click.Path(file_okay=False, path_type=Path))
+@json_option
+def status(project, as_json):
+    """The table of a drive project's iterations, and PROJECT/report.html."""
+    from ..drive.project import DriveProject
+    from ..figures.drive import iteration_figures
+    from ..htmlreport.document import HtmlDocument
+    from ..labdata import read_lab_file
+
+    click.get_current_context().with_resource(claim_folder(project))
+    drive_project = DriveProject(project)
+    rows = drive_project.table()
+    ref = drive_project.reference
+    accelerations = {e.index: drive_project.aligned(read_lab_file(drive_project.folder / e.response), e.index)[0][
+        "acceleration_m_s2"] for e in drive_project.iterations if e.response is not None}
+    pngs = iteration_figures(ref.time_s, ref.acceleration_m_s2, accelerations, drive_project.band_hz,
+                             [e.utilisation for e in drive_project.iterations])
+    doc = HtmlDocument(f"Drive project {drive_project.folder.name}")
+    columns = list(dict.fromkeys(key for row in rows for key in row))
+    doc.table(columns, [[row.get(c) for c in columns] for row in rows], "Iterations: scores of each response read, "
+              "utilisation of each limit by each drive")
+    doc.figure(pngs["psa"], "PSA (5 % damping) of every iteration against the target, with its ±10 % band")
+    doc.figure(pngs["histories"], "Table acceleration of every iteration against the target")
+    doc.figure(pngs["utilisation"], "Utilisation of each limit by every drive")
+    doc.items([f"drive {e.index}: {w}" for e in drive_project.iterations for w in e.warnings])
+    report = doc.write(drive_project.folder / "report.html")
+    if as_json:
+        echo_json({"iterations": rows, "report": str(report)})
+        return
+    keys = ("nrmse", "acc_nrmse", "psa_within_10pct", "psa_ratio_min", "psa_ratio_max", "pga_ratio")
+    click.echo("iteration  " + "  ".join(f"{k:>16s}" for k in keys))
+    for row in rows:
+        click.echo(f"{row['iteration']:9d}  " + "  ".join(
+            f"{row[k]:16.4g}" if k in row else f"{'-':>16s}" for k in keys))
+    click.echo(str(report))
+
+
+def _say(summary: dict, as_json: bool, text: str) -> None:
+    """Print the warnings on stderr, then the JSON or the text."""
+    for line in summary.get("warnings", []):
+        click.echo(f"shaketable: warning: {line}", err=True)
+    if as_json:
+        echo_json(summary)
+    else:
+        click.echo(text)

@@ -1,0 +1,76 @@
+"""``shaketable play``: a drive file played through a simulated machine, its transducers' record written as a lab
+would record it (the test day rehearsed on a model)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from ..controllers import CONTROLLERS
+from ..machine import BENCHES
+from .options import (RegistryChoice, echo_json, g_option, json_option, param_file_option, parameters,
+                      sensor_options)
+
+
+@click.command("play")
+@click.argument("drive", type=click.Path(dir_okay=False, path_type=Path))
+@g_option
+@click.option("--controller", type=RegistryChoice(CONTROLLERS), default="three-variable", show_default=True,
+              help="Registered controller, designed at the g-level on the design model (--file), as `drive init` "
+                   "designs it.")
+@click.option("--bench", "bench_name", type=RegistryChoice(BENCHES), default="ideal", show_default=True,
+              help="The simulated machine (as `simulate --bench`): ideal, the design model; realistic, another one.")
+@click.option("--plant-file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Parameter file of the simulated machine (the design model keeps --file); the bench's factors "
+                   "apply on top of it.")
+@click.option("--friction/--no-friction", default=True, show_default=True, help="Valve friction of eq. 2.")
+@click.option("--dither-ma", "dither_amplitude", default=None, metavar="MA|auto",
+              help="Dither amplitude on the valve current, mA, or 'auto' (as `simulate --dither-ma`; default none).")
+@sensor_options
+@param_file_option
+@click.option("--out", "out_file", type=click.Path(dir_okay=False, path_type=Path), default=Path("response.csv"),
+              show_default=True, help="The response file to write (.csv, .npz, .mat, .txt or .dat).")
+@json_option
+def command(drive, g_level, controller, bench_name, plant_file, friction, dither_amplitude, noise_um,
+            accel_noise_m_s2, pressure_noise_pa, delay_samples, noise_seed, param_file, out_file, as_json):
+    """Play the DRIVE file through a simulated machine and write what its transducers record.
+
+    DRIVE is a drive file (t_s and drive_displacement_m, as `drive init` and
+    `drive next` write them, at the controller's rate; a .txt of the sample
+    period then the drive in m). The response holds t_s, reference_m (the
+    drive as the controller received it), displacement_m and
+    acceleration_m_s2 (with the bench's sensor noise) and current_a: the
+    file `drive next` reads.
+    """
+    from ..controllers import design_controller
+    from ..drive.identification import measured_channels
+    from ..errors import LabDataError
+    from ..labdata import LabRun, read_lab_file, write_lab_file
+    from ..simulate import simulate
+    from .simulate import _bench, _dither
+
+    params = parameters(param_file, g_level)
+    run = read_lab_file(drive, required=("drive_displacement_m",), names=("drive_displacement_m",))
+    ctrl = design_controller(controller, params)
+    if abs(run.dt_s - ctrl.Ts_s) > 1e-6 * ctrl.Ts_s:
+        raise LabDataError(f"{drive}: sampled every {run.dt_s:.6g} s, the controller runs every {ctrl.Ts_s:.6g} s: "
+                           "a drive is played at the controller's rate")
+    bench = _bench(bench_name, plant_file, None, noise_um, accel_noise_m_s2, pressure_noise_pa, delay_samples,
+                   noise_seed)
+    machine = bench.machine(params)
+    plant = bench.plant(params, friction=friction)
+    dither = _dither(dither_amplitude or "0", "sine", None, machine, run.dt_s)
+    x = run.channel("drive_displacement_m")
+    result = simulate(plant, ctrl, x, sample_time_s=run.dt_s, sensors=bench.sensors, dither=dither)
+    measured = measured_channels(result, bench.sensors)
+    path = write_lab_file(out_file, LabRun(f"{drive} played", run.dt_s, {
+        "reference_m": x, **measured, "current_a": result.current_a}, t0_s=run.t0_s), digits=17)
+    summary = {"response": str(path), "drive": str(drive), "bench": bench.as_dict(), "controller": controller,
+               "g_level": params.centrifuge.g_level, "samples": run.npts, "sample_time_s": run.dt_s,
+               "saturated_fraction": result.saturated_fraction, "stroke_exceeded": result.stroke_exceeded}
+    if as_json:
+        echo_json(summary)
+        return
+    click.echo(f"{drive} played on the {bench.name} bench at {params.centrifuge.g_level:g} g: {path}")
+

@@ -1,0 +1,160 @@
+"""The drive project (issue 25): the file loop is the in-process iteration, a bad response is refused with the
+reason, a killed ``drive next`` re-run gives the same project bit for bit, ``--undo`` goes back."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from shaketable.controllers import design_controller
+from shaketable.drive.identification import identify_for_reference, measured_channels
+from shaketable.drive.iteration import IterativeDrive, iterate
+from shaketable.drive.project import DriveProject, Recipe
+from shaketable.errors import LabDataError, ParameterError
+from shaketable.labdata import LabRun, read_lab_file, write_lab_file
+from shaketable.params import default_parameters, default_parameters_toml
+from shaketable.plants import build_plant
+from shaketable.sensors import Sensors
+from shaketable.simulate import simulate
+
+G = 40.0
+SENSORS = Sensors(displacement_m=2e-6, acceleration_m_s2=0.05, seed=3)
+
+
+@pytest.fixture(scope="module")
+def machine():
+    params = default_parameters().at_g(G)
+    ctrl = design_controller("three-variable", params)
+    plant = build_plant(params, "rigid", friction=False)
+    recipe = Recipe("synthetic", G, ctrl.Ts_s)
+    ref = recipe.reference(None)
+    frf = identify_for_reference(plant, ctrl, ref, sensors=SENSORS, duration_s=6.0, resolution_hz=1.0)
+    return params, ctrl, plant, recipe, ref, frf
+
+
+def _play(machine, drive_file, out, **columns):
+    """What `shaketable play` writes for a drive file: the drive as received, the transducers' histories."""
+    params, ctrl, plant, *_ = machine
+    drive = read_lab_file(drive_file).channel("drive_displacement_m")
+    result = simulate(plant, ctrl, drive, sample_time_s=ctrl.Ts_s, sensors=SENSORS)
+    channels = {"reference_m": drive, **measured_channels(result, SENSORS), **columns}
+    return write_lab_file(out, LabRun("played", ctrl.Ts_s, channels), digits=17)
+
+
+def _project(machine, folder):
+    params, ctrl, plant, recipe, ref, frf = machine
+    return DriveProject.create(folder, recipe, default_parameters_toml(), lambda reference: frf,
+                               controller="three-variable", sensors=SENSORS)
+
+
+def _files(folder):
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
+
+
+def test_the_file_loop_gives_the_in_process_drives(machine, tmp_path):
+    params, ctrl, plant, recipe, ref, frf = machine
+    run = iterate(plant, ctrl, ref, IterativeDrive(frf, params, ref, sensors=SENSORS), 2, sensors=SENSORS)
+    project = _project(machine, tmp_path / "p")
+    for k in range(2):
+        response = _play(machine, project.folder / project.last.drive, tmp_path / f"r{k}.csv")
+        project = DriveProject(project.folder)  # every command reads the project afresh
+        project.next(response)
+    for k, drive in enumerate(run.drives_m):
+        scale = np.max(np.abs(drive))
+        np.testing.assert_allclose(project.drive(k), drive, rtol=0, atol=1e-9 * scale)
+    assert project.iterations[1].scores["nrmse"] == pytest.approx(run.scores[1]["nrmse"], rel=0.05)
+
+
+def test_a_response_shifted_or_in_other_units_is_aligned_to_the_same_drive(machine, tmp_path):
+    project = _project(machine, tmp_path / "p")
+    response = read_lab_file(_play(machine, project.folder / project.last.drive, tmp_path / "r.csv"))
+    aligned, shift = project.aligned(response)
+    pad = 1234  # a recording that started 0.25 s before the drive, at another time origin, in mm and g
+    shifted = {c: np.concatenate([np.full(pad, x[0]), x, np.full(300, x[-1])]) for c, x in response.channels.items()}
+    lines = ["t_ms,reference_mm,displacement_mm,acceleration_g"] + [
+        f"{1e3 * (7.0 + k * response.dt_s)!r},{float(1e3 * r)!r},{float(1e3 * d)!r},{float(a / 9.80665)!r}" for k, (r, d, a) in
+        enumerate(zip(shifted["reference_m"], shifted["displacement_m"], shifted["acceleration_m_s2"]))]
+    (tmp_path / "mm.csv").write_text("\n".join(lines) + "\n")
+    other, other_shift = project.aligned(read_lab_file(tmp_path / "mm.csv"))
+    assert other_shift == pytest.approx(7.0 + pad * response.dt_s, abs=1e-3 * response.dt_s)
+    for c in aligned:
+        np.testing.assert_allclose(other[c], aligned[c], rtol=0, atol=1e-9 * np.max(np.abs(aligned[c])))
+
+
+def test_a_bad_response_is_refused_with_its_reason(machine, tmp_path):
+    project = _project(machine, tmp_path / "p")
+    good = read_lab_file(_play(machine, project.folder / project.last.drive, tmp_path / "r.csv"))
+    ch = good.channels
+
+    def response(**changes):
+        return LabRun("bad.csv", good.dt_s, {**ch, **changes})
+
+    n = good.npts
+    with pytest.raises(LabDataError, match="bad.csv: cut short: the recording misses 0 s before and 0.1 s after"):
+        project.aligned(LabRun("bad.csv", good.dt_s, {c: x[: n - round(0.1 / good.dt_s)] for c, x in ch.items()}))
+    with pytest.raises(LabDataError, match=r"reference_m is 1000 times drive_00.csv: recorded in another unit"):
+        project.aligned(response(reference_m=1e3 * ch["reference_m"]))
+    with pytest.raises(LabDataError, match=r"acceleration_m_s2 is 0.0[89]\d* times its displacement's second"):
+        project.aligned(response(acceleration_m_s2=ch["acceleration_m_s2"] / 9.80665))
+    with pytest.raises(LabDataError, match="not drive_00.csv of this project .* another run or another project"):
+        project.aligned(response(reference_m=ch["reference_m"] + 0.05 * np.roll(ch["reference_m"], 2000)))
+    project.next(tmp_path / "r.csv")
+    with pytest.raises(LabDataError, match=r"the response to drive_00.csv \(iteration 0\), not to the project's last "
+                                           r"drive drive_01.csv \(iteration 1\)"):
+        project.next(tmp_path / "r.csv")
+    with pytest.raises(LabDataError, match="sampled every"):
+        project.aligned(LabRun("bad.csv", 2 * good.dt_s, ch))
+
+
+def test_a_killed_next_rerun_gives_the_same_project_bit_for_bit(machine, tmp_path, monkeypatch):
+    from shaketable import export, output
+
+    reference = _project(machine, tmp_path / "ref")
+    response = _play(machine, reference.folder / reference.last.drive, tmp_path / "r.csv")
+    before = _files(reference.folder)
+    reference.next(response)
+    after = _files(reference.folder)
+    original = output.atomic_path
+    writes = 0
+    for kill_at in range(1, 10):  # every atomic write of `next` in turn: the process dies there
+        folder = tmp_path / f"k{kill_at}"
+        _project(machine, folder)
+        calls = {"n": 0}
+
+        def dying(path):
+            calls["n"] += 1
+            if calls["n"] == kill_at:
+                raise KeyboardInterrupt
+            return original(path)
+
+        for module in (output, export):
+            monkeypatch.setattr(module, "atomic_path", dying)
+        try:
+            DriveProject(folder).next(response)
+            killed = False
+        except KeyboardInterrupt:
+            killed = True
+        for module in (output, export):
+            monkeypatch.setattr(module, "atomic_path", original)
+        if not killed:
+            writes = kill_at - 1
+            break
+        assert (folder / "manifest.json").read_bytes() == before["manifest.json"]  # the project as it was
+        DriveProject(folder).next(response)
+        assert _files(folder) == after, kill_at
+    assert writes >= 5  # the response's copy, the state, the drive's two files, the manifest
+
+
+def test_undo_returns_to_the_previous_drive_and_a_changed_file_is_refused(machine, tmp_path):
+    project = _project(machine, tmp_path / "p")
+    before = _files(project.folder)
+    response = _play(machine, project.folder / project.last.drive, tmp_path / "r.csv")
+    project.next(response, gain=0.5)
+    assert project.last.gain == 0.5 and len(project.iterations) == 2
+    project.undo()
+    assert _files(project.folder) == before
+    with pytest.raises(ParameterError, match="nothing to undo"):
+        project.undo()
+    (project.folder / "drive_00.csv").write_text("t_s,drive_displacement_m\n")
+    with pytest.raises(Exception, match="drive_00.csv: changed since the project wrote it"):
+        DriveProject(project.folder)
