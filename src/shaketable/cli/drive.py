@@ -35,8 +35,8 @@ def command() -> None:
 @sensor_options
 @record_options
 @param_file_option
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="The project folder (new or empty).")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("drive-project"),
+              show_default=True, help="The project folder (new, or without a project in it).")
 @json_option
 def init(target, g_level, time_scale, length_scale, peak_mm, amplitude_scale, controller, first_level, gain,
          friction, dither_amplitude, noise_um, accel_noise_m_s2, pressure_noise_pa, delay_samples, noise_seed,
