@@ -121,7 +121,7 @@ def test_a_killed_next_rerun_gives_the_same_project_bit_for_bit(machine, tmp_pat
         _project(machine, folder)
         calls = {"n": 0}
 
-        def dying(path):
+        def dying(path, calls=calls, kill_at=kill_at):
             calls["n"] += 1
             if calls["n"] == kill_at:
                 raise KeyboardInterrupt

@@ -57,6 +57,10 @@ CHANNELS = ("displacement_m", "acceleration_m_s2")
 ESTIMATORS = ("H1", "H2", "H3")
 
 
+#: The array fields of a :class:`FrequencyResponse`, in its order.
+FRF_ARRAYS = ("f_hz", "displacement", "acceleration", "coherence_displacement", "coherence_acceleration")
+
+
 @dataclass(frozen=True, eq=False)
 class FrequencyResponse:
     """Measured closed-loop frequency responses from the drive displacement.
@@ -85,6 +89,16 @@ class FrequencyResponse:
     coherence_acceleration: np.ndarray
     band_hz: tuple[float, float]
     estimator: str
+
+    def arrays(self, prefix: str = "frf_") -> dict[str, np.ndarray]:
+        """Its arrays by name (``prefix`` + field), to be saved (:meth:`from_arrays` reads them back)."""
+        return {prefix + name: getattr(self, name) for name in FRF_ARRAYS}
+
+    @classmethod
+    def from_arrays(cls, arrays, band_hz, estimator: str, prefix: str = "frf_") -> FrequencyResponse:
+        """The response :meth:`arrays` saved, with its band (Hz) and estimator."""
+        f, d, a, cd, ca = (np.asarray(arrays[prefix + name]) for name in FRF_ARRAYS)
+        return cls(f, d, a, cd, ca, (float(band_hz[0]), float(band_hz[1])), str(estimator))
 
     def at(self, f_hz: np.ndarray, channel: str = "displacement_m") -> tuple[np.ndarray, np.ndarray]:
         """Response and coherence of ``channel`` (:data:`CHANNELS`) interpolated to ``f_hz``.

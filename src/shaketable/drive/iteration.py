@@ -357,7 +357,7 @@ class IterativeDrive(Settings):
                                      "stiffenings_": list(self.stiffenings_), "errors_m_": list(self.errors_m_),
                                      "reverted_": list(self.reverted_), "frf_band_hz": list(self.frf_.band_hz),
                                      "frf_estimator": self.frf_.estimator}
-        arrays = {f"frf_{name}": getattr(self.frf_, name) for name in _FRF_ARRAYS}
+        arrays = self.frf_.arrays()
         if self._last is not None:
             arrays["last_drive_m"] = self._last[0]
             arrays.update({f"last_{c}": self._last[1][c] for c in CHANNELS})
@@ -369,8 +369,7 @@ class IterativeDrive(Settings):
 
     def restore(self, values: dict, arrays: dict[str, np.ndarray]) -> IterativeDrive:
         """This shaper with what :meth:`learnt` gave back (this one's settings kept); returns itself."""
-        self.frf_ = FrequencyResponse(*(np.asarray(arrays[f"frf_{name}"]) for name in _FRF_ARRAYS),
-                                      tuple(values["frf_band_hz"]), values["frf_estimator"])
+        self.frf_ = FrequencyResponse.from_arrays(arrays, values["frf_band_hz"], values["frf_estimator"])
         self.gain_ = float(values["gain_"])
         self.steps_ = [float(a) for a in values["steps_"]]
         self.limits_ = [None if c is None else (str(c[0]), float(c[1])) for c in values["limits_"]]
@@ -399,9 +398,6 @@ class IterativeDrive(Settings):
                                for cut in self.limits_],
                 "stalled": stalled, "max_amplitude_scale": scale}
 
-
-#: The array fields of a :class:`~shaketable.drive.identification.FrequencyResponse`, in its order.
-_FRF_ARRAYS = ("f_hz", "displacement", "acceleration", "coherence_displacement", "coherence_acceleration")
 
 
 @dataclass(frozen=True)

@@ -53,6 +53,7 @@ the reason.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import io
 import json
@@ -117,10 +118,12 @@ class Recipe:
         """The model-scale reference at ``dt_s``."""
         from ..motion import load_record, paper_record, prepare_reference, process, synthetic_record
 
-        path = None if self.record_file is None else folder / self.record_file
+        path = None if self.record_file is None else Path(folder or ".") / self.record_file
         if self.source == "synthetic":
             record = synthetic_record(self.seed)
         elif self.source == "file":
+            if path is None:
+                raise ParameterError("the project's target is a record file, but its manifest names none")
             record = load_record(path, component=self.component, units=self.units, dt_s=self.record_dt_s)
         else:
             record = paper_record(self.source, path=path, component=self.component, units=self.units,
@@ -270,9 +273,7 @@ class DriveProject:
     def shaper(self, k: int) -> IterativeDrive:
         """The iteration as it was after making drive ``k`` (the inverse model, then what state ``k`` holds)."""
         model = read_arrays(self.folder / "model.npz")
-        frf = FrequencyResponse(*(model[f"frf_{n}"] for n in ("f_hz", "displacement", "acceleration",
-                                                               "coherence_displacement", "coherence_acceleration")),
-                                tuple(self.manifest["frf"]["band_hz"]), self.manifest["frf"]["estimator"])
+        frf = FrequencyResponse.from_arrays(model, self.manifest["frf"]["band_hz"], self.manifest["frf"]["estimator"])
         shaper = IterativeDrive(frf, self.params, self.reference, gain=self.manifest["gain"], sensors=self.sensors,
                                 first_level=self.manifest["first_level"], model=self.manifest["model"])
         entry = self.iterations[k]
@@ -387,7 +388,7 @@ class DriveProject:
         names = [n for n in (dropped.drive, Path(dropped.drive).with_suffix(".txt").name, dropped.state,
                              previous.response) if n is not None]
         files = {k: v for k, v in self.manifest["files"].items() if k not in names}
-        back = Iteration(**{**previous.__dict__, "response": None, "alignment_shift_s": None, "scores": None})
+        back = dataclasses.replace(previous, response=None, alignment_shift_s=None, scores=None)
         self._commit(files, [*self.iterations[:-2], back])
         self.remove_unlisted()
         return back
