@@ -235,19 +235,24 @@ def reference_scales(motion: Motion, length_scale: float | None, peak_mm: float 
 SENSOR_OPTIONS = (
     click.option("--noise-um", type=click.FloatRange(min=0.0), default=None,
                  help="RMS noise of the displacement sensor, micrometres (default: the bench's)."),
-    click.option("--accel-noise-m-s2", "accel_noise_m_s2", type=click.FloatRange(min=0.0), default=None,
-                 help="RMS noise of the table accelerometer, m/s^2 (default: the bench's)."),
-    click.option("--pressure-noise-pa", "pressure_noise_pa", type=click.FloatRange(min=0.0), default=None,
-                 help="RMS noise of the load-pressure transducer, Pa (default: the bench's)."),
+    click.option("--accel-noise-m-s2", "accel_noise_m_s2", cls=RenamedOption, former=("--accel-noise",),
+                 type=click.FloatRange(min=0.0), default=None,
+                 help="RMS noise of the table accelerometer, m/s^2 (used by controllers that read it; default: the "
+                      "bench's)."),
+    click.option("--pressure-noise-pa", "pressure_noise_pa", cls=RenamedOption, former=("--pressure-noise",),
+                 type=click.FloatRange(min=0.0), default=None,
+                 help="RMS noise of the load-pressure transducer, Pa (used by controllers that read it; default: the "
+                      "bench's)."),
     click.option("--delay-samples", type=click.IntRange(min=0), default=None,
-                 help="Controller samples between a measurement and the command it gives (default: the bench's)."),
+                 help="Computation delay: controller samples between a measurement and the command it gives "
+                      "(default: the bench's)."),
     click.option("--noise-seed", type=click.IntRange(min=0), default=0, show_default=True,
                  help="Seed of the sensor noise."),
 )
 
 
 def sensor_options(func):
-    """:data:`SENSOR_OPTIONS` on a command."""
+    """:data:`SENSOR_OPTIONS` on a command (``simulate``, ``play``, ``drive init``)."""
     for option in reversed(SENSOR_OPTIONS):
         func = option(func)
     return func

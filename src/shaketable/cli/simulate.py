@@ -26,7 +26,7 @@ from ..output import claim_folder
 from ..params import load_parameters
 from ..plants import PLANT_MODELS
 from .options import (RegistryChoice, RenamedOption, echo_json, g_option, json_option, out_option, param_file_option, parameters,
-                      record_argument, record_options, reference_scales, scaling_options)
+                      record_argument, record_options, reference_scales, scaling_options, sensor_options)
 
 #: Corrections of ``--drive NAME`` for a drive that corrects itself, when --iterate does not say.
 DEFAULT_CORRECTIONS = 3
@@ -77,25 +77,11 @@ DEFAULT_CORRECTIONS = 3
 @click.option("--plant-file", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Parameter file of the simulated machine (the design model keeps --file); the bench's factors "
                    "apply on top of it.")
-@click.option("--noise-um", type=click.FloatRange(min=0.0), default=None,
-              help="RMS noise of the displacement sensor, micrometres (default: the bench's).")
-@click.option("--accel-noise-m-s2", "accel_noise_m_s2", cls=RenamedOption, former=("--accel-noise",),
-              type=click.FloatRange(min=0.0), default=None,
-              help="RMS noise of the table accelerometer, m/s^2 (used by controllers that read it; default: the "
-                   "bench's).")
-@click.option("--pressure-noise-pa", "pressure_noise_pa", cls=RenamedOption, former=("--pressure-noise",),
-              type=click.FloatRange(min=0.0), default=None,
-              help="RMS noise of the load-pressure transducer, Pa (used by controllers that read it; default: the "
-                   "bench's).")
-@click.option("--delay-samples", type=click.IntRange(min=0), default=None,
-              help="Computation delay: controller samples between a measurement and the command it gives "
-                   "(default: the bench's).")
+@sensor_options
 @click.option("--format", "fmt", type=click.Choice(list(FORMATS)), default="csv", show_default=True,
               help="File format of the histories (mat: MATLAB, one named variable per column).")
 @click.option("--decimate", type=click.IntRange(min=1), default=1, show_default=True,
               help="Write every N-th sample of the histories.")
-@click.option("--noise-seed", type=click.IntRange(min=0), default=0, show_default=True,
-              help="Seed of the sensor noise.")
 @click.option("--output-rate-hz", "output_rate_hz", cls=RenamedOption, former=("--output-rate",), type=float,
               default=5000.0, show_default=True,
               help="Rate of the reference and of the output histories, Hz (the controller's rate must divide it).")
