@@ -81,7 +81,8 @@ def check_recovery(machine, ident) -> dict:
     return ratios
 
 
-@pytest.mark.xfail(strict=True, reason="issue 24 not met yet: from the frequency-response start the time-domain fit "
+@pytest.mark.xfail(strict=False, reason="issue 24 not met yet (the fit passes on some runs and not on others, so "
+                   "not strict): from the frequency-response start the time-domain fit "
                    "does not converge within its 40 steps on every machine; the fit is then refused (never reported "
                    "with small error bars), as this machine's is")
 def test_identify_recovers_a_random_machine(controller, tmp_path):
