@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "identify"))
 
 from test_identify import G, LEVELS, check_recovery, noise_test, random_machine  # noqa: E402
 

@@ -1,5 +1,6 @@
 """shaketable identify: a machine whose parameters are not told, simulated with sensor noise and one sample of
-delay, identified from two noise tests (issue 24).
+delay, identified from two noise tests (issue 24): each of the issue's quantities within its tolerance, each ±2σ
+interval holding the truth.
 
 The default run identifies one machine drawn at random from two 12 s tests (the issue's are 60 s: the time-domain
 fit runs on the first 6 s of each test either way, and the frequency responses need no more than 12 s at 0.5 Hz
@@ -55,17 +56,21 @@ def random_machine(rng: np.random.Generator):
     return Bench(params=machine, mass_factor=rng.uniform(0.85, 1.25)).machine(machine)
 
 
-def noise_test(machine, controller, seconds: float, safety: float, seed: int) -> LabRun:
-    """A noise test through the controller as a lab records it: the valve current and the transducers' signals."""
+def noise_test(machine, controller, seconds: float, safety: float, seed: int, *, model: str = "rigid",
+               extra_delay: int = 0) -> LabRun:
+    """A noise test through the controller as a lab records it: the valve current and the transducers' signals,
+    on the plant ``model``; with ``extra_delay`` samples the valve receives the recorded current that much later
+    (an amplifier's delay the model does not have)."""
     dt = controller.Ts_s
     n = int(round(seconds / dt))
     drive = broadband_drive(machine, n, dt, BAND_HZ, safety=safety, seed=seed)
     sensors = dataclasses.replace(NOISE, seed=seed)
-    res = simulate(build_plant(machine), controller, drive, sample_time_s=dt, sensors=sensors)
+    res = simulate(build_plant(machine, model), controller, drive, sample_time_s=dt, sensors=sensors)
     names = ("displacement_m", "acceleration_m_s2", "load_pressure_pa")
     noise = sensors.noise(names, n)
     channels = {name: getattr(res, name) + noise[:, j] for j, name in enumerate(names)}
-    return LabRun(f"test-{seed}.csv", dt, {"current_a": res.current_a, "reference_m": drive, **channels})
+    current = np.concatenate([res.current_a[extra_delay:], np.full(extra_delay, res.current_a[-1])])
+    return LabRun(f"test-{seed}.csv", dt, {"current_a": current, "reference_m": drive, **channels})
 
 
 def check_recovery(machine, ident) -> dict:
@@ -81,18 +86,18 @@ def check_recovery(machine, ident) -> dict:
     return ratios
 
 
-@pytest.mark.xfail(strict=True, reason="issue 24 not met yet: from the frequency-response start the time-domain fit "
-                   "does not converge within its 40 steps on every machine; the fit is then refused (never reported "
-                   "with small error bars), as this machine's is")
 def test_identify_recovers_a_random_machine(controller, tmp_path):
     rng = np.random.default_rng(24)
     machine = random_machine(rng)
     runs = [noise_test(machine, controller, 12.0, level, seed) for seed, level in enumerate(LEVELS, start=1)]
     ident = identify_machine(runs, g_level=G)
     assert ident.refused is None
+    assert ident.converged
     ratios = check_recovery(machine, ident)
     for name, ratio in ratios.items():
         assert abs(ratio - 1.0) <= (0.25 if "friction" in name else 0.05), (name, ratio)
+    for key, z in interval_misses(machine, ident).items():
+        assert abs(z) <= 2.0, (key, z)  # each +/-2 sigma interval holds the truth
     # the machine file is a complete parameter file with the identified values and their sources
     path = ident.write_toml(tmp_path / "machine.toml")
     loaded = load_parameters(path)
@@ -102,12 +107,22 @@ def test_identify_recovers_a_random_machine(controller, tmp_path):
     assert "+/-" in path.read_text()
 
 
+def interval_misses(machine, ident) -> dict:
+    """(identified − true) / σ of every identified parameter and derived quantity the truth is known of."""
+    z = {key: (entry.value - value_of(machine, key)) / entry.std for key, entry in ident.parameters.items()
+         if entry.value is not None}
+    oil = ident.derived["oil_column_frequency_hz"]
+    z["oil_column_frequency_hz"] = (oil["value"] - hydraulic_natural_frequency_hz(machine)) / oil["std"]
+    return z
+
+
 def test_identify_cli_writes_machine_and_json(controller, tmp_path):
     machine = default_parameters().at_g(G)  # the plumbing, on a machine the fit starts at
     files = [str(write_lab_file(tmp_path / f"t{seed}.csv", noise_test(machine, controller, 8.0, level, seed)))
              for seed, level in enumerate(LEVELS, start=1)]
     out = tmp_path / "out"
-    result = CliRunner().invoke(main, ["identify", *files, "--g", str(G), "--out", str(out), "--json"])
+    result = CliRunner().invoke(main, ["identify", *files, "--g", str(G), "--out", str(out), "--json",
+                                       "--max-evaluations", "20"])
     assert result.exit_code == 0, result.output
     summary = json.loads(result.output)
     entry = summary["parameters"]["valve.natural_frequency"]
@@ -116,6 +131,18 @@ def test_identify_cli_writes_machine_and_json(controller, tmp_path):
     assert set(summary["fit"][files[0]]["nrmse"]) == {"acceleration_m_s2", "load_pressure_pa", "displacement_m"}
     assert load_parameters(out / "machine.toml").centrifuge.g_level == G
     assert not list(out.glob("*.png"))  # --json alone draws nothing
+
+
+@pytest.mark.parametrize("case", [{"model": "laminar"}, {"extra_delay": 1}], ids=["laminar-box", "extra-delay"])
+def test_identify_refuses_a_wrong_model_structure(controller, case):
+    """Data of a laminar box fitted with the rigid model, and data whose valve gets the current one sample after it
+    is recorded: refused, naming the channel whose refit error is far above its noise, and with the uncertainty
+    inflated by that excess (never small error bars on a wrong fit)."""
+    machine = random_machine(np.random.default_rng(1))
+    runs = [noise_test(machine, controller, 8.0, level, seed, **case) for seed, level in enumerate(LEVELS, start=1)]
+    ident = identify_machine(runs, g_level=G)
+    assert ident.refused is not None and "acceleration_m_s2 refits with NRMSE" in ident.refused
+    assert ident.uncertainty_inflation > 5.0
 
 
 def test_identify_refuses_a_test_without_response(tmp_path):
@@ -128,18 +155,22 @@ def test_identify_refuses_a_test_without_response(tmp_path):
                     "SHAKETABLE_IDENTIFY_MACHINES=N")
 def test_identify_many_random_machines(controller):
     rng = np.random.default_rng(2024)
-    worst, covered = {}, {}
+    worst, covered, refused = {}, {}, 0
     for _ in range(int(os.environ["SHAKETABLE_IDENTIFY_MACHINES"])):
         machine = random_machine(rng)
         seeds = rng.integers(1, 10_000, 2)
         runs = [noise_test(machine, controller, 60.0, level, int(s)) for s, level in zip(seeds, LEVELS)]
         ident = identify_machine(runs, g_level=G)
+        refused += ident.refused is not None
         for name, ratio in check_recovery(machine, ident).items():
             worst[name] = max(worst.get(name, 0.0), abs(ratio - 1.0))
-        for key, entry in ident.parameters.items():
-            if entry.value is not None:
-                covered.setdefault(key, []).append(abs(entry.value - value_of(machine, key)) <= 2 * entry.std)
+        for key, z in interval_misses(machine, ident).items():
+            covered.setdefault(key, []).append(abs(z) <= 2.0)
+    print("refused", refused)
     print("worst relative error", worst)
     print("fraction of +/-2 sigma intervals holding the truth", {k: float(np.mean(v)) for k, v in covered.items()})
+    assert refused == 0
     for name, err in worst.items():
         assert err <= (0.25 if "friction" in name else 0.05), (name, err)
+    for key, held in covered.items():
+        assert np.mean(held) >= 0.9, (key, np.mean(held))  # ±2σ holds 95 % of truths; 90 % allows for N

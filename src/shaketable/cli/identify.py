@@ -34,11 +34,14 @@ from .simulate import _dither
 @click.option("--dither-frequency-hz", "dither_frequency", type=float, default=None, help="Dither frequency, Hz.")
 @click.option("--dither-waveform", type=click.Choice(["sine", "square", "triangle"]), default="sine",
               show_default=True, help="Dither waveform.")
+@click.option("--max-evaluations", type=click.IntRange(min=1), default=None,
+              help="Most evaluations of the time-domain fit (a replay of every test each; default: "
+                   "shaketable.identify.fit.MAX_EVALUATIONS).")
 @param_file_option
 @out_option
 @json_option
 def command(tests, g_level, model, validate, controller, delay_samples, dither_amplitude, dither_frequency,
-            dither_waveform, param_file, out_dir, as_json):
+            dither_waveform, max_evaluations, param_file, out_dir, as_json):
     """Identify the machine that recorded TESTS (lab test files: CSV, .npz or .mat with t_s, current_a,
     displacement_m and acceleration_m_s2 and/or load_pressure_pa).
 
@@ -54,7 +57,8 @@ def command(tests, g_level, model, validate, controller, delay_samples, dither_a
     click.get_current_context().with_resource(claim_folder(out_dir))
     runs = [read_lab_file(path, ("current_a", "displacement_m")) for path in tests]
     held = None if validate is None else read_lab_file(validate, ("reference_m", "current_a", "displacement_m"))
-    ident = identify_machine(runs, base, model=model,
+    budget = {} if max_evaluations is None else {"max_evaluations": max_evaluations}
+    ident = identify_machine(runs, base, model=model, **budget,
                              base_origin=f"{param_file}" if param_file else "the default parameter set")
     if ident.refused:
         raise SimulationError(f"identify: refused: {ident.refused}")

@@ -6,11 +6,15 @@
 the :class:`~.result.Identification` of the machine:
 
 1. the frequency responses valve current → acceleration and → load
-   pressure and a linear fit of the plant model to them (:mod:`.frf`): the
-   starting values;
+   pressure of each test and a linear fit of the plant model to each
+   (:mod:`.frf`): the starting values are those of the test the linear
+   model fits best (the one the spool's stick-slip distorts least: the
+   highest level, in practice; a low-level test's fit is off by tens of %);
 2. the time-domain fit of the nonlinear model with friction, driven by the
    recorded valve current, over the first :data:`FIT_WINDOW_S` of each test
-   (:mod:`.fit`), with the covariance of the parameters;
+   (:mod:`.fit`: noise-weighted, run to convergence), with the covariance of
+   the parameters (inflated by the refit's excess over the noise and by the
+   cost's roughness);
 3. each parameter identified or not (pinned at a bound, too uncertain, not
    told apart from 0: :func:`.result.parameter_entries`); the model refused
    when its refit error is far above the sensors' noise
@@ -32,7 +36,7 @@ from ..params import ShakerParameters, default_parameters
 from ..plants import build_plant
 from ..sensors import Sensors
 from ..simulate import simulate
-from .fit import FIT_CHANNELS, refine
+from .fit import FIT_CHANNELS, MAX_EVALUATIONS, noise_floor, refine
 from .frf import measure_frf, fit_frf
 from .result import Identification, correlations, derived_quantities, parameter_entries
 from .space import ParameterSpace
@@ -42,7 +46,7 @@ FIT_WINDOW_S = 6.0
 #: The model is refused when a test's refit NRMSE of acceleration or pressure exceeds the noise floor's by this
 #: factor and by :data:`REFUSE_MARGIN` (absolute).
 REFUSE_FACTOR = 3.0
-REFUSE_MARGIN = 0.05
+REFUSE_MARGIN = 0.02
 #: Least length of a test, s.
 MIN_TEST_S = 4.0
 
@@ -61,19 +65,9 @@ class _Window:
         return name in self.channels
 
 
-def noise_floor(run, name: str) -> float:
-    """The NRMSE a perfect model leaves on channel ``name`` of ``run``: its white noise over its RMS (means
-    removed), the noise estimated from the second difference (``var(Δ²x) = 6σ²`` for white noise; the signal's own
-    second difference, ``(2πf dt)²`` of it, is small at the sample rates of a controller)."""
-    x = np.asarray(run.channel(name), dtype=float)
-    sigma = float(np.sqrt(np.mean(np.diff(x, 2) ** 2) / 6.0))
-    rms = float(np.sqrt(np.mean((x - x.mean()) ** 2)))
-    return sigma / rms if rms > 0 else float("inf")
-
-
 def identify_machine(runs, base: ShakerParameters | None = None, *, g_level: float | None = None,
                      model: str = "rigid", friction: bool = True, window_s: float = FIT_WINDOW_S,
-                     max_evaluations: int = 40, base_origin: str = "the default parameter set") -> Identification:
+                     max_evaluations: int = MAX_EVALUATIONS, base_origin: str = "the default parameter set") -> Identification:
     """Identify the machine that recorded ``runs`` (module docstring).
 
     Parameters
@@ -91,7 +85,7 @@ def identify_machine(runs, base: ShakerParameters | None = None, *, g_level: flo
     window_s : float
         Length of each test the time-domain fit runs on, s.
     max_evaluations : int
-        Most steps of the time-domain fit.
+        Most evaluations of the time-domain fit's residual.
     """
     start = time.perf_counter()
     base = default_parameters() if base is None else base
@@ -106,7 +100,7 @@ def identify_machine(runs, base: ShakerParameters | None = None, *, g_level: flo
             raise SimulationError(f"{run.source}: {n * run.dt_s:.3g} s is too short a test (at least {MIN_TEST_S:g} s)")
     space = ParameterSpace.around(base, model, friction)
     frfs = [measure_frf(run) for run in runs]
-    theta0, misfit = fit_frf(frfs, space)
+    theta0, misfit = min((fit_frf([frf], space) for frf in frfs), key=lambda fit: fit[1])
     windows = [_Window(run, min(run.channel("current_a").size, int(round(window_s / run.dt_s)))) for run in runs]
     fit = refine(windows, space, theta0, friction=friction, max_evaluations=max_evaluations)
     entries = parameter_entries(space, fit.theta, fit.cov, fit.at_bound)
@@ -116,19 +110,20 @@ def identify_machine(runs, base: ShakerParameters | None = None, *, g_level: flo
             kept[j] = space.start[j]
     scores, refused = {}, []
     for run, window, nrmse in zip(runs, windows, fit.nrmse):
-        floors = {name: noise_floor(window, name) for name in nrmse if FIT_CHANNELS[name]}
-        scores[run.source] = {"nrmse": nrmse, "noise_floor": floors}
-        for name, floor in floors.items():
-            if nrmse[name] > max(REFUSE_FACTOR * floor, floor + REFUSE_MARGIN):
+        floor = {name: noise_floor(window, name) for name in nrmse if FIT_CHANNELS[name]}
+        scores[run.source] = {"nrmse": nrmse, "noise_floor": floor}
+        for name in floor:
+            if nrmse[name] > max(REFUSE_FACTOR * floor[name], floor[name] + REFUSE_MARGIN):
                 refused.append(f"{run.source}: {name} refits with NRMSE {nrmse[name]:.3g}, its noise alone leaves "
-                               f"{floor:.3g}")
+                               f"{floor[name]:.3g}")
     verdict = None
     if refused:
         verdict = (f"the {model} model does not fit these tests ({'; '.join(refused)}): its parameters would be a "
                    "wrong fit (another plant model, an unmodelled delay or a nonlinearity?)")
     return Identification(space.params(kept), model, [run.source for run in runs], entries,
                           correlations(space, fit.theta, fit.cov), derived_quantities(space, fit.theta, fit.cov), scores,
-                          verdict, frfs, misfit, base_origin, fit.evaluations, time.perf_counter() - start)
+                          verdict, frfs, misfit, base_origin, fit.evaluations, time.perf_counter() - start,
+                          fit.converged, fit.excess, fit.roughness)
 
 
 #: The channels a prediction is scored on, with the mean removed (True) or not.

@@ -23,14 +23,31 @@ Drift
     controller corrects. Acceleration and pressure are compared with their
     means removed (transducer offsets), the displacement as measured.
 Residual
-    Per test and channel, (model − measured) / (RMS of the measured) /
-    √N: the squared residual is the sum of each channel's NRMSE².
+    Per test and channel, (model − measured) / (its noise) / √N: each of
+    acceleration and pressure weighted by its white noise (:func:`noise_floor`
+    times its RMS: a maximum-likelihood fit, where a channel's weight is what it
+    can tell), the displacement by its RMS (its model error at the sensor's
+    noise is the drift correction's, not the machine's). At the solution of a
+    model that fits, each noisy channel's squared residual is ≈ 1.
+Convergence
+    ``least_squares`` (``trf``) is run in passes, each from the best θ of the
+    last with a fresh trust region, until a pass lowers the cost by less than
+    :data:`PASS_GAIN` (``converged``) or :data:`MAX_EVALUATIONS` are spent. The
+    spool's stick-slip makes the cost rough in θ (a step moves the instants it
+    sticks and slips): at the end, up to :data:`POLISH_STEPS` Gauss-Newton
+    steps on a secant Jacobian of :data:`COV_STEP` (:func:`_jacobian`), the
+    trend over the roughness, are kept while they lower the cost, and the
+    last one's departure from its quadratic prediction is the cost's
+    ``roughness`` ε.
 Uncertainty
-    The covariance of θ from the Jacobian J at the solution, by the sandwich
-    ``(JᵀJ)⁻¹ (Σ_b J_bᵀ r_b r_bᵀ J_b) (JᵀJ)⁻¹`` over blocks b of
-    :data:`BLOCK_S` of every test: it scales with the residual as the usual
-    ``σ² (JᵀJ)⁻¹`` does, and stays honest when the residual is not white
-    (model error is correlated in time). Correlations of every pair follow.
+    The covariance of θ from the secant Jacobian J at the solution, by the
+    sandwich ``(JᵀJ)⁻¹ (Σ_b J_bᵀ r_b r_bᵀ J_b) (JᵀJ)⁻¹`` over blocks b of
+    :data:`BLOCK_S` of every test (honest when the residual is correlated in
+    time), scaled by the square of ``excess``, the largest ratio of a noisy
+    channel's refit NRMSE to its noise floor (a Birge ratio: a fit left above
+    its noise is that much less sure), plus ``ε (JᵀJ)⁻¹``: on a cost rough by
+    ε the minimum is located only within the region where the quadratic cost
+    rises by ε. Correlations of every pair follow.
 """
 
 from __future__ import annotations
@@ -54,8 +71,23 @@ DRIFT_CORRECTION_HZ = 0.2
 BLOCK_S = 0.5
 #: Channels fitted, with the mean removed (True) or not.
 FIT_CHANNELS = {"acceleration_m_s2": True, "load_pressure_pa": True, "displacement_m": False}
-#: Relative step of the finite-difference Jacobian (of θ, itself of order 1).
+#: Relative step of the fit's finite-difference Jacobian (of θ, itself of order 1).
 DIFF_STEP = 2e-3
+#: Step in θ of the central differences of the Jacobian the covariance is computed from (:func:`_jacobian`).
+COV_STEP = 1e-2
+#: Most evaluations of the residual (a replay of every test each) of the fit.
+MAX_EVALUATIONS = 300
+#: A pass of least_squares that lowers the cost (≈ the number of noisy channels at the noise floor) by less than
+#: this ends the fit: converged.
+PASS_GAIN = 1e-4
+#: Least noise floor of a channel's weight (a noiseless, synthetic channel keeps a finite weight), NRMSE.
+NOISE_FLOOR_MIN = 1e-4
+#: A component of θ within this of a bound is at it.
+BOUND_TOLERANCE = 1e-6
+#: Most Gauss-Newton steps on the secant Jacobian (:func:`_jacobian`) after the fit.
+POLISH_STEPS = 3
+#: Residual of a θ the model cannot run (per sample, over √N): far worse than any fit.
+PENALTY = 1e3
 #: Scaling of θ by least_squares ("jac": by the Jacobian's columns).
 X_SCALE = "jac"
 
@@ -93,6 +125,17 @@ def replay(params, model: str, run, friction: bool = True):
     _, i0 = plant.equilibrium(float(y[0]))
     return simulate(plant, hold, y, sample_time_s=run.dt_s, dither=RecordedCurrent(run.channel("current_a"), i0,
                                                                                        run.dt_s))
+
+
+def noise_floor(run, name: str) -> float:
+    """The NRMSE a perfect model leaves on channel ``name`` of ``run``: its white noise over its RMS (means
+    removed), the noise estimated from the fourth difference (``var(Δ⁴x) = 70σ²`` for white noise; the signal's own
+    fourth difference, ``(2πf dt)⁴`` of it, is below 10⁻³ of it up to 150 Hz at 5 kHz, where the second difference's
+    ``(2πf dt)²`` would count a broadband acceleration's own content as noise)."""
+    x = np.asarray(run.channel(name), dtype=float)
+    sigma = float(np.sqrt(np.mean(np.diff(x, 4) ** 2) / 70.0))
+    rms = float(np.sqrt(np.mean((x - x.mean()) ** 2)))
+    return sigma / rms if rms > 0 else float("inf")
 
 
 def _channels(run) -> list[str]:
@@ -133,6 +176,12 @@ class TimeDomainFit:
         Per test, each fitted channel's NRMSE at the solution.
     evaluations : int
         Replays run.
+    converged : bool
+        The last pass of least_squares no longer lowered the cost (else :data:`MAX_EVALUATIONS` ended the fit).
+    excess : float
+        The largest ratio of a channel's refit NRMSE to its noise floor (at least 1), the sandwich's inflation.
+    roughness : float
+        The cost's departure from its quadratic model on the last Gauss-Newton step (module docstring).
     """
 
     theta: np.ndarray
@@ -140,42 +189,85 @@ class TimeDomainFit:
     at_bound: np.ndarray
     nrmse: list
     evaluations: int
+    converged: bool
+    excess: float
+    roughness: float
 
 
 def refine(runs: list, space: ParameterSpace, theta0: np.ndarray, *, friction: bool = True,
-           max_evaluations: int = 60) -> TimeDomainFit:
-    """Fit θ of ``space`` to the runs from ``theta0`` (module docstring)."""
+           max_evaluations: int = MAX_EVALUATIONS) -> TimeDomainFit:
+    """Fit θ of ``space`` to the runs from ``theta0``, and its covariance (module docstring)."""
     scales = [{name: _rms(run, name) for name in _channels(run)} for run in runs]
     for run, scale in zip(runs, scales):
         dead = [name for name, s in scale.items() if not s > 0.0]
         if dead:
             raise SimulationError(f"{run.source}: channel {dead[0]} is constant: nothing to fit")
-    sizes = [sum(run.channel("current_a").size for _ in scale) for run, scale in zip(runs, scales)]
-    count = [0]
+    weights = [{name: (max(noise_floor(run, name), NOISE_FLOOR_MIN) * s if FIT_CHANNELS[name] else s)
+                for name, s in scale.items()} for run, scale in zip(runs, scales)]
+    size = sum(run.channel("current_a").size * len(scale) for run, scale in zip(runs, scales))
+    count, best_cost, best = [0], [math.inf], [np.asarray(theta0, dtype=float)]
 
     def residual(theta):
         count[0] += 1
         try:
             params = space.params(theta)
             out = []
-            for run, scale in zip(runs, scales):
+            for run, scale in zip(runs, weights):
                 res = replay(params, space.model, run, friction)
                 n = run.channel("current_a").size
                 out += [_error(res, run, name) / (s * math.sqrt(n)) for name, s in scale.items()]
             r = np.concatenate(out)
         except (ParameterError, SimulationError):
-            return np.full(sum(sizes), 1.0 / math.sqrt(sum(sizes)))  # as bad as standing still on every channel
-        return np.where(np.isfinite(r), r, 1.0)
+            r = np.full(size, PENALTY / math.sqrt(size))
+        r = np.where(np.isfinite(r), r, PENALTY / math.sqrt(size))
+        cost = float(r @ r)
+        if cost < best_cost[0]:
+            best_cost[0], best[0] = cost, np.array(theta, dtype=float)
+        return r
 
     lo, hi = space.bounds
-    start = np.clip(theta0, lo + 1e-9, hi - 1e-9)
+    x = np.clip(theta0, lo + 1e-9, hi - 1e-9)
+    converged, previous = False, math.inf
     with NumericalFailure(SimulationError, "the time-domain fit"):
-        sol = least_squares(residual, start, bounds=(lo, hi), method="trf", diff_step=DIFF_STEP,
-                            max_nfev=max_evaluations, x_scale=X_SCALE)
-    cov = _sandwich(sol.jac, sol.fun, runs, scales)
-    params = space.params(sol.x)
-    return TimeDomainFit(sol.x, cov, sol.active_mask != 0,
-                         [nrmse_of(replay(params, space.model, run, friction), run) for run in runs], count[0])
+        while count[0] < max_evaluations:
+            least_squares(residual, x, bounds=(lo, hi), method="trf", diff_step=DIFF_STEP, x_scale=X_SCALE,
+                          max_nfev=max(1, (max_evaluations - count[0]) // (x.size + 1)))
+            x = best[0]
+            if best_cost[0] > previous - PASS_GAIN:
+                converged = True
+                break
+            previous = best_cost[0]
+        theta, r = best[0], residual(best[0])
+        jac = _jacobian(residual, theta, lo, hi)
+        roughness = 0.0
+        for _ in range(POLISH_STEPS):
+            step = np.linalg.lstsq(jac, -r, rcond=None)[0]
+            trial = np.clip(theta + step, lo, hi)
+            r_trial = residual(trial)
+            predicted = r + jac @ (trial - theta)
+            roughness = abs(float(r_trial @ r_trial - predicted @ predicted))
+            if not r_trial @ r_trial < r @ r:
+                break
+            theta, r = trial, r_trial
+            jac = _jacobian(residual, theta, lo, hi)
+    params = space.params(theta)
+    nrmse = [nrmse_of(replay(params, space.model, run, friction), run) for run in runs]
+    excess = max([1.0] + [nrmse[k][name] / (weights[k][name] / scales[k][name]) for k in range(len(runs))
+                          for name in weights[k] if FIT_CHANNELS[name]])
+    cov = excess**2 * _sandwich(jac, r, runs, weights) + roughness * np.linalg.pinv(jac.T @ jac)
+    at_bound = (theta <= lo + BOUND_TOLERANCE) | (theta >= hi - BOUND_TOLERANCE)
+    return TimeDomainFit(theta, cov, at_bound, nrmse, count[0], converged, excess, roughness)
+
+
+def _jacobian(residual, theta: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Central differences of the residual in θ by :data:`COV_STEP` (one-sided at a bound): a secant over the
+    stick-slip events a parameter's step moves, rather than the slope between two of them."""
+    cols = []
+    for j in range(theta.size):
+        up, down = theta.copy(), theta.copy()
+        up[j], down[j] = min(theta[j] + COV_STEP, hi[j]), max(theta[j] - COV_STEP, lo[j])
+        cols.append((residual(up) - residual(down)) / (up[j] - down[j]))
+    return np.stack(cols, axis=1)
 
 
 def _sandwich(jac: np.ndarray, r: np.ndarray, runs: list, scales: list) -> np.ndarray:

@@ -117,7 +117,7 @@ def fit_frf(frfs: list[MeasuredFrf], space: ParameterSpace) -> tuple[np.ndarray,
     if not data:
         raise SimulationError("no frequency response with coherence >= "
                               f"{COHERENCE_MIN:g}: the tests do not excite the machine above its noise")
-    linear = [j for j, key in enumerate(space.keys) if key not in space.nonlinear]
+    linear = [j for j, key in enumerate(space.keys) if key not in space.left_by_frf]
 
     def residual(z):
         theta = space.start.copy()

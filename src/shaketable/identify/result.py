@@ -89,6 +89,9 @@ class Identification:
     base_origin: str = "the default parameter set"
     evaluations: int = 0
     wall_time_s: float = 0.0
+    converged: bool = True
+    uncertainty_inflation: float = 1.0
+    cost_roughness: float = 0.0
 
     def as_dict(self) -> dict:
         """The JSON summary: ``parameters`` by TOML key, ``derived``, ``fit``, ``correlations``, ``refused``."""
@@ -101,6 +104,8 @@ class Identification:
                 "moving_mass": self.parameters[MOVING_MASS].as_dict() if MOVING_MASS in self.parameters else None,
                 "derived": self.derived, "correlations": self.correlations, "fit": self.fit,
                 "frf_log_misfit": self.frf_misfit, "refused": self.refused, "evaluations": self.evaluations,
+                "converged": self.converged, "uncertainty_inflation": self.uncertainty_inflation,
+                "cost_roughness": self.cost_roughness,
                 "wall_time_s": self.wall_time_s}
 
     def toml(self) -> str:
@@ -183,15 +188,16 @@ def correlations(space: ParameterSpace, theta: np.ndarray, cov: np.ndarray) -> d
 
 
 def derived_quantities(space: ParameterSpace, theta: np.ndarray, cov: np.ndarray) -> dict[str, dict]:
-    """:data:`DERIVED` at θ with σ by the delta method (central differences in θ)."""
+    """:data:`DERIVED` at θ with σ by the delta method (central differences in θ, one-sided at a bound)."""
     units = {"oil_column_frequency_hz": "Hz", "moving_mass_kg": "kg", "no_load_velocity_m_s": "m/s"}
+    lo, hi = space.bounds
     out = {}
     for name, fn in DERIVED.items():
         value = float(fn(space.params(theta)))
         grad = np.zeros(theta.size)
         for j in range(theta.size):
-            step = np.zeros(theta.size)
-            step[j] = 1e-5
-            grad[j] = (fn(space.params(theta + step)) - fn(space.params(theta - step))) / 2e-5
+            up, down = theta.copy(), theta.copy()
+            up[j], down[j] = min(theta[j] + 1e-5, hi[j]), max(theta[j] - 1e-5, lo[j])
+            grad[j] = (fn(space.params(up)) - fn(space.params(down))) / (up[j] - down[j])
         out[name] = {"value": value, "std": float(math.sqrt(max(grad @ cov @ grad, 0.0))), "unit": units[name]}
     return out

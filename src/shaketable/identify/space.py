@@ -38,10 +38,14 @@ FITTED = {
     "actuator.leakage_coefficient": ("linear", 1e-12),
     "valve.friction_per_acceleration": ("linear", 5e-4),
 }
-#: Parameters the linear frequency-response stage cannot see (:mod:`.frf`).
-NONLINEAR = frozenset({"valve.friction_per_acceleration"})
+#: Parameters the frequency-response stage (:mod:`.frf`) leaves as they start: the valve friction has no linear
+#: response; the viscous friction and the leakage are the damping of the oil column, which the spool's stick-slip
+#: (its describing function's lag) mimics at a test's level, so their linear estimates are off by factors and a
+#: start there sends the time-domain fit astray.
+LEFT_BY_FRF = frozenset({"valve.friction_per_acceleration", "actuator.viscous_friction",
+                         "actuator.leakage_coefficient"})
 #: Widest ratio to the start a log-scaled parameter may reach in a fit (the physical range may be narrower).
-LOG_SPAN = 4.0
+LOG_SPAN = 2.5
 #: Units of the fitted quantities (SI) for reports.
 UNITS = {"valve.natural_frequency": "Hz", "valve.damping_ratio": "1", "valve.rated_flow": "m^3/s",
          "actuator.bulk_modulus": "Pa", MOVING_MASS: "kg", "actuator.viscous_friction": "N*s/m",
@@ -82,9 +86,9 @@ class ParameterSpace:
         return cls(base, model, keys)
 
     @property
-    def nonlinear(self) -> frozenset[str]:
-        """The keys the linear stage leaves as they start."""
-        return NONLINEAR
+    def left_by_frf(self) -> frozenset[str]:
+        """The keys the frequency-response stage leaves as they start (:data:`LEFT_BY_FRF`)."""
+        return LEFT_BY_FRF
 
     def _scale(self, key: str) -> float:
         kind, typical = FITTED[key]
@@ -102,7 +106,9 @@ class ParameterSpace:
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper bounds of θ: the keys' physical ranges (:func:`shaketable.params.parameter_ranges`),
-        a log-scaled one within ``1/LOG_SPAN`` to ``LOG_SPAN`` times its start."""
+        a log-scaled one within ``1/LOG_SPAN`` to ``LOG_SPAN`` times its start. The damping ratio's exponent is
+        θ_ξ + θ_fn (:meth:`_exponent`): θ_ξ's bounds keep it in its range at every θ_fn within its own, so that no
+        θ within the bounds is outside a parameter file's ranges."""
         ranges = parameter_ranges()
         lo, hi = [], []
         for k in self.keys:
@@ -114,6 +120,12 @@ class ParameterSpace:
             else:
                 lo.append(0.0)
                 hi.append(ranges[k][1] / scale)
+        if "valve.damping_ratio" in self.keys and "valve.natural_frequency" in self.keys:
+            j, f = self.keys.index("valve.damping_ratio"), self.keys.index("valve.natural_frequency")
+            r_lo, r_hi = ranges["valve.damping_ratio"][:2]
+            scale = self._scale("valve.damping_ratio")
+            lo[j] = max(-math.log(LOG_SPAN), math.log(r_lo / scale) - lo[f])
+            hi[j] = min(math.log(LOG_SPAN), math.log(r_hi / scale) - hi[f])
         return np.array(lo), np.array(hi)
 
     def _exponent(self, theta: np.ndarray, j: int) -> float:
