@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "identify"))
+TESTS = Path(__file__).resolve().parents[1] / "tests"
+sys.path[:0] = [str(TESTS / "identify"), str(TESTS)]  # the test's helpers, as pytest's pythonpath has them
 
 from test_identify import G, LEVELS, check_recovery, noise_test, random_machine  # noqa: E402
 

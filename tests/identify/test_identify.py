@@ -16,15 +16,19 @@ import os
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from records_helper import real_record_path
 
 from shaketable.cli import main
 from shaketable.controllers.registry import design
 from shaketable.drive.identification import broadband_drive
-from shaketable.identify import identify_machine
+from shaketable.controllers import friction_dither
+from shaketable.identify import identify_machine, predict_run
 from shaketable.identify.space import value_of
 from shaketable.labdata import LabRun, write_lab_file
 from shaketable.linearize import hydraulic_natural_frequency_hz
 from shaketable.machine import Bench
+from shaketable.motion import load_record
+from shaketable.motion.scaling import prepare_reference
 from shaketable.params import default_parameters, load_parameters, replace_parameters
 from shaketable.plants import build_plant
 from shaketable.sensors import Sensors
@@ -86,11 +90,16 @@ def check_recovery(machine, ident) -> dict:
     return ratios
 
 
-def test_identify_recovers_a_random_machine(controller, tmp_path):
-    rng = np.random.default_rng(24)
-    machine = random_machine(rng)
+@pytest.fixture(scope="module")
+def identified(controller):
+    """A machine drawn at random and its identification from two 12 s noise tests."""
+    machine = random_machine(np.random.default_rng(24))
     runs = [noise_test(machine, controller, 12.0, level, seed) for seed, level in enumerate(LEVELS, start=1)]
-    ident = identify_machine(runs, g_level=G)
+    return machine, identify_machine(runs, g_level=G)
+
+
+def test_identify_recovers_a_random_machine(identified, tmp_path):
+    machine, ident = identified
     assert ident.refused is None
     assert ident.converged
     ratios = check_recovery(machine, ident)
@@ -105,6 +114,37 @@ def test_identify_recovers_a_random_machine(controller, tmp_path):
     assert loaded.moving_mass == pytest.approx(ident.parameters["moving_mass"].value)
     assert "identified from test-1.csv, test-2.csv" in path.read_text()
     assert "+/-" in path.read_text()
+
+
+def test_identified_machine_predicts_a_held_out_shake(identified, controller):
+    """A real record at 10 g through the same controller with dither: the identified machine predicts the valve
+    current and the load pressure (means removed) within NRMSE 0.05 beyond the sensors' noise and 3 times closer
+    than the default set, the displacement within 0.02, the PSA within ±10 % at 90 % of the periods up to 50 Hz."""
+    machine, ident = identified
+    base = default_parameters().at_g(G)
+    reference = prepare_reference(load_record(real_record_path("GIL067.AT2")), g_level=G,
+                                  sample_time_s=controller.Ts_s, trim=1e-3).displacement_m
+    dither = friction_dither(base, controller.Ts_s)
+    sensors = dataclasses.replace(NOISE, seed=99)
+    res = simulate(build_plant(machine), controller, reference, sample_time_s=controller.Ts_s, sensors=sensors,
+                   dither=dither)
+    names = ("displacement_m", "acceleration_m_s2", "load_pressure_pa")
+    noise = sensors.noise(names, reference.size)
+    held = LabRun("shake.csv", controller.Ts_s, {"current_a": res.current_a, "reference_m": reference,
+                                                 **{name: getattr(res, name) + noise[:, j]
+                                                    for j, name in enumerate(names)}})
+    scores = {which: predict_run(params, held, controller, delay_samples=1, dither=dither)
+              for which, params in (("identified", ident.params), ("base", base))}
+
+    def beyond_noise(which, name):  # the prediction's error beyond what the recorded channel's noise leaves
+        nrmse, floor = scores[which]["nrmse"][name], scores[which]["noise_floor"][name]
+        return float(np.sqrt(max(nrmse**2 - floor**2, 0.0)))
+
+    for name in ("current_a", "load_pressure_pa"):
+        assert beyond_noise("identified", name) <= 0.05, (name, scores)
+        assert beyond_noise("base", name) >= 3.0 * beyond_noise("identified", name), (name, scores)
+    assert scores["identified"]["nrmse"]["displacement_m"] <= 0.02, scores
+    assert scores["identified"]["psa_within_10pct"] >= 0.9, scores
 
 
 def interval_misses(machine, ident) -> dict:
@@ -122,7 +162,7 @@ def test_identify_cli_writes_machine_and_json(controller, tmp_path):
              for seed, level in enumerate(LEVELS, start=1)]
     out = tmp_path / "out"
     result = CliRunner().invoke(main, ["identify", *files, "--g", str(G), "--out", str(out), "--json",
-                                       "--max-evaluations", "20"])
+                                       "--max-evaluations", "20", "--validate", files[0]])
     assert result.exit_code == 0, result.output
     summary = json.loads(result.output)
     entry = summary["parameters"]["valve.natural_frequency"]
@@ -130,6 +170,10 @@ def test_identify_cli_writes_machine_and_json(controller, tmp_path):
     assert set(summary["derived"]) == {"oil_column_frequency_hz", "moving_mass_kg", "no_load_velocity_m_s"}
     assert set(summary["fit"][files[0]]["nrmse"]) == {"acceleration_m_s2", "load_pressure_pa", "displacement_m"}
     assert load_parameters(out / "machine.toml").centrifuge.g_level == G
+    validation = summary["validation"]["identified"]
+    assert set(validation["nrmse"]) == set(validation["noise_floor"]) == {"current_a", "load_pressure_pa",
+                                                                          "displacement_m"}
+    assert 0.0 <= validation["psa_within_10pct"] <= 1.0
     assert not list(out.glob("*.png"))  # --json alone draws nothing
 
 
@@ -139,8 +183,8 @@ def test_identify_refuses_a_wrong_model_structure(controller, case):
     is recorded: refused, naming the channel whose refit error is far above its noise, and with the uncertainty
     inflated by that excess (never small error bars on a wrong fit)."""
     machine = random_machine(np.random.default_rng(1))
-    runs = [noise_test(machine, controller, 8.0, level, seed, **case) for seed, level in enumerate(LEVELS, start=1)]
-    ident = identify_machine(runs, g_level=G)
+    runs = [noise_test(machine, controller, 6.0, level, seed, **case) for seed, level in enumerate(LEVELS, start=1)]
+    ident = identify_machine(runs, g_level=G, window_s=3.0)
     assert ident.refused is not None and "acceleration_m_s2 refits with NRMSE" in ident.refused
     assert ident.uncertainty_inflation > 5.0
 

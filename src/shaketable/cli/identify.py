@@ -107,8 +107,13 @@ def _print(summary: dict) -> None:
         click.echo(f"  refit NRMSE {test}: " + ", ".join(f"{k} {v:.3g}" for k, v in scores["nrmse"].items()))
     if "validation" in summary:
         v = summary["validation"]
-        click.echo(f"  validation on {v['file']}: identified " + ", ".join(f"{k} {x:.3g}" for k, x in v["identified"].items())
-                   + "; base " + ", ".join(f"{k} {x:.3g}" for k, x in v["base"].items()))
+        for which in ("identified", "base"):
+            scores = v[which]
+            psa = (f", PSA within 10 % at {scores['psa_within_10pct']:.0%} of the periods"
+                   if "psa_within_10pct" in scores else "")
+            click.echo(f"  validation on {v['file']}, {which} parameters: NRMSE "
+                       + ", ".join(f"{k} {x:.3g} (noise {scores['noise_floor'][k]:.2g})"
+                                   for k, x in scores["nrmse"].items()) + psa)
     if summary["refused"]:
         click.echo(f"REFUSED: {summary['refused']}")
     for line in summary["warnings"]:

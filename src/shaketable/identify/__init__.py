@@ -32,6 +32,7 @@ import time
 import numpy as np
 
 from ..errors import SimulationError
+from ..metrics import PSA_TOLERANCE, psa_pair
 from ..params import ShakerParameters, default_parameters
 from ..plants import build_plant
 from ..sensors import Sensors
@@ -128,21 +129,27 @@ def identify_machine(runs, base: ShakerParameters | None = None, *, g_level: flo
 
 #: The channels a prediction is scored on, with the mean removed (True) or not.
 PREDICTED = {"current_a": True, "load_pressure_pa": True, "displacement_m": False}
+#: Highest frequency of the periods whose PSA ratio a prediction is scored on, Hz (issue 24: up to 50 Hz).
+PREDICTED_PSA_MAX_HZ = 50.0
 
 
 def predict_run(params: ShakerParameters, run, controller, *, model: str = "rigid", delay_samples: int = 1,
-                dither=None) -> dict[str, float]:
-    """NRMSE of ``params``'s prediction of a held-out ``run`` through ``controller`` (``--validate``).
+                dither=None) -> dict:
+    """``params``'s prediction of a held-out ``run`` through ``controller``, scored (``--validate``).
 
-    The plant ``params`` (at the run's g-level, ``params``') tracks the run's ``reference_m`` through the
-    controller with ``delay_samples`` of computation delay and the ``dither``; the predicted valve current and
-    load pressure (each with its mean removed) and displacement are scored against the recorded ones (RMS of the
-    error over RMS of the recorded).
+    The plant ``params`` tracks the run's ``reference_m`` through the controller with ``delay_samples`` of
+    computation delay and the ``dither``. Returns ``nrmse``: the predicted valve current and load pressure (each with
+    its mean removed) and displacement against the recorded ones (RMS of the error over RMS of the recorded);
+    ``noise_floor``: the NRMSE the recorded channel's own white noise leaves (:func:`noise_floor`: a perfect
+    prediction scores that, not 0); and, when the run has ``acceleration_m_s2``, the 5 %-damped PSA of the predicted
+    over the recorded table acceleration at the periods of 1 / duration to :data:`PREDICTED_PSA_MAX_HZ`
+    (:func:`shaketable.metrics.psa_pair`): ``psa_ratio_min``, ``psa_ratio_max`` and ``psa_within_10pct`` (the
+    fraction of those periods within ±10 %).
     """
     reference = run.channel("reference_m")
     res = simulate(build_plant(params, model), controller, reference, sample_time_s=run.dt_s,
                    sensors=Sensors(delay_samples=delay_samples), dither=dither)
-    out = {}
+    nrmse, floors = {}, {}
     for name, centred in PREDICTED.items():
         if name not in run:
             continue
@@ -150,7 +157,16 @@ def predict_run(params: ShakerParameters, run, controller, *, model: str = "rigi
         if centred:
             measured, predicted = measured - measured.mean(), predicted - predicted.mean()
         rms = math.sqrt(float(np.mean(measured**2)))
-        out[name] = math.sqrt(float(np.mean((predicted - measured) ** 2))) / rms if rms > 0 else float("nan")
+        nrmse[name] = math.sqrt(float(np.mean((predicted - measured) ** 2))) / rms if rms > 0 else float("nan")
+        floors[name] = noise_floor(run, name)
+    out: dict = {"nrmse": nrmse, "noise_floor": floors}
+    if "acceleration_m_s2" in run:
+        measured = np.asarray(run.channel("acceleration_m_s2"))
+        band = (1.0 / (measured.size * run.dt_s), PREDICTED_PSA_MAX_HZ)
+        _, psa_measured, psa_predicted = psa_pair(measured, res.acceleration_m_s2, run.dt_s, band)
+        ratio = psa_predicted / psa_measured
+        out.update(psa_ratio_min=float(ratio.min()), psa_ratio_max=float(ratio.max()),
+                   psa_within_10pct=float(np.mean(np.abs(ratio - 1.0) <= PSA_TOLERANCE)))
     return out
 
 
