@@ -6,11 +6,15 @@
 the :class:`~.result.Identification` of the machine:
 
 1. the frequency responses valve current → acceleration and → load
-   pressure and a linear fit of the plant model to them (:mod:`.frf`): the
-   starting values;
+   pressure of each test and a linear fit of the plant model to each
+   (:mod:`.frf`): the starting values are those of the test the linear
+   model fits best (the one the spool's stick-slip distorts least: the
+   highest level, in practice; a low-level test's fit is off by tens of %);
 2. the time-domain fit of the nonlinear model with friction, driven by the
    recorded valve current, over the first :data:`FIT_WINDOW_S` of each test
-   (:mod:`.fit`), with the covariance of the parameters;
+   (:mod:`.fit`: noise-weighted, run to convergence), with the covariance of
+   the parameters (inflated by the refit's excess over the noise and by the
+   cost's roughness);
 3. each parameter identified or not (pinned at a bound, too uncertain, not
    told apart from 0: :func:`.result.parameter_entries`); the model refused
    when its refit error is far above the sensors' noise
@@ -28,11 +32,12 @@ import time
 import numpy as np
 
 from ..errors import SimulationError
+from ..metrics import PSA_TOLERANCE, psa_pair
 from ..params import ShakerParameters, default_parameters
 from ..plants import build_plant
 from ..sensors import Sensors
 from ..simulate import simulate
-from .fit import FIT_CHANNELS, refine
+from .fit import FIT_CHANNELS, MAX_EVALUATIONS, noise_floor, refine
 from .frf import measure_frf, fit_frf
 from .result import Identification, correlations, derived_quantities, parameter_entries
 from .space import ParameterSpace
@@ -42,7 +47,7 @@ FIT_WINDOW_S = 6.0
 #: The model is refused when a test's refit NRMSE of acceleration or pressure exceeds the noise floor's by this
 #: factor and by :data:`REFUSE_MARGIN` (absolute).
 REFUSE_FACTOR = 3.0
-REFUSE_MARGIN = 0.05
+REFUSE_MARGIN = 0.02
 #: Least length of a test, s.
 MIN_TEST_S = 4.0
 
@@ -61,19 +66,9 @@ class _Window:
         return name in self.channels
 
 
-def noise_floor(run, name: str) -> float:
-    """The NRMSE a perfect model leaves on channel ``name`` of ``run``: its white noise over its RMS (means
-    removed), the noise estimated from the second difference (``var(Δ²x) = 6σ²`` for white noise; the signal's own
-    second difference, ``(2πf dt)²`` of it, is small at the sample rates of a controller)."""
-    x = np.asarray(run.channel(name), dtype=float)
-    sigma = float(np.sqrt(np.mean(np.diff(x, 2) ** 2) / 6.0))
-    rms = float(np.sqrt(np.mean((x - x.mean()) ** 2)))
-    return sigma / rms if rms > 0 else float("inf")
-
-
 def identify_machine(runs, base: ShakerParameters | None = None, *, g_level: float | None = None,
                      model: str = "rigid", friction: bool = True, window_s: float = FIT_WINDOW_S,
-                     max_evaluations: int = 40, base_origin: str = "the default parameter set") -> Identification:
+                     max_evaluations: int = MAX_EVALUATIONS, base_origin: str = "the default parameter set") -> Identification:
     """Identify the machine that recorded ``runs`` (module docstring).
 
     Parameters
@@ -91,7 +86,7 @@ def identify_machine(runs, base: ShakerParameters | None = None, *, g_level: flo
     window_s : float
         Length of each test the time-domain fit runs on, s.
     max_evaluations : int
-        Most steps of the time-domain fit.
+        Most evaluations of the time-domain fit's residual.
     """
     start = time.perf_counter()
     base = default_parameters() if base is None else base
@@ -106,7 +101,7 @@ def identify_machine(runs, base: ShakerParameters | None = None, *, g_level: flo
             raise SimulationError(f"{run.source}: {n * run.dt_s:.3g} s is too short a test (at least {MIN_TEST_S:g} s)")
     space = ParameterSpace.around(base, model, friction)
     frfs = [measure_frf(run) for run in runs]
-    theta0, misfit = fit_frf(frfs, space)
+    theta0, misfit = min((fit_frf([frf], space) for frf in frfs), key=lambda fit: fit[1])
     windows = [_Window(run, min(run.channel("current_a").size, int(round(window_s / run.dt_s)))) for run in runs]
     fit = refine(windows, space, theta0, friction=friction, max_evaluations=max_evaluations)
     entries = parameter_entries(space, fit.theta, fit.cov, fit.at_bound)
@@ -116,38 +111,45 @@ def identify_machine(runs, base: ShakerParameters | None = None, *, g_level: flo
             kept[j] = space.start[j]
     scores, refused = {}, []
     for run, window, nrmse in zip(runs, windows, fit.nrmse):
-        floors = {name: noise_floor(window, name) for name in nrmse if FIT_CHANNELS[name]}
-        scores[run.source] = {"nrmse": nrmse, "noise_floor": floors}
-        for name, floor in floors.items():
-            if nrmse[name] > max(REFUSE_FACTOR * floor, floor + REFUSE_MARGIN):
+        floor = {name: noise_floor(window, name) for name in nrmse if FIT_CHANNELS[name]}
+        scores[run.source] = {"nrmse": nrmse, "noise_floor": floor}
+        for name in floor:
+            if nrmse[name] > max(REFUSE_FACTOR * floor[name], floor[name] + REFUSE_MARGIN):
                 refused.append(f"{run.source}: {name} refits with NRMSE {nrmse[name]:.3g}, its noise alone leaves "
-                               f"{floor:.3g}")
+                               f"{floor[name]:.3g}")
     verdict = None
     if refused:
         verdict = (f"the {model} model does not fit these tests ({'; '.join(refused)}): its parameters would be a "
                    "wrong fit (another plant model, an unmodelled delay or a nonlinearity?)")
     return Identification(space.params(kept), model, [run.source for run in runs], entries,
                           correlations(space, fit.theta, fit.cov), derived_quantities(space, fit.theta, fit.cov), scores,
-                          verdict, frfs, misfit, base_origin, fit.evaluations, time.perf_counter() - start)
+                          verdict, frfs, misfit, base_origin, fit.evaluations, time.perf_counter() - start,
+                          fit.converged, fit.excess, fit.roughness)
 
 
 #: The channels a prediction is scored on, with the mean removed (True) or not.
 PREDICTED = {"current_a": True, "load_pressure_pa": True, "displacement_m": False}
+#: Highest frequency of the periods whose PSA ratio a prediction is scored on, Hz (issue 24: up to 50 Hz).
+PREDICTED_PSA_MAX_HZ = 50.0
 
 
 def predict_run(params: ShakerParameters, run, controller, *, model: str = "rigid", delay_samples: int = 1,
-                dither=None) -> dict[str, float]:
-    """NRMSE of ``params``'s prediction of a held-out ``run`` through ``controller`` (``--validate``).
+                dither=None) -> dict:
+    """``params``'s prediction of a held-out ``run`` through ``controller``, scored (``--validate``).
 
-    The plant ``params`` (at the run's g-level, ``params``') tracks the run's ``reference_m`` through the
-    controller with ``delay_samples`` of computation delay and the ``dither``; the predicted valve current and
-    load pressure (each with its mean removed) and displacement are scored against the recorded ones (RMS of the
-    error over RMS of the recorded).
+    The plant ``params`` tracks the run's ``reference_m`` through the controller with ``delay_samples`` of
+    computation delay and the ``dither``. Returns ``nrmse``: the predicted valve current and load pressure (each with
+    its mean removed) and displacement against the recorded ones (RMS of the error over RMS of the recorded);
+    ``noise_floor``: the NRMSE the recorded channel's own white noise leaves (:func:`noise_floor`: a perfect
+    prediction scores that, not 0); and, when the run has ``acceleration_m_s2``, the 5 %-damped PSA of the predicted
+    over the recorded table acceleration at the periods of 1 / duration to :data:`PREDICTED_PSA_MAX_HZ`
+    (:func:`shaketable.metrics.psa_pair`): ``psa_ratio_min``, ``psa_ratio_max`` and ``psa_within_10pct`` (the
+    fraction of those periods within ±10 %).
     """
     reference = run.channel("reference_m")
     res = simulate(build_plant(params, model), controller, reference, sample_time_s=run.dt_s,
                    sensors=Sensors(delay_samples=delay_samples), dither=dither)
-    out = {}
+    nrmse, floors = {}, {}
     for name, centred in PREDICTED.items():
         if name not in run:
             continue
@@ -155,7 +157,16 @@ def predict_run(params: ShakerParameters, run, controller, *, model: str = "rigi
         if centred:
             measured, predicted = measured - measured.mean(), predicted - predicted.mean()
         rms = math.sqrt(float(np.mean(measured**2)))
-        out[name] = math.sqrt(float(np.mean((predicted - measured) ** 2))) / rms if rms > 0 else float("nan")
+        nrmse[name] = math.sqrt(float(np.mean((predicted - measured) ** 2))) / rms if rms > 0 else float("nan")
+        floors[name] = noise_floor(run, name)
+    out: dict = {"nrmse": nrmse, "noise_floor": floors}
+    if "acceleration_m_s2" in run:
+        measured = np.asarray(run.channel("acceleration_m_s2"))
+        band = (1.0 / (measured.size * run.dt_s), PREDICTED_PSA_MAX_HZ)
+        _, psa_measured, psa_predicted = psa_pair(measured, res.acceleration_m_s2, run.dt_s, band)
+        ratio = psa_predicted / psa_measured
+        out.update(psa_ratio_min=float(ratio.min()), psa_ratio_max=float(ratio.max()),
+                   psa_within_10pct=float(np.mean(np.abs(ratio - 1.0) <= PSA_TOLERANCE)))
     return out
 
 
