@@ -19,8 +19,8 @@ def _run(*args):
 
 def test_init_play_next_status_and_undo(tmp_path):
     project = tmp_path / "p"
-    first = _run("drive", "init", "synthetic", "--g", G, "--no-friction", "--noise-um", "2", "--accel-noise-m-s2",
-                 "0.05", "--out", project, "--json")
+    first = _run("drive", "init", "synthetic", "--g", G, "--no-identify", "--no-friction", "--noise-um", "2",
+                 "--accel-noise-m-s2", "0.05", "--out", project, "--json")
     assert first["drive"] == str(project / "drive_00.csv") and first["target"] == str(project / "target.csv")
     assert max(first["utilisation"].values()) <= 1.0
     assert (project / "drive_00.txt").read_text().splitlines()[0] == repr(first["sample_time_s"])
@@ -38,3 +38,24 @@ def test_init_play_next_status_and_undo(tmp_path):
     assert refused.exit_code == 1 and "the response to drive_00.csv (iteration 0)" in refused.stderr
     back = _run("drive", "next", project, "--undo", "--json")
     assert back["drive"] == str(project / "drive_00.csv") and not (project / "drive_01.csv").exists()
+
+
+def test_an_identification_run_by_files_on_a_machine_that_is_not_the_model_converges(tmp_path):
+    """Without --file the project identifies on the machine itself: rehearsed on the realistic bench (not the
+    design model; its friction dithered as `simulate` dithers it), the displacement NRMSE falls step by step far
+    below the design model's inverse's (measured: 0.136, 0.0149, 0.0121 against 0.136, 0.125, 0.121: issue 25)."""
+    project = tmp_path / "p"
+    machine = ("--g", "20", "--bench", "realistic", "--dither-ma", "auto")
+    init = _run("drive", "init", "synthetic", "--g", "20", "--noise-um", "2", "--accel-noise-m-s2", "0.05", "--out",
+                project, "--json")
+    assert init["identification"] and init["drive"] == str(project / "ident_drive.csv")
+    assert not (project / "drive_00.csv").exists() and max(init["utilisation"].values()) <= 1.0
+    played = _run("play", init["drive"], *machine, "--out", tmp_path / "ident.csv", "--json")
+    step = _run("drive", "next", project, "--response", played["response"], "--json")
+    assert step["iteration"] == "identification" and step["drive"] == str(project / "drive_00.csv")
+    nrmse = []
+    for k in range(3):
+        played = _run("play", step["drive"], *machine, "--out", tmp_path / f"r{k}.csv", "--json")
+        step = _run("drive", "next", project, "--response", played["response"], "--json")
+        nrmse.append(step["scores"]["nrmse"])
+    assert nrmse[0] > nrmse[1] > nrmse[2] and nrmse[2] <= 0.05, nrmse

@@ -47,6 +47,17 @@ def _project(machine, folder):
                                controller="three-variable", sensors=SENSORS)
 
 
+#: The fixture's in-process identification (``machine``), played by files instead.
+IDENT = {"duration_s": 6.0, "resolution_hz": 1.0}
+
+
+def _identifying(machine, folder):
+    """A project that identifies on the machine by an identification run (its drive played by `_play`)."""
+    recipe = machine[3]
+    return DriveProject.create(folder, recipe, default_parameters_toml(), None, controller="three-variable",
+                               sensors=SENSORS, identification=IDENT)
+
+
 def _files(folder):
     return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
 
@@ -63,6 +74,28 @@ def test_the_file_loop_gives_the_in_process_drives(machine, tmp_path):
         scale = np.max(np.abs(drive))
         np.testing.assert_allclose(project.drive(k), drive, rtol=0, atol=1e-9 * scale)
     assert project.iterations[1].scores["nrmse"] == pytest.approx(run.scores[1]["nrmse"], rel=0.05)
+
+
+def test_the_identification_run_by_files_gives_the_in_process_inverse_model_and_drives(machine, tmp_path):
+    params, ctrl, plant, recipe, ref, frf = machine
+    run = iterate(plant, ctrl, ref, IterativeDrive(frf, params, ref, sensors=SENSORS), 1, sensors=SENSORS)
+    project = _identifying(machine, tmp_path / "p")
+    assert project.awaited == "identification" and not (project.folder / "drive_00.csv").exists()
+    assert project.drive_file(project.awaited) == "ident_drive.csv"
+    ident = _play(machine, project.folder / "ident_drive.csv", tmp_path / "ri.csv")
+    with pytest.raises(LabDataError, match="cut short"):  # the identification run's response, checked as a drive's
+        project.aligned(LabRun("short.csv", ctrl.Ts_s, {c: x[:-2000] for c, x in read_lab_file(ident).channels.items()}))
+    first = DriveProject(project.folder).next(ident)
+    project = DriveProject(project.folder)
+    assert first.drive == "drive_00.csv" and project.manifest["identification"]["response"] == "ident_response.csv"
+    model = np.load(project.folder / "model.npz")
+    for name, array in frf.arrays().items():
+        np.testing.assert_allclose(model[name], array, rtol=0, atol=1e-9 * np.max(np.abs(array)))
+    project.next(_play(machine, project.folder / project.last.drive, tmp_path / "r0.csv"))
+    for k, drive in enumerate(run.drives_m):
+        np.testing.assert_allclose(project.drive(k), drive, rtol=0, atol=1e-9 * np.max(np.abs(drive)))
+    with pytest.raises(LabDataError, match="the response to the identification drive ident_drive.csv, not to"):
+        project.aligned(read_lab_file(ident), 1)
 
 
 def test_a_response_shifted_or_in_other_units_is_aligned_to_the_same_drive(machine, tmp_path):
@@ -106,11 +139,13 @@ def test_a_bad_response_is_refused_with_its_reason(machine, tmp_path):
         project.aligned(LabRun("bad.csv", 2 * good.dt_s, ch))
 
 
-def test_a_killed_next_rerun_gives_the_same_project_bit_for_bit(machine, tmp_path, monkeypatch):
+@pytest.mark.parametrize("identifying", [False, True], ids=["inverse-given", "identification-run"])
+def test_a_killed_next_rerun_gives_the_same_project_bit_for_bit(machine, tmp_path, monkeypatch, identifying):
     from shaketable import export, output
 
-    reference = _project(machine, tmp_path / "ref")
-    response = _play(machine, reference.folder / reference.last.drive, tmp_path / "r.csv")
+    make = _identifying if identifying else _project
+    reference = make(machine, tmp_path / "ref")
+    response = _play(machine, reference.folder / reference.drive_file(reference.awaited), tmp_path / "r.csv")
     before = _files(reference.folder)
     reference.next(response)
     after = _files(reference.folder)
@@ -118,7 +153,7 @@ def test_a_killed_next_rerun_gives_the_same_project_bit_for_bit(machine, tmp_pat
     writes = 0
     for kill_at in range(1, 10):  # every atomic write of `next` in turn: the process dies there
         folder = tmp_path / f"k{kill_at}"
-        _project(machine, folder)
+        make(machine, folder)
         calls = {"n": 0}
 
         def dying(path, calls=calls, kill_at=kill_at):
@@ -142,7 +177,7 @@ def test_a_killed_next_rerun_gives_the_same_project_bit_for_bit(machine, tmp_pat
         assert (folder / "manifest.json").read_bytes() == before["manifest.json"]  # the project as it was
         DriveProject(folder).next(response)
         assert _files(folder) == after, kill_at
-    assert writes >= 5  # the response's copy, the state, the drive's two files, the manifest
+    assert writes >= 5  # the response's copy, the state (the inverse model), the drive's two files, the manifest
 
 
 def test_undo_returns_to_the_previous_drive_and_a_changed_file_is_refused(machine, tmp_path):
@@ -158,3 +193,11 @@ def test_undo_returns_to_the_previous_drive_and_a_changed_file_is_refused(machin
     (project.folder / "drive_00.csv").write_text("t_s,drive_displacement_m\n")
     with pytest.raises(Exception, match="drive_00.csv: changed since the project wrote it"):
         DriveProject(project.folder)
+
+
+def test_undo_of_the_first_drive_returns_to_the_identification_run(machine, tmp_path):
+    project = _identifying(machine, tmp_path / "p")
+    before = _files(project.folder)
+    project.next(_play(machine, project.folder / "ident_drive.csv", tmp_path / "ri.csv"))
+    assert project.undo() == "ident_drive.csv" and project.awaited == "identification"
+    assert _files(project.folder) == before

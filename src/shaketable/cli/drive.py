@@ -28,6 +28,14 @@ def command() -> None:
               help="Level of the first drive, a fraction of the target (labs often start at 0.5).")
 @click.option("--gain", "gain", type=click.FloatRange(0.0, 2.0, min_open=True), default=1.0, show_default=True,
               help="Gain of every correction (drive next --gain changes it).")
+@click.option("--identify/--no-identify", "identify", default=None,
+              help="Identify the inverse model on the machine itself: write ident_drive.csv for the lab to play first "
+                   "(drive next reads its response). Default: when no --file is given (the design model is not the "
+                   "machine); with --file, identify on that machine file in-process.")
+@click.option("--ident-duration-s", type=click.FloatRange(0.0, min_open=True), default=None,
+              help="Length of the identification drive, s (default 80).")
+@click.option("--ident-resolution-hz", type=click.FloatRange(0.0, min_open=True), default=None,
+              help="Frequency resolution of the identification, Hz, and the low end of its band (default 0.1).")
 @click.option("--friction/--no-friction", default=True, show_default=True,
               help="Valve friction in the identification on the given machine.")
 @click.option("--dither-ma", "dither_amplitude", default=None, metavar="MA|auto",
@@ -39,16 +47,21 @@ def command() -> None:
               show_default=True, help="The project folder (new, or without a project in it).")
 @json_option
 def init(target, g_level, time_scale, length_scale, peak_mm, amplitude_scale, controller, first_level, gain,
-         friction, dither_amplitude, noise_um, accel_noise_m_s2, pressure_noise_pa, delay_samples, noise_seed,
+         identify, ident_duration_s, ident_resolution_hz, friction, dither_amplitude, noise_um, accel_noise_m_s2,
+         pressure_noise_pa, delay_samples, noise_seed,
          component, units, dt_s, seed, param_file, out_dir, as_json):
     """Start a drive project for TARGET: the target, the inverse model and the first drive.
 
     TARGET is a record (a file, a paper earthquake name, or 'synthetic'),
     scaled to model scale as `simulate` scales it, at the controller's rate.
-    The inverse model is the closed loop's response identified on the given
-    machine (--file) with a test shaped like the record; the first drive is
+    The inverse model is the closed loop's response identified with a test
+    shaped like the record: with --identify (the default without --file) on
+    the machine itself, from the response to PROJECT/ident_drive.csv (and
+    ident_drive.txt) that `drive next` reads and then writes the first
+    drive; with --no-identify on the given machine file (--file, e.g. what
+    `shaketable identify` wrote) in-process. The first drive is
     --first-level times the target, checked against the machine's stroke,
-    velocity and current. Writes PROJECT/drive_00.csv (and drive_00.txt, the
+    velocity and current: PROJECT/drive_00.csv (and drive_00.txt, the
     sample period then the drive, for controllers that import that).
     """
     from ..controllers import design_controller
@@ -76,15 +89,29 @@ def init(target, g_level, time_scale, length_scale, peak_mm, amplitude_scale, co
     def identified(reference):
         return identify_for_reference(plant, ctrl, reference, sensors=bench.sensors, dither=dither)
 
+    if identify is None:
+        identify = param_file is None
+    overrides = {k: v for k, v in (("duration_s", ident_duration_s), ("resolution_hz", ident_resolution_hz))
+                 if v is not None}
+    if overrides and not identify:
+        raise click.UsageError("--ident-duration-s and --ident-resolution-hz set the identification run: give "
+                               "--identify too")
     toml = default_parameters_toml() if param_file is None else Path(param_file).read_text(encoding="utf-8")
-    project = DriveProject.create(out_dir, recipe, toml, identified, controller=controller, sensors=bench.sensors,
-                                  gain=gain, first_level=first_level, model=bench.model,
-                                  record_path=Path(target) if source == "file" else None)
-    first = project.last
-    summary = {"drive": str(project.folder / first.drive), "target": str(project.folder / "target.csv"),
-               "project": str(project.folder), "sample_time_s": project.dt_s, "utilisation": first.utilisation,
-               "warnings": first.warnings}
-    _say(summary, as_json, f"drive project {project.folder}: play {summary['drive']}")
+    project = DriveProject.create(out_dir, recipe, toml, None if identify else identified, controller=controller,
+                                  sensors=bench.sensors, gain=gain, first_level=first_level, model=bench.model,
+                                  record_path=Path(target) if source == "file" else None, identification=overrides)
+    if identify:
+        util = project.manifest["identification"]["utilisation"]
+        warnings = [f"the identification drive takes {u:.3g} times the machine's {limit} limit" for limit, u in
+                    util.items() if u > 1.0]
+    else:
+        util, warnings = project.last.utilisation, project.last.warnings
+    summary = {"drive": str(project.folder / project.drive_file(project.awaited)),
+               "target": str(project.folder / "target.csv"), "identification": identify,
+               "project": str(project.folder), "sample_time_s": project.dt_s, "utilisation": util,
+               "warnings": warnings}
+    what = "the identification drive" if identify else "the first drive"
+    _say(summary, as_json, f"drive project {project.folder}: play {what} {summary['drive']}")
 
 
 @command.command("next")
@@ -105,7 +132,7 @@ def next_(project, response, gain, undo, as_json):
     reason), scored, and the drive corrected by the inverse model updated
     from the runs, within the machine's limits.
     """
-    from ..drive.project import DriveProject
+    from ..drive.project import IDENTIFICATION, DriveProject
 
     click.get_current_context().with_resource(claim_folder(project))
     drive_project = DriveProject(project)
@@ -113,11 +140,23 @@ def next_(project, response, gain, undo, as_json):
         if response is not None or gain is not None:
             raise click.UsageError("--undo takes neither --response nor --gain")
         back = drive_project.undo()
-        _say({"iteration": back.index, "drive": str(drive_project.folder / back.drive), "warnings": []}, as_json,
-             f"back to {drive_project.folder / back.drive}")
+        _say({"iteration": drive_project.awaited, "drive": str(drive_project.folder / back), "warnings": []},
+             as_json, f"back to {drive_project.folder / back}")
         return
     if response is None:
         raise click.UsageError("give the response to the last drive: --response FILE")
+    if drive_project.awaited == IDENTIFICATION:
+        if gain is not None:
+            raise click.UsageError("--gain is the gain of a correction: the identification run's response makes the "
+                                   "first drive, give it without --gain")
+        first = drive_project.next(response)
+        shift = drive_project.manifest["identification"]["alignment_shift_s"]
+        summary = {"iteration": IDENTIFICATION, "scores": None, "alignment_shift_s": shift,
+                   "drive": str(drive_project.folder / first.drive), "utilisation": first.utilisation,
+                   "warnings": first.warnings}
+        _say(summary, as_json, f"identification read: inverse model {drive_project.folder / 'model.npz'}\n"
+                               f"first drive: {summary['drive']}")
+        return
     k = drive_project.last.index
     entry = drive_project.next(response, gain)
     read = drive_project.iterations[k]

@@ -333,16 +333,35 @@ def identify(plant: PlantModel, controller: DiscreteController, *, dt_s: float, 
     seed : int
         Seed of the excitation.
     """
+    drive = identification_drive(plant.params, dt_s=dt_s, band_hz=band_hz, duration_s=duration_s,
+                                 resolution_hz=resolution_hz, safety=safety, shape_m=shape_m, floor=floor, seed=seed)
+    res = simulate(plant, controller, drive, sample_time_s=dt_s, sensors=sensors, dither=dither)
+    return response_from_run(drive, measured_channels(res, sensors), dt_s=dt_s, band_hz=band_hz,
+                             resolution_hz=resolution_hz, estimator=estimator, smoothing=smoothing)
+
+
+def identification_drive(params, *, dt_s: float, band_hz: tuple[float, float], duration_s: float = 8.0,
+                         resolution_hz: float = 0.5, safety: float = 0.2, shape_m: np.ndarray | None = None,
+                         floor: float = 0.0, seed: int = 0) -> np.ndarray:
+    """The drive (m) :func:`identify` plays on the machine ``params`` (its parameters as :func:`identify`'s), for
+    a lab to play it on its own (``shaketable drive init --identify``)."""
     n = int(round(duration_s / dt_s))
     nperseg = int(round(1.0 / (resolution_hz * dt_s)))
     if nperseg < 16 or 2 * nperseg > n:
         raise SimulationError(f"identification: {duration_s:g} s at {resolution_hz:g} Hz resolution gives fewer "
                               "than two Welch segments; lengthen duration_s or coarsen resolution_hz")
-    drive = broadband_drive(plant.params, n, dt_s, band_hz, safety=safety, shape_m=shape_m, floor=floor, seed=seed)
-    res = simulate(plant, controller, drive, sample_time_s=dt_s, sensors=sensors, dither=dither)
-    meas = measured_channels(res, sensors)
-    f, h_d, c_d = estimate_frf(drive, meas["displacement_m"], dt_s, nperseg, estimator, smoothing)
-    _, h_a, c_a = estimate_frf(drive, meas["acceleration_m_s2"], dt_s, nperseg, estimator, smoothing)
+    return broadband_drive(params, n, dt_s, band_hz, safety=safety, shape_m=shape_m, floor=floor, seed=seed)
+
+
+def response_from_run(drive: np.ndarray, measured: dict[str, np.ndarray], *, dt_s: float,
+                      band_hz: tuple[float, float], resolution_hz: float = 0.5, estimator: str = "H1",
+                      smoothing: float = 0.0) -> FrequencyResponse:
+    """The closed loop's response estimated from an identification run: its ``drive`` (m) and the ``measured``
+    histories of :data:`CHANNELS` on the drive's samples (:func:`estimate_frf` over Welch segments of
+    ``1/resolution_hz`` s, spectra smoothed by ``smoothing``), as :func:`identify` estimates it."""
+    nperseg = int(round(1.0 / (resolution_hz * dt_s)))
+    f, h_d, c_d = estimate_frf(drive, measured["displacement_m"], dt_s, nperseg, estimator, smoothing)
+    _, h_a, c_a = estimate_frf(drive, measured["acceleration_m_s2"], dt_s, nperseg, estimator, smoothing)
     return FrequencyResponse(f, h_d, h_a, c_d, c_a, (float(band_hz[0]), float(band_hz[1])), estimator)
 
 
@@ -393,15 +412,24 @@ def update_from_runs(frf: FrequencyResponse, drive_change_m: np.ndarray, respons
 
 
 def identify_for_reference(plant: PlantModel, controller: DiscreteController, reference, *,
-                           sensors: Sensors = Sensors(), dither=None, safety: float = 0.5, top_hz: float = 100.0,
-                           duration_s: float = 80.0, resolution_hz: float = 0.1, floor: float = 0.02,
-                           smoothing: float = 0.05, **kwargs) -> FrequencyResponse:
-    """:func:`identify` with an excitation shaped like ``reference`` (a model-scale :class:`Reference`), floored.
+                           sensors: Sensors = Sensors(), dither=None, **kwargs) -> FrequencyResponse:
+    """:func:`identify` with an excitation shaped like ``reference`` (a model-scale :class:`Reference`), floored,
+    as :func:`reference_identification` sets it (its keyword arguments, and any other of :func:`identify`'s, in
+    ``kwargs``)."""
+    settings = reference_identification(controller.Ts_s, reference, **kwargs)
+    return identify(plant, controller, shape_m=reference.displacement_m, sensors=sensors, dither=dither, **settings)
+
+
+def reference_identification(controller_dt_s: float, reference, *, safety: float = 0.5, top_hz: float = 100.0,
+                             duration_s: float = 80.0, resolution_hz: float = 0.1, floor: float = 0.02,
+                             smoothing: float = 0.05, **kwargs) -> dict:
+    """The settings of :func:`identify` (all but the plant, controller, sensors, dither and ``shape_m``: the
+    reference's displacement) for an identification shaped like ``reference``, floored.
 
     From ``resolution_hz`` (below the record's band: what the run's drift
     needs) to ``top_hz`` (twice the 50 Hz the iteration scores, beyond the
     oil column), capped at the reference's band and 40 % of the controller's
-    sample rate; other keyword arguments go to :func:`identify`. The
+    sample rate (``controller_dt_s``, s); other keyword arguments go to :func:`identify`. The
     defaults, measured on Mexico City at 20 g on the realistic bench
     (three-variable control): the displacement NRMSE the iteration reaches
     falls from 0.096 (record-shaped over its band, 8 s at 0.5 Hz: the
@@ -409,7 +437,6 @@ def identify_for_reference(plant: PlantModel, controller: DiscreteController, re
     PSA ratio at 50 Hz from 1.47 to 1.05 (floor and smoothing: the oil
     column corrected too).
     """
-    band = (resolution_hz, min(top_hz, reference.band_hz[1], 0.4 / controller.Ts_s))
-    return identify(plant, controller, dt_s=reference.dt_s, band_hz=band, safety=safety,
-                    duration_s=duration_s, resolution_hz=resolution_hz, shape_m=reference.displacement_m,
-                    floor=floor, smoothing=smoothing, sensors=sensors, dither=dither, **kwargs)
+    band = (resolution_hz, min(top_hz, reference.band_hz[1], 0.4 / controller_dt_s))
+    return {"dt_s": reference.dt_s, "band_hz": band, "safety": safety, "duration_s": duration_s,
+            "resolution_hz": resolution_hz, "floor": floor, "smoothing": smoothing, **kwargs}

@@ -19,7 +19,16 @@ holds that iteration (``shaketable drive init|next|status``):
     The model-scale target at the controller's rate: ``t_s``, ``displacement_m``, ``acceleration_m_s2``.
 ``model.npz``
     The inverse model: the closed loop's frequency response identified on
-    the given machine (:func:`~shaketable.drive.identification.identify_for_reference`).
+    the given machine (:func:`~shaketable.drive.identification.identify_for_reference`),
+    or on the machine itself from an identification run:
+``ident_drive.csv`` (and ``ident_drive.txt``), ``ident_response.*``
+    The identification drive the project asks to be played first (the one
+    :func:`~shaketable.drive.identification.identify_for_reference` plays,
+    :func:`~shaketable.drive.identification.identification_drive`) and its
+    response, read and checked as a drive's; the response is estimated from
+    it as the in-process identification estimates it
+    (:func:`~shaketable.drive.identification.response_from_run`), and the
+    first drive written then.
 ``drive_00.csv`` (and ``drive_00.txt``), ``drive_01.csv``, ...
     The drives at the controller's rate (``t_s``, ``drive_displacement_m``,
     17 digits), the ``.txt`` in the plain form MTS-class controllers import
@@ -74,7 +83,8 @@ from ..output import write_bytes, write_text
 from ..params import ShakerParameters, load_parameters
 from ..sensors import Sensors
 from ..serialization import plain
-from .identification import CHANNELS, FrequencyResponse
+from .identification import (CHANNELS, FrequencyResponse, identification_drive, reference_identification,
+                             response_from_run)
 from .iteration import (IterativeDrive, check_gain, drive_utilisation, iteration_warnings, run_scores,
                         scoring_band)
 
@@ -90,7 +100,13 @@ WHOLE_LAG = 1e-6
 #: Significant digits of the drive and response files (every float read back as it was).
 DIGITS = 17
 #: Name patterns of the files a project writes (an unlisted one is a killed command's, removed).
-_WRITTEN = ("drive_*", "response_*", "state_*", ".*.part*")
+_WRITTEN = ("drive_*", "response_*", "state_*", "model.npz", "ident_response*", ".*.part*")
+#: What :attr:`DriveProject.awaited` is while the project waits for its identification run's response.
+IDENTIFICATION = "identification"
+#: The identification drive's file (and its ``.txt`` form).
+IDENT_DRIVE = "ident_drive.csv"
+#: The settings of the identification that make its drive, not its estimate (:func:`identification_drive`'s).
+_DRIVE_SETTINGS = ("dt_s", "band_hz", "duration_s", "resolution_hz", "safety", "floor", "seed")
 
 
 @dataclass(frozen=True)
@@ -208,13 +224,20 @@ class DriveProject:
 
     @classmethod
     def create(cls, folder: str | Path, recipe: Recipe, machine_toml: str,
-               identified: Callable[[Reference], FrequencyResponse], *,
+               identified: Callable[[Reference], FrequencyResponse] | None, *,
                controller: str, sensors: Sensors = Sensors(), gain: float = 1.0, first_level: float = 1.0,
                model: str = "rigid", record_path: Path | None = None, band_hz: tuple[float, float] | None = None,
-               settings: dict | None = None) -> DriveProject:
+               settings: dict | None = None, identification: dict | None = None) -> DriveProject:
         """A new project in ``folder`` (empty or new): the target, the inverse model (``identified(reference)``,
         the closed loop's response) and the first drive (``first_level`` times the target), checked against the
-        limits of the machine ``machine_toml`` (a parameter file's text)."""
+        limits of the machine ``machine_toml`` (a parameter file's text).
+
+        With ``identified`` None the inverse model is identified on the machine itself: the project writes the
+        identification drive (``ident_drive.csv`` and ``.txt``: the drive :func:`identify_for_reference
+        <shaketable.drive.identification.identify_for_reference>` plays, shaped like the target, at its safe
+        level, :func:`~shaketable.drive.identification.reference_identification`'s settings, which
+        ``identification`` overrides) and waits for its response; :meth:`next` reads it, estimates the response
+        as the in-process identification does and writes the inverse model and the first drive."""
         folder = Path(folder)
         if (folder / MANIFEST).exists():
             raise OutputError(f"{folder}: already a drive project (remove it, or give another --out)")
@@ -235,21 +258,26 @@ class DriveProject:
         reference = recipe.reference(folder)
         params = load_parameters(folder / "machine.toml").at_g(recipe.g_level)
         band = scoring_band(reference, band_hz)
-        frf = identified(reference)
+        frf = None if identified is None else identified(reference)
         wrote(write_lab_file(folder / "target.csv", LabRun("target", reference.dt_s, {
             "displacement_m": reference.displacement_m, "acceleration_m_s2": reference.acceleration_m_s2}),
             digits=DIGITS))
-        shaper = IterativeDrive(frf, params, reference, gain=gain, sensors=sensors, first_level=first_level,
-                                model=model)
-        arrays = shaper.learnt()[1]
-        wrote(write_arrays(folder / "model.npz", {k: v for k, v in arrays.items() if k.startswith("frf_")}))
-        drive = shaper.next_drive(reference.displacement_m, None, None)
-        first = _drive_entry(folder, 0, drive, reference.dt_s, params, model, files)
         manifest = {"format": FORMAT, "version": VERSION, "recipe": plain(recipe.__dict__), "controller": controller,
                     "sensors": sensors.as_dict(), "band_hz": list(band), "gain": gain, "first_level": first_level,
-                    "model": model, "frf": {"band_hz": list(frf.band_hz), "estimator": frf.estimator},
-                    "settings": plain(settings or {}), "files": files, "iterations": [plain(first.__dict__)]}
-        write_text(folder / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+                    "model": model, "settings": plain(settings or {}), "identification": None}
+        if frf is None:
+            ident = plain(reference_identification(recipe.dt_s, reference, **(identification or {})))
+            drive = identification_drive(params, shape_m=reference.displacement_m,
+                                         **{k: ident[k] for k in _DRIVE_SETTINGS if k in ident})
+            util = drive_utilisation(params, Motion.from_displacement(drive, reference.dt_s), model)
+            _write_drive(folder, IDENT_DRIVE, LabRun("identification drive", reference.dt_s,
+                                                     {"drive_displacement_m": drive}), files)
+            manifest.update(identification={"settings": ident, "drive": IDENT_DRIVE, "utilisation": util,
+                                            "response": None, "alignment_shift_s": None}, frf=None, iterations=[])
+        else:
+            first = _first_drive(folder, frf, params, reference, sensors, gain, first_level, model, files)
+            manifest.update(frf=_frf_entry(frf), iterations=[plain(first.__dict__)])
+        write_text(folder / MANIFEST, json.dumps({**manifest, "files": files}, indent=1, sort_keys=True) + "\n")
         return cls(folder)
 
     # ----------------------------------------------------------------- reading
@@ -262,9 +290,18 @@ class DriveProject:
     def last(self) -> Iteration:
         return self.iterations[-1]
 
-    def drive(self, k: int) -> np.ndarray:
-        """Drive ``k``'s displacement, m."""
-        return read_lab_file(self.folder / self.iterations[k].drive).channel("drive_displacement_m")
+    @property
+    def awaited(self) -> int | str:
+        """The run whose response the project waits for: the last drive's index, or :data:`IDENTIFICATION`."""
+        return len(self.iterations) - 1 if self.iterations else IDENTIFICATION
+
+    def drive_file(self, k: int | str) -> str:
+        """The file of drive ``k`` (an index, or :data:`IDENTIFICATION`: the identification drive)."""
+        return self.manifest["identification"]["drive"] if k == IDENTIFICATION else self.iterations[int(k)].drive
+
+    def drive(self, k: int | str) -> np.ndarray:
+        """Drive ``k``'s displacement (``k`` as :meth:`drive_file` takes it), m."""
+        return read_lab_file(self.folder / self.drive_file(k)).channel("drive_displacement_m")
 
     def level(self, k: int) -> float:
         """The level of drive ``k``'s target (the first run's reduced level, then 1)."""
@@ -283,12 +320,32 @@ class DriveProject:
             shaper.restore(values, arrays)
         return shaper
 
-    def aligned(self, response: LabRun, k: int | None = None) -> tuple[dict[str, np.ndarray], float]:
-        """``response`` aligned on drive ``k`` (default the last), checked (module docstring): its channels on the
-        drive's samples and the recording's time at the drive's first sample, s."""
+    def aligned(self, response: LabRun, k: int | str | None = None) -> tuple[dict[str, np.ndarray], float]:
+        """``response`` aligned on drive ``k`` (as :meth:`drive_file` takes it; default the one :attr:`awaited`),
+        checked (module docstring): its channels on the drive's samples and the recording's time at the drive's
+        first sample, s."""
+        k = self.awaited if k is None else k
+        try:
+            return self._aligned(response, k)
+        except LabDataError:
+            if k == IDENTIFICATION or self.manifest["identification"] is None or not self._identification_run(response):
+                raise
+            raise LabDataError(f"{response.source}: the response to the identification drive "
+                               f"{self.drive_file(IDENTIFICATION)}, not to the project's last drive "
+                               f"{self.drive_file(k)} (iteration {k}): play {self.drive_file(k)}") from None
+
+    def _identification_run(self, response: LabRun) -> bool:
+        """Whether ``response`` is the identification run's (it aligns on the identification drive)."""
+        try:
+            self._aligned(response, IDENTIFICATION)
+        except LabDataError:
+            return False
+        return True
+
+    def _aligned(self, response: LabRun, k: int | str) -> tuple[dict[str, np.ndarray], float]:
+        """:meth:`aligned` on drive ``k``, without telling a response to the identification drive."""
         from ..score import correlation_lag, shifted
 
-        k = len(self.iterations) - 1 if k is None else k
         where = response.source
         if not math.isclose(response.dt_s, self.dt_s, rel_tol=1e-6):
             raise LabDataError(f"{where}: sampled every {response.dt_s:.6g} s, the project's drives every "
@@ -304,23 +361,23 @@ class DriveProject:
         if before > 0.5 or after > 0.5:
             raise LabDataError(f"{where}: cut short: the recording misses {before * self.dt_s:.4g} s before and "
                                f"{after * self.dt_s:.4g} s after the {(n - 1) * self.dt_s:.4g} s of "
-                               f"{self.iterations[k].drive}: record the whole drive")
+                               f"{self.drive_file(k)}: record the whole drive")
         aligned = {c: shifted(response.channel(c), self.dt_s, lag, n) for c in ("reference_m", *CHANNELS)}
         self._check_drive(aligned["reference_m"], drive, k, response)
         self._check_acceleration(aligned, where)
         return aligned, response.t0_s + lag * self.dt_s
 
-    def _check_drive(self, recorded: np.ndarray, drive: np.ndarray, k: int, response: LabRun) -> None:
+    def _check_drive(self, recorded: np.ndarray, drive: np.ndarray, k: int | str, response: LabRun) -> None:
         size = float(np.sqrt(np.mean(drive**2)))
         mismatch = float(np.sqrt(np.mean((recorded - drive) ** 2))) / size
         if mismatch <= MATCH_TOLERANCE:
             return
-        where, name = response.source, self.iterations[k].drive
+        where, name = response.source, self.drive_file(k)
         factor = float(np.dot(recorded, drive) / np.dot(drive, drive))
         if float(np.sqrt(np.mean((recorded - factor * drive) ** 2))) / size <= MATCH_TOLERANCE:
             raise LabDataError(f"{where}: its reference_m is {factor:.6g} times {name}: recorded in another unit than "
                                "its header says?")
-        for j in range(k):
+        for j in range(0 if k == IDENTIFICATION else int(k)):
             other = self.drive(j)
             if other.size == drive.size and float(np.sqrt(np.mean((recorded - other) ** 2))) / size <= MATCH_TOLERANCE:
                 raise LabDataError(f"{where}: the response to {self.iterations[j].drive} (iteration {j}), not to the "
@@ -354,6 +411,8 @@ class DriveProject:
         self.remove_unlisted()
         response_path = Path(response_path)
         response = read_lab_file(response_path)
+        if self.awaited == IDENTIFICATION:
+            return self._identified(response, response_path)
         k = len(self.iterations) - 1
         aligned, shift = self.aligned(response, k)
         scores = self.scores(aligned, k)
@@ -378,10 +437,41 @@ class DriveProject:
         self._commit(files, [*self.iterations[:-1], read, entry])
         return entry
 
-    def undo(self) -> Iteration:
-        """Back to the previous drive: the last drive, its state and the response it was made from are dropped;
-        returns the drive now last (whose response is to be read again)."""
+    def _identified(self, response: LabRun, response_path: Path) -> Iteration:
+        """The identification run's response read: the inverse model estimated from it (as :func:`identify
+        <shaketable.drive.identification.identify>` estimates it) and the first drive written; returns its entry."""
+        aligned, shift = self.aligned(response, IDENTIFICATION)
+        ident = self.manifest["identification"]
+        settings = ident["settings"]
+        frf = response_from_run(self.drive(IDENTIFICATION), aligned, dt_s=self.dt_s, band_hz=settings["band_hz"],
+                                resolution_hz=settings["resolution_hz"], smoothing=settings["smoothing"],
+                                **({"estimator": settings["estimator"]} if "estimator" in settings else {}))
+        files = dict(self.manifest["files"])
+        copy = self.folder / f"ident_response{response_path.suffix.lower()}"
+        write_bytes(copy, response_path.read_bytes())
+        files[copy.name] = sha256(copy)
+        m = self.manifest
+        first = _first_drive(self.folder, frf, self.params, self.reference, self.sensors, m["gain"],
+                             m["first_level"], m["model"], files)
+        self.manifest = {**m, "frf": _frf_entry(frf),
+                         "identification": {**ident, "response": copy.name, "alignment_shift_s": shift}}
+        self._commit(files, [first])
+        return first
+
+    def undo(self) -> str:
+        """Back to the previous drive: the last drive, its state and the response it was made from are dropped
+        (the first drive: it, the inverse model and the identification's response, when the project made one);
+        returns the file of the drive now awaited (whose response is to be read again)."""
         self.remove_unlisted()
+        ident = self.manifest["identification"]
+        if len(self.iterations) == 1 and ident is not None:
+            first = self.iterations[0]
+            dropped_first = (first.drive, Path(first.drive).with_suffix(".txt").name, "model.npz", ident["response"])
+            self.manifest = {**self.manifest, "frf": None,
+                             "identification": {**ident, "response": None, "alignment_shift_s": None}}
+            self._commit({k: v for k, v in self.manifest["files"].items() if k not in dropped_first}, [])
+            self.remove_unlisted()
+            return ident["drive"]
         if len(self.iterations) < 2:
             raise ParameterError(f"{self.folder}: nothing to undo (the project holds its first drive only)")
         dropped, previous = self.iterations[-1], self.iterations[-2]
@@ -391,7 +481,7 @@ class DriveProject:
         back = dataclasses.replace(previous, response=None, alignment_shift_s=None, scores=None)
         self._commit(files, [*self.iterations[:-2], back])
         self.remove_unlisted()
-        return back
+        return back.drive
 
     def remove_unlisted(self) -> list[Path]:
         """Remove the files a killed command wrote that the manifest does not list (module docstring)."""
@@ -413,6 +503,30 @@ class DriveProject:
                  **{f"{limit}_utilisation": u for limit, u in e.utilisation.items()}} for e in self.iterations]
 
 
+def _frf_entry(frf: FrequencyResponse) -> dict[str, Any]:
+    """What the manifest records of the inverse model beyond its arrays (``model.npz``)."""
+    return {"band_hz": list(frf.band_hz), "estimator": frf.estimator}
+
+
+def _first_drive(folder: Path, frf: FrequencyResponse, params: ShakerParameters, reference: Reference,
+                 sensors: Sensors, gain: float, first_level: float, model: str, files: dict[str, str]) -> Iteration:
+    """Write the inverse model (``model.npz``) and the first drive (``first_level`` times the target), and return
+    the first drive's manifest entry."""
+    shaper = IterativeDrive(frf, params, reference, gain=gain, sensors=sensors, first_level=first_level, model=model)
+    arrays = shaper.learnt()[1]
+    path = write_arrays(folder / "model.npz", {k: v for k, v in arrays.items() if k.startswith("frf_")})
+    files[path.name] = sha256(path)
+    return _drive_entry(folder, 0, shaper.next_drive(reference.displacement_m, None, None), reference.dt_s, params,
+                        model, files)
+
+
+def _write_drive(folder: Path, name: str, run: LabRun, files: dict[str, str]) -> None:
+    """A drive's CSV ``name`` and its plain text form (the ``.txt``: the sample period, then the drive)."""
+    for path in (write_lab_file(folder / name, run, digits=DIGITS),
+                 write_lab_file(folder / Path(name).with_suffix(".txt").name, run, layout="period", digits=DIGITS)):
+        files[path.name] = sha256(path)
+
+
 def _drive_entry(folder: Path, k: int, drive: np.ndarray, dt_s: float, params: ShakerParameters, model: str,
                  files: dict[str, str], warnings: list[str] | None = None) -> Iteration:
     """Write drive ``k`` (its CSV and its plain text form) and its manifest entry."""
@@ -425,10 +539,7 @@ def _drive_entry(folder: Path, k: int, drive: np.ndarray, dt_s: float, params: S
     peak = float(np.max(np.abs(drive)))
     if peak > 0.0 and max(abs(drive[0]), abs(drive[-1])) > 1e-3 * peak:
         warnings.append(f"the drive does not start and end at rest ({drive[0] * 1e3:.3g} and {drive[-1] * 1e3:.3g} mm)")
-    run = LabRun(f"drive {k}", dt_s, {"drive_displacement_m": drive})
-    for path in (write_lab_file(folder / f"drive_{k:02d}.csv", run, digits=DIGITS),
-                 write_lab_file(folder / f"drive_{k:02d}.txt", run, layout="period", digits=DIGITS)):
-        files[path.name] = sha256(path)
+    _write_drive(folder, f"drive_{k:02d}.csv", LabRun(f"drive {k}", dt_s, {"drive_displacement_m": drive}), files)
     return Iteration(k, f"drive_{k:02d}.csv", util, warnings)
 
 
