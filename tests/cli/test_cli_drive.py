@@ -59,3 +59,14 @@ def test_an_identification_run_by_files_on_a_machine_that_is_not_the_model_conve
         step = _run("drive", "next", project, "--response", played["response"], "--json")
         nrmse.append(step["scores"]["nrmse"])
     assert nrmse[0] > nrmse[1] > nrmse[2] and nrmse[2] <= 0.05, nrmse
+
+
+def test_an_identification_drive_beyond_a_limit_is_told_and_status_waits_for_its_response(tmp_path):
+    project = tmp_path / "p"
+    res = CliRunner().invoke(main, ["drive", "init", "synthetic", "--g", "40", "--out", str(project), "--json"])
+    assert res.exit_code == 0 and "the identification drive takes inf times the machine's current limit: lower " \
+                                  "--ident-safety" in res.stderr, res.output
+    status = _run("drive", "status", project, "--json")
+    assert status["iterations"] == [] and status["awaited"] == str(project / "ident_drive.csv")
+    safe = _run("drive", "init", "synthetic", "--g", "40", "--ident-safety", "0.2", "--out", tmp_path / "q", "--json")
+    assert max(safe["utilisation"].values()) <= 1.0 and safe["warnings"] == []

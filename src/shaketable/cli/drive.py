@@ -36,6 +36,9 @@ def command() -> None:
               help="Length of the identification drive, s (default 80).")
 @click.option("--ident-resolution-hz", type=click.FloatRange(0.0, min_open=True), default=None,
               help="Frequency resolution of the identification, Hz, and the low end of its band (default 0.1).")
+@click.option("--ident-safety", type=click.FloatRange(0.0, 1.0, min_open=True), default=None,
+              help="Peak displacement and velocity of the identification drive, fractions of the half stroke and of "
+                   "the no-load velocity (default 0.5).")
 @click.option("--friction/--no-friction", default=True, show_default=True,
               help="Valve friction in the identification on the given machine.")
 @click.option("--dither-ma", "dither_amplitude", default=None, metavar="MA|auto",
@@ -47,7 +50,7 @@ def command() -> None:
               show_default=True, help="The project folder (new, or without a project in it).")
 @json_option
 def init(target, g_level, time_scale, length_scale, peak_mm, amplitude_scale, controller, first_level, gain,
-         identify, ident_duration_s, ident_resolution_hz, friction, dither_amplitude, noise_um, accel_noise_m_s2,
+         identify, ident_duration_s, ident_resolution_hz, ident_safety, friction, dither_amplitude, noise_um, accel_noise_m_s2,
          pressure_noise_pa, delay_samples, noise_seed,
          component, units, dt_s, seed, param_file, out_dir, as_json):
     """Start a drive project for TARGET: the target, the inverse model and the first drive.
@@ -91,19 +94,19 @@ def init(target, g_level, time_scale, length_scale, peak_mm, amplitude_scale, co
 
     if identify is None:
         identify = param_file is None
-    overrides = {k: v for k, v in (("duration_s", ident_duration_s), ("resolution_hz", ident_resolution_hz))
-                 if v is not None}
+    overrides = {k: v for k, v in (("duration_s", ident_duration_s), ("resolution_hz", ident_resolution_hz),
+                                   ("safety", ident_safety)) if v is not None}
     if overrides and not identify:
-        raise click.UsageError("--ident-duration-s and --ident-resolution-hz set the identification run: give "
-                               "--identify too")
+        raise click.UsageError("--ident-duration-s, --ident-resolution-hz and --ident-safety set the identification "
+                               "run: give --identify too")
     toml = default_parameters_toml() if param_file is None else Path(param_file).read_text(encoding="utf-8")
     project = DriveProject.create(out_dir, recipe, toml, None if identify else identified, controller=controller,
                                   sensors=bench.sensors, gain=gain, first_level=first_level, model=bench.model,
                                   record_path=Path(target) if source == "file" else None, identification=overrides)
     if identify:
         util = project.manifest["identification"]["utilisation"]
-        warnings = [f"the identification drive takes {u:.3g} times the machine's {limit} limit" for limit, u in
-                    util.items() if u > 1.0]
+        warnings = [f"the identification drive takes {u:.3g} times the machine's {limit} limit: lower "
+                    "--ident-safety" for limit, u in util.items() if u > 1.0]
     else:
         util, warnings = project.last.utilisation, project.last.warnings
     summary = {"drive": str(project.folder / project.drive_file(project.awaited)),
@@ -179,6 +182,14 @@ def status(project, as_json):
 
     click.get_current_context().with_resource(claim_folder(project))
     drive_project = DriveProject(project)
+    if not drive_project.iterations:
+        waiting = drive_project.folder / drive_project.drive_file(drive_project.awaited)
+        if as_json:
+            echo_json({"iterations": [], "report": None, "awaited": str(waiting)})
+        else:
+            click.echo(f"{drive_project.folder}: no drive yet, waiting for the response to the identification drive "
+                       f"{waiting} (drive next {drive_project.folder} --response FILE)")
+        return
     rows = drive_project.table()
     ref = drive_project.reference
     accelerations = {e.index: drive_project.aligned(read_lab_file(drive_project.folder / e.response), e.index)[0][
