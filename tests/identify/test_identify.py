@@ -22,7 +22,9 @@ from shaketable.cli import main
 from shaketable.controllers.registry import design
 from shaketable.drive.identification import broadband_drive
 from shaketable.controllers import friction_dither
+from shaketable.errors import SimulationError
 from shaketable.identify import identify_machine, predict_run
+from shaketable.identify.delay import MATCH_MAX, SEPARATION, identify_delay
 from shaketable.identify.space import value_of
 from shaketable.labdata import LabRun, write_lab_file
 from shaketable.linearize import hydraulic_natural_frequency_hz
@@ -61,15 +63,15 @@ def random_machine(rng: np.random.Generator):
 
 
 def noise_test(machine, controller, seconds: float, safety: float, seed: int, *, model: str = "rigid",
-               extra_delay: int = 0) -> LabRun:
+               extra_delay: int = 0, delay_samples: int = NOISE.delay_samples, dither=None) -> LabRun:
     """A noise test through the controller as a lab records it: the valve current and the transducers' signals,
-    on the plant ``model``; with ``extra_delay`` samples the valve receives the recorded current that much later
-    (an amplifier's delay the model does not have)."""
+    on the plant ``model``, ``delay_samples`` of computation delay and the ``dither``; with ``extra_delay`` samples
+    the valve receives the recorded current that much later (an amplifier's delay the model does not have)."""
     dt = controller.Ts_s
     n = int(round(seconds / dt))
     drive = broadband_drive(machine, n, dt, BAND_HZ, safety=safety, seed=seed)
-    sensors = dataclasses.replace(NOISE, seed=seed)
-    res = simulate(build_plant(machine, model), controller, drive, sample_time_s=dt, sensors=sensors)
+    sensors = dataclasses.replace(NOISE, seed=seed, delay_samples=delay_samples)
+    res = simulate(build_plant(machine, model), controller, drive, sample_time_s=dt, sensors=sensors, dither=dither)
     names = ("displacement_m", "acceleration_m_s2", "load_pressure_pa")
     noise = sensors.noise(names, n)
     channels = {name: getattr(res, name) + noise[:, j] for j, name in enumerate(names)}
@@ -114,12 +116,15 @@ def test_identify_recovers_a_random_machine(identified, tmp_path):
     assert loaded.moving_mass == pytest.approx(ident.parameters["moving_mass"].value)
     assert "identified from test-1.csv, test-2.csv" in path.read_text()
     assert "+/-" in path.read_text()
+    delay = ident.as_dict()["derived"]["delay_samples"]  # the current is after the delay: no number, said why
+    assert delay["value"] is None and "not identified" in delay["status"]
 
 
 def test_identified_machine_predicts_a_held_out_shake(identified, controller):
-    """A real record at 10 g through the same controller with dither: the identified machine predicts the valve
-    current and the load pressure (means removed) within NRMSE 0.05 beyond the sensors' noise and 3 times closer
-    than the default set, the displacement within 0.02, the PSA within ±10 % at 90 % of the periods up to 50 Hz."""
+    """A real record at 10 g through the same controller with dither and one sample of delay: the delay is found by
+    replaying the controller; the identified machine predicts the valve current and the load pressure (means
+    removed) in the band the PSA is scored over within NRMSE 0.05 and 3 times closer than the default set, the
+    displacement within 0.02, the PSA within ±10 % at 90 % of the periods up to 50 Hz (issue 24's criteria)."""
     machine, ident = identified
     base = default_parameters().at_g(G)
     reference = prepare_reference(load_record(real_record_path("GIL067.AT2")), g_level=G,
@@ -133,18 +138,52 @@ def test_identified_machine_predicts_a_held_out_shake(identified, controller):
     held = LabRun("shake.csv", controller.Ts_s, {"current_a": res.current_a, "reference_m": reference,
                                                  **{name: getattr(res, name) + noise[:, j]
                                                     for j, name in enumerate(names)}})
-    scores = {which: predict_run(params, held, controller, delay_samples=1, dither=dither)
+    delay = identify_delay([held], controller, base.valve.current_limit, dither=dither).samples
+    assert delay == NOISE.delay_samples
+    scores = {which: predict_run(params, held, controller, delay_samples=delay, dither=dither)
               for which, params in (("identified", ident.params), ("base", base))}
-
-    def beyond_noise(which, name):  # the prediction's error beyond what the recorded channel's noise leaves
-        nrmse, floor = scores[which]["nrmse"][name], scores[which]["noise_floor"][name]
-        return float(np.sqrt(max(nrmse**2 - floor**2, 0.0)))
-
+    in_band = {which: score["in_band"]["nrmse"] for which, score in scores.items()}
+    assert scores["identified"]["in_band"]["band_hz"][1] == 50.0
     for name in ("current_a", "load_pressure_pa"):
-        assert beyond_noise("identified", name) <= 0.05, (name, scores)
-        assert beyond_noise("base", name) >= 3.0 * beyond_noise("identified", name), (name, scores)
+        assert in_band["identified"][name] <= 0.05, (name, scores)
+        assert in_band["base"][name] >= 3.0 * in_band["identified"][name], (name, scores)
+        # the raw NRMSE is above the in-band one by the transducer's noise beyond the band
+        assert scores["identified"]["nrmse"][name] >= in_band["identified"][name]
     assert scores["identified"]["nrmse"]["displacement_m"] <= 0.02, scores
     assert scores["identified"]["psa_within_10pct"] >= 0.9, scores
+
+
+@pytest.mark.parametrize("delay", [0, 1, 2])
+def test_the_computation_delay_is_found_by_replaying_the_controller(controller, delay):
+    """Tests through the controller (three-variable: its flow linearisation and adaptation replayed too) with 0, 1
+    and 2 samples of delay, one without dither and one with the friction dither: the delay found exactly, the
+    replayed command matching the recorded current within 0.05 % of its RMS (the transducers' tare over the first
+    10 ms is all that differs) and the next best delay far off."""
+    machine = random_machine(np.random.default_rng(7))
+    dither = friction_dither(default_parameters().at_g(G), controller.Ts_s)
+    runs = [noise_test(machine, controller, 3.0, 0.3, 11, delay_samples=delay),
+            noise_test(machine, controller, 3.0, 0.3, 12, delay_samples=delay, dither=dither)]
+    found = identify_delay(runs, controller, machine.valve.current_limit, dither=dither)
+    assert found.samples == delay
+    assert found.residual <= 1e-2 * MATCH_MAX
+    assert abs(found.next_samples - delay) == 1 and found.next_residual >= 10.0 * SEPARATION * found.residual
+    assert found.as_dict()["value"] == delay
+
+
+def test_the_delay_of_another_controller_is_refused(controller):
+    """The current of a run through the three-variable design replayed through that design with 20 % more gain and
+    through lqg-ltr: refused as not the controller's output; a dithered run whose dither is not given: refused,
+    asking for it."""
+    machine = random_machine(np.random.default_rng(7))
+    dither = friction_dither(default_parameters().at_g(G), controller.Ts_s)
+    plain = [noise_test(machine, controller, 3.0, 0.3, 11)]
+    for other in (dataclasses.replace(controller, C=1.2 * controller.C, D=1.2 * controller.D),
+                  design("lqg-ltr", default_parameters().at_g(G))):
+        with pytest.raises(SimulationError, match=f"not the output of the controller {other.name}"):
+            identify_delay(plain, other, machine.valve.current_limit)
+    dithered = [noise_test(machine, controller, 3.0, 0.3, 12, dither=dither)]
+    with pytest.raises(SimulationError, match="dither the runs had and was not given"):
+        identify_delay(dithered, controller, machine.valve.current_limit)
 
 
 def interval_misses(machine, ident) -> dict:
@@ -160,21 +199,50 @@ def test_identify_cli_writes_machine_and_json(controller, tmp_path):
     machine = default_parameters().at_g(G)  # the plumbing, on a machine the fit starts at
     files = [str(write_lab_file(tmp_path / f"t{seed}.csv", noise_test(machine, controller, 8.0, level, seed)))
              for seed, level in enumerate(LEVELS, start=1)]
+    saved = tmp_path / "design.json"
+    saved.write_text(controller.to_json(), encoding="utf-8")
     out = tmp_path / "out"
     result = CliRunner().invoke(main, ["identify", *files, "--g", str(G), "--out", str(out), "--json",
-                                       "--max-evaluations", "20", "--validate", files[0]])
+                                       "--max-evaluations", "20", "--validate", files[0],
+                                       "--controller-file", str(saved), "--delay-samples", "2"])
     assert result.exit_code == 0, result.output
     summary = json.loads(result.output)
     entry = summary["parameters"]["valve.natural_frequency"]
     assert entry["unit"] == "Hz" and entry["std"] > 0.0
-    assert set(summary["derived"]) == {"oil_column_frequency_hz", "moving_mass_kg", "no_load_velocity_m_s"}
+    assert set(summary["derived"]) == {"oil_column_frequency_hz", "moving_mass_kg", "no_load_velocity_m_s",
+                                       "delay_samples"}
+    delay = summary["derived"]["delay_samples"]
+    assert delay["value"] == NOISE.delay_samples and delay["next_best"]["residual"] > SEPARATION * delay["residual"]
     assert set(summary["fit"][files[0]]["nrmse"]) == {"acceleration_m_s2", "load_pressure_pa", "displacement_m"}
     assert load_parameters(out / "machine.toml").centrifuge.g_level == G
+    assert summary["validation"]["delay_samples"] == 2 and summary["validation"]["delay_from"] == "--delay-samples"
+    assert any(w.startswith("--delay-samples 2 disagrees with the delay the runs show") for w in summary["warnings"])
     validation = summary["validation"]["identified"]
     assert set(validation["nrmse"]) == set(validation["noise_floor"]) == {"current_a", "load_pressure_pa",
                                                                           "displacement_m"}
+    assert set(validation["in_band"]["nrmse"]) == set(validation["in_band"]["noise_floor"]) == {
+        "current_a", "load_pressure_pa"}
     assert 0.0 <= validation["psa_within_10pct"] <= 1.0
     assert not list(out.glob("*.png"))  # --json alone draws nothing
+
+
+def test_identify_cli_refuses_a_design_that_did_not_run(controller, tmp_path):
+    """--controller-file of a design that did not run the tests (lqg-ltr): refused with its residuals, before the
+    fit; one that cannot be replayed (the tests have no reference_m): said why."""
+    machine = default_parameters().at_g(G)
+    run = noise_test(machine, controller, 4.0, 0.3, 5)
+    test = str(write_lab_file(tmp_path / "t.csv", run))
+    saved = tmp_path / "design.json"
+    saved.write_text(design("lqg-ltr", machine).to_json(), encoding="utf-8")
+    args = ["identify", test, "--g", str(G), "--json", "--controller-file", str(saved)]
+    wrong = CliRunner().invoke(main, [*args, "--out", str(tmp_path / "a")])
+    assert wrong.exit_code != 0 and "Traceback" not in wrong.output
+    assert "not the output of the controller lqg-ltr" in wrong.output and "next best" in wrong.output
+    bare = str(write_lab_file(tmp_path / "bare.csv", LabRun("bare.csv", run.dt_s, {
+        name: run.channel(name) for name in run.channels if name != "reference_m"})))
+    saved.write_text(controller.to_json(), encoding="utf-8")
+    unreplayed = CliRunner().invoke(main, [*args[:1], bare, *args[2:], "--out", str(tmp_path / "b")])
+    assert unreplayed.exit_code != 0 and "no run has reference_m" in unreplayed.output
 
 
 @pytest.mark.parametrize("case", [{"model": "laminar"}, {"extra_delay": 1}], ids=["laminar-box", "extra-delay"])

@@ -32,12 +32,12 @@ import time
 import numpy as np
 
 from ..errors import SimulationError
-from ..metrics import PSA_TOLERANCE, psa_pair
+from ..metrics import PSA_TOLERANCE, band_limited, psa_pair
 from ..params import ShakerParameters, default_parameters
 from ..plants import build_plant
 from ..sensors import Sensors
 from ..simulate import simulate
-from .fit import FIT_CHANNELS, MAX_EVALUATIONS, noise_floor, refine
+from .fit import FIT_CHANNELS, MAX_EVALUATIONS, noise_floor, refine, white_noise_rms
 from .frf import measure_frf, fit_frf
 from .result import Identification, correlations, derived_quantities, parameter_entries
 from .space import ParameterSpace
@@ -127,9 +127,11 @@ def identify_machine(runs, base: ShakerParameters | None = None, *, g_level: flo
                           fit.converged, fit.excess, fit.roughness)
 
 
-#: The channels a prediction is scored on, with the mean removed (True) or not.
+#: The channels a prediction is scored on, with the mean removed (True) or not; the centred ones are also scored in
+#: the band of the shake (:func:`predict_run`).
 PREDICTED = {"current_a": True, "load_pressure_pa": True, "displacement_m": False}
-#: Highest frequency of the periods whose PSA ratio a prediction is scored on, Hz (issue 24: up to 50 Hz).
+#: Highest frequency of the periods whose PSA ratio a prediction is scored on, and of the band its current and
+#: pressure are scored in, Hz (issue 24: the PSA up to 50 Hz).
 PREDICTED_PSA_MAX_HZ = 50.0
 
 
@@ -138,36 +140,63 @@ def predict_run(params: ShakerParameters, run, controller, *, model: str = "rigi
     """``params``'s prediction of a held-out ``run`` through ``controller``, scored (``--validate``).
 
     The plant ``params`` tracks the run's ``reference_m`` through the controller with ``delay_samples`` of
-    computation delay and the ``dither``. Returns ``nrmse``: the predicted valve current and load pressure (each with
-    its mean removed) and displacement against the recorded ones (RMS of the error over RMS of the recorded);
-    ``noise_floor``: the NRMSE the recorded channel's own white noise leaves (:func:`noise_floor`: a perfect
-    prediction scores that, not 0); and, when the run has ``acceleration_m_s2``, the 5 %-damped PSA of the predicted
-    over the recorded table acceleration at the periods of 1 / duration to :data:`PREDICTED_PSA_MAX_HZ`
-    (:func:`shaketable.metrics.psa_pair`): ``psa_ratio_min``, ``psa_ratio_max`` and ``psa_within_10pct`` (the
-    fraction of those periods within ±10 %).
+    computation delay and the ``dither``. Returns
+
+    ``nrmse``
+        The predicted valve current and load pressure (each with its mean removed) and displacement against the
+        recorded ones (RMS of the error over RMS of the recorded);
+    ``noise_floor``
+        The NRMSE the recorded channel's own white noise leaves (:func:`noise_floor`: a perfect prediction scores
+        that, not 0);
+    ``in_band``
+        ``band_hz``, ``how``, and the ``nrmse`` and ``noise_floor`` of the current and the pressure with both the
+        predicted and the recorded band-limited (:func:`shaketable.metrics.band_limited`, an ideal band-pass by
+        :func:`shaketable.fftfilter.fft_filter`) to the band the PSA is scored over, 1 / duration to
+        :data:`PREDICTED_PSA_MAX_HZ`: a transducer's white noise spreads to Nyquist, the shake does not (its noise
+        floor there is the white noise's share of the band, ``σ √(2 B dt)``, over the in-band RMS);
+    ``psa_ratio_min``, ``psa_ratio_max``, ``psa_within_10pct``
+        When the run has ``acceleration_m_s2``: the 5 %-damped PSA of the predicted over the recorded table
+        acceleration at the periods of that band (:func:`shaketable.metrics.psa_pair`), the fraction of them within
+        ±10 %.
     """
     reference = run.channel("reference_m")
     res = simulate(build_plant(params, model), controller, reference, sample_time_s=run.dt_s,
                    sensors=Sensors(delay_samples=delay_samples), dither=dither)
-    nrmse, floors = {}, {}
+    band = (1.0 / (reference.size * run.dt_s), PREDICTED_PSA_MAX_HZ)
+    nrmse, floors, band_nrmse, band_floors = {}, {}, {}, {}
     for name, centred in PREDICTED.items():
         if name not in run:
             continue
         measured, predicted = np.asarray(run.channel(name)), getattr(res, name)
         if centred:
             measured, predicted = measured - measured.mean(), predicted - predicted.mean()
-        rms = math.sqrt(float(np.mean(measured**2)))
-        nrmse[name] = math.sqrt(float(np.mean((predicted - measured) ** 2))) / rms if rms > 0 else float("nan")
+            in_band = band_limited(measured, run.dt_s, band)
+            band_nrmse[name] = _nrmse(band_limited(predicted, run.dt_s, band), in_band)
+            band_floors[name] = (white_noise_rms(measured) * math.sqrt(2.0 * (band[1] - band[0]) * run.dt_s)
+                                 / _rms(in_band))
+        nrmse[name] = _nrmse(predicted, measured)
         floors[name] = noise_floor(run, name)
-    out: dict = {"nrmse": nrmse, "noise_floor": floors}
+    out: dict = {"nrmse": nrmse, "noise_floor": floors,
+                 "in_band": {"band_hz": list(band), "how": "the band the PSA is scored over (1 / duration to "
+                             f"{PREDICTED_PSA_MAX_HZ:g} Hz), predicted and recorded alike",
+                             "nrmse": band_nrmse, "noise_floor": band_floors}}
     if "acceleration_m_s2" in run:
         measured = np.asarray(run.channel("acceleration_m_s2"))
-        band = (1.0 / (measured.size * run.dt_s), PREDICTED_PSA_MAX_HZ)
         _, psa_measured, psa_predicted = psa_pair(measured, res.acceleration_m_s2, run.dt_s, band)
         ratio = psa_predicted / psa_measured
         out.update(psa_ratio_min=float(ratio.min()), psa_ratio_max=float(ratio.max()),
                    psa_within_10pct=float(np.mean(np.abs(ratio - 1.0) <= PSA_TOLERANCE)))
     return out
+
+
+def _rms(x: np.ndarray) -> float:
+    return math.sqrt(float(np.mean(np.square(x))))
+
+
+def _nrmse(predicted: np.ndarray, measured: np.ndarray) -> float:
+    """RMS of ``predicted − measured`` over RMS of ``measured`` (NaN for a null measured)."""
+    rms = _rms(measured)
+    return _rms(predicted - measured) / rms if rms > 0 else float("nan")
 
 
 __all__ = ["FIT_WINDOW_S", "Identification", "identify_machine", "noise_floor", "predict_run"]

@@ -127,15 +127,19 @@ def replay(params, model: str, run, friction: bool = True):
                                                                                        run.dt_s))
 
 
+def white_noise_rms(x: np.ndarray) -> float:
+    """The RMS of the white noise on a history (its unit), from its fourth difference (``var(Δ⁴x) = 70σ²`` for
+    white noise; the signal's own fourth difference, ``(2πf dt)⁴`` of it, is below 10⁻³ of it up to 150 Hz at 5 kHz,
+    where the second difference's ``(2πf dt)²`` would count a broadband acceleration's own content as noise)."""
+    return float(np.sqrt(np.mean(np.diff(np.asarray(x, dtype=float), 4) ** 2) / 70.0))
+
+
 def noise_floor(run, name: str) -> float:
-    """The NRMSE a perfect model leaves on channel ``name`` of ``run``: its white noise over its RMS (means
-    removed), the noise estimated from the fourth difference (``var(Δ⁴x) = 70σ²`` for white noise; the signal's own
-    fourth difference, ``(2πf dt)⁴`` of it, is below 10⁻³ of it up to 150 Hz at 5 kHz, where the second difference's
-    ``(2πf dt)²`` would count a broadband acceleration's own content as noise)."""
+    """The NRMSE a perfect model leaves on channel ``name`` of ``run``: its white noise (:func:`white_noise_rms`)
+    over its RMS (means removed)."""
     x = np.asarray(run.channel(name), dtype=float)
-    sigma = float(np.sqrt(np.mean(np.diff(x, 4) ** 2) / 70.0))
     rms = float(np.sqrt(np.mean((x - x.mean()) ** 2)))
-    return sigma / rms if rms > 0 else float("inf")
+    return white_noise_rms(x) / rms if rms > 0 else float("inf")
 
 
 def _channels(run) -> list[str]:

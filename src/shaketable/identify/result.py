@@ -19,6 +19,7 @@ import numpy as np
 
 from ..linearize import hydraulic_natural_frequency_hz, no_load_flow
 from ..params import ShakerParameters, parameters_as_dict
+from .delay import NOT_IDENTIFIED
 from .space import MOVING_MASS, UNITS, ParameterSpace
 
 #: Pairs whose correlation is reported: |ρ| at least this.
@@ -94,7 +95,8 @@ class Identification:
     cost_roughness: float = 0.0
 
     def as_dict(self) -> dict:
-        """The JSON summary: ``parameters`` by TOML key, ``derived``, ``fit``, ``correlations``, ``refused``."""
+        """The JSON summary: ``parameters`` by TOML key, ``derived`` (the computation delay not identified: the
+        recorded current is after it, :data:`.delay.NOT_IDENTIFIED`), ``fit``, ``correlations``, ``refused``."""
         params = {}
         for key, entry in self.parameters.items():
             if key == MOVING_MASS:
@@ -102,7 +104,8 @@ class Identification:
             params[key] = entry.as_dict()
         return {"model": self.model, "tests": list(self.sources), "parameters": params,
                 "moving_mass": self.parameters[MOVING_MASS].as_dict() if MOVING_MASS in self.parameters else None,
-                "derived": self.derived, "correlations": self.correlations, "fit": self.fit,
+                "derived": {**self.derived, "delay_samples": dict(NOT_IDENTIFIED)},
+                "correlations": self.correlations, "fit": self.fit,
                 "frf_log_misfit": self.frf_misfit, "refused": self.refused, "evaluations": self.evaluations,
                 "converged": self.converged, "uncertainty_inflation": self.uncertainty_inflation,
                 "cost_roughness": self.cost_roughness,
