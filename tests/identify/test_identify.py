@@ -170,6 +170,22 @@ def test_the_computation_delay_is_found_by_replaying_the_controller(controller, 
     assert found.as_dict()["value"] == delay
 
 
+def test_the_delay_of_a_slower_controller_is_in_its_samples():
+    """GPC-RST at 200 Hz recorded at 5 kHz: its command held between its samples, the delay of 2 of its samples
+    found exactly (it reads the displacement alone, untared: the replay is exact)."""
+    controller = design("gpc-rst", default_parameters().at_g(G))
+    machine = random_machine(np.random.default_rng(7))
+    dt = 2e-4
+    drive = broadband_drive(machine, 10000, dt, (1.0, 100.0), safety=0.3, seed=4)
+    sensors = dataclasses.replace(NOISE, seed=4, delay_samples=2)
+    res = simulate(build_plant(machine), controller, drive, sample_time_s=dt, sensors=sensors)
+    run = LabRun("gpc.csv", dt, {"current_a": res.current_a, "reference_m": drive,
+                                 "displacement_m": res.displacement_m + sensors.noise(("displacement_m",), 10000)[:, 0]})
+    found = identify_delay([run], controller, machine.valve.current_limit)
+    assert round(controller.Ts_s / dt) == 25 and found.samples == 2
+    assert found.residual <= 1e-6 * MATCH_MAX and found.next_residual >= 0.01
+
+
 def test_the_delay_of_another_controller_is_refused(controller):
     """The current of a run through the three-variable design replayed through that design with 20 % more gain and
     through lqg-ltr: refused as not the controller's output; a dithered run whose dither is not given: refused,
