@@ -63,6 +63,7 @@ _API = {
                      "fourier_amplitude", "load_record", "paper_record", "prepare_reference", "process",
                      "records_dir", "response_spectrum", "synthetic_record"), "motion"),
     **dict.fromkeys(("ShakerParameters", "default_parameters", "load_parameters"), "params"),
+    **dict.fromkeys(("MachinePreset", "envelope_rows", "machine_file", "machine_presets"), "presets"),
     **dict.fromkeys(("PLANT_MODELS", "PlantModel", "build_linear_plant", "build_plant", "register_plant"), "plants"),
     "write_study": "report",
     **dict.fromkeys(("write_campaign_report", "write_paper_report"), "htmlreport"),

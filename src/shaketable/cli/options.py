@@ -88,10 +88,54 @@ def _flattened(ctx: click.Context, param: click.Parameter, value: tuple[tuple[fl
     return tuple(g for given in value for g in given)
 
 
-param_file_option = click.option(
-    "--file", "param_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
-    help="Parameter file (TOML, layout of `shaketable params --toml`); default: the shipped set.",
-)
+#: Where ``--machine`` leaves its value for ``--file`` (eager, it is read first): the preset name or file as given.
+_MACHINE_KEY = "shaketable.machine"
+
+
+def _machine_given(ctx: click.Context, param: click.Parameter, value: str | None) -> None:
+    ctx.meta[_MACHINE_KEY] = value
+
+
+def machine_file_options(listing: bool = False):
+    """``--file FILE`` and ``--machine NAME|FILE`` (a preset of :func:`shaketable.presets.machine_presets` or a
+    parameter file), one of them: the command's ``param_file`` is the file either names.
+
+    ``listing``: ``--machine`` without a name lists the presets (``shaketable params``), which the command reads
+    with :func:`machine_listing`; elsewhere it needs a name.
+    """
+    def resolved(ctx: click.Context, param: click.Parameter, value: Path | None) -> Path | None:
+        machine = ctx.meta.get(_MACHINE_KEY)
+        if machine is None or (listing and machine == ""):
+            return value
+        if value is not None:
+            raise click.UsageError("give --file or --machine, not both", ctx)
+        if machine == "":
+            raise click.BadParameter("give a preset name or a parameter file (`shaketable params --machine` lists "
+                                     "the presets)", ctx, param_hint="'--machine'")
+        from ..presets import machine_file
+
+        return machine_file(machine)
+
+    def decorate(func):
+        func = click.option("--machine", type=str, default=None, is_flag=False, flag_value="", is_eager=True,
+                            expose_value=False, callback=_machine_given, metavar="NAME|FILE",
+                            help="A machine preset (paper, ifsttar-class, zju400-class; `shaketable params --machine` "
+                                 "lists them with their published envelope) or a parameter file: instead of --file."
+                            )(func)
+        return click.option("--file", "param_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+                            callback=resolved,
+                            help="Parameter file (TOML, layout of `shaketable params --toml`); default: the shipped "
+                                 "set (the preset paper).")(func)
+    return decorate
+
+
+def machine_listing() -> bool:
+    """Whether ``--machine`` was given without a name (a command made with ``machine_file_options(listing=True)``)."""
+    return click.get_current_context().meta.get(_MACHINE_KEY) == ""
+
+
+#: ``--file`` / ``--machine`` of every command that takes a machine (:func:`machine_file_options`).
+param_file_option = machine_file_options()
 g_option = click.option("--g", "g_level", type=GLevel(), default=None, metavar="N",
                         help="Centrifugal acceleration N in g (default: the parameter file's g_level).")
 #: ``--g`` of a command that works at several g-levels: repeated or a list, one flat tuple of numbers.
