@@ -480,3 +480,20 @@ def parameters_as_dict(p: ShakerParameters) -> dict[str, dict[str, dict[str, Any
             if f.metadata["range"][0] is not None:
                 out[section][f.name]["range"] = list(f.metadata["range"])
     return out
+
+
+def parameters_toml(p: ShakerParameters, sources: Mapping[str, str], default_source: str,
+                    header: list[str] | None = None) -> str:
+    """A complete parameter file of ``p`` (the layout of ``shaketable params --toml``, SI units), each entry's
+    ``source`` from ``sources`` (by dotted key) or ``default_source``, after the comment lines ``header``."""
+    lines = list(header or [])
+    for section, entries in parameters_as_dict(p).items():
+        lines.append(f"[{section}]")
+        for name, entry in entries.items():
+            value = entry["value"]
+            shown = f'"{value}"' if isinstance(value, str) else (str(value) if isinstance(value, int)
+                                                                    else repr(float(value)))
+            source = sources.get(f"{section}.{name}", default_source).replace("\\", "\\\\").replace('"', "'")
+            lines.append(f'{name} = {{ value = {shown}, unit = "{entry["unit"]}", source = "{source}" }}')
+        lines.append("")
+    return "\n".join(lines)

@@ -42,6 +42,7 @@ COMMANDS = {
     "simulate": ("simulate", "Simulate the closed loop tracking a record."),
     "paper": ("paper", "Reproduce the paper's study (Tables 2-4, Figures 5-6)."),
     "capacity": ("capacity", "Can this shaker play this record at N g? Capacity, bandwidth and friction limits."),
+    "size": ("size", "The smallest catalogue actuator, valve and supply that play these records at these g-levels."),
     "identify": ("identify", "Identify the machine from its test data: machine.toml with each parameter's 1-sigma."),
     "campaign": ("campaign", "Run a robustness Monte Carlo or sweep from a TOML spec (Dask, resumable)."),
     "score": ("score", "Score a shake a lab ran (its recorded response) against its target, as simulate scores."),

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..linearize import hydraulic_natural_frequency_hz, no_load_flow
-from ..params import ShakerParameters, parameters_as_dict
+from ..params import ShakerParameters, parameters_as_dict, parameters_toml
 from .space import MOVING_MASS, UNITS, ParameterSpace
 
 #: Pairs whose correlation is reported: |ρ| at least this.
@@ -119,35 +119,25 @@ class Identification:
                  f"{self.base_origin}.", ""]
         if self.refused:
             lines.insert(1, f"# REFUSED: {self.refused}")
-        for section, entries in parameters_as_dict(self.params).items():
-            lines.append(f"[{section}]")
-            for name, entry in entries.items():
-                key = f"{section}.{name}"
-                source = f"as in {self.base_origin}"
-                found = self.parameters.get(key)
-                if found is not None:
-                    source = (f"{how}: {found.value:.6g} +/- {found.std:.2g} {found.unit} (1 sigma)"
-                              if found.value is not None else f"not identified ({found.status}); {source}")
-                elif key in ("table.table_mass", "laminar_box.plate_mass", "laminar_box.sand_density") and mass:
-                    source = (f"scaled with every moving mass so that the moving mass is {mass.value:.5g} +/- "
-                              f"{mass.std:.2g} kg (1 sigma), {how}" if mass.value is not None
-                              else f"not identified ({mass.status}); {source}")
-                value = entry["value"]
-                shown = f'"{value}"' if isinstance(value, str) else (str(value) if isinstance(value, int)
-                                                                        else repr(float(value)))
-                lines.append(f'{name} = {{ value = {shown}, unit = "{entry["unit"]}", source = "{_quoted(source)}" }}')
-            lines.append("")
-        return "\n".join(lines)
+        sources = {}
+        for key in (f"{section}.{name}" for section, entries in parameters_as_dict(self.params).items()
+                    for name in entries):
+            found = self.parameters.get(key)
+            if found is not None:
+                sources[key] = (f"{how}: {found.value:.6g} +/- {found.std:.2g} {found.unit} (1 sigma)"
+                                if found.value is not None
+                                else f"not identified ({found.status}); as in {self.base_origin}")
+            elif key in ("table.table_mass", "laminar_box.plate_mass", "laminar_box.sand_density") and mass:
+                sources[key] = (f"scaled with every moving mass so that the moving mass is {mass.value:.5g} +/- "
+                                f"{mass.std:.2g} kg (1 sigma), {how}" if mass.value is not None
+                                else f"not identified ({mass.status}); as in {self.base_origin}")
+        return parameters_toml(self.params, sources, f"as in {self.base_origin}", lines)
 
     def write_toml(self, path: str | Path) -> Path:
         """Write :meth:`toml` to ``path``."""
         path = Path(path)
         path.write_text(self.toml(), encoding="utf-8")
         return path
-
-
-def _quoted(text: str) -> str:
-    return text.replace("\\", "\\\\").replace('"', "'")
 
 
 def parameter_entries(space: ParameterSpace, theta: np.ndarray, cov: np.ndarray, at_bound: np.ndarray

@@ -1,0 +1,88 @@
+"""``shaketable size``: the smallest catalogue actuator, valve and supply that play these records at these g-levels."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from ..output import write_text
+from ..plants import PLANT_MODELS
+from .options import (RegistryChoice, echo_json, g_levels_option, json_option, param_file_option, parameters,
+                      record_argument, record_options)
+
+
+@click.command("size")
+@click.argument("records", nargs=-1, required=True, metavar="RECORD [RECORD ...]")
+@g_levels_option
+@click.option("--band-hz", type=(float, float), default=None, metavar="LO HI",
+              help="Prototype band the records must be played over, Hz (times the time scale at each g-level; "
+                   "default the band simulate scores: 0.1-10 Hz within each record's band).")
+@click.option("--margin", type=click.FloatRange(min=1.0), default=1.2, show_default=True,
+              help="Factor on every record's amplitude that must still fit.")
+@click.option("--payload-kg", type=click.FloatRange(min=0.0, min_open=True), default=None,
+              help="Mass of the filled laminar box, kg (default: the machine's); its rings and sand scaled alike.")
+@click.option("--bandwidth/--no-bandwidth", "bandwidth", default=True, show_default=True,
+              help="Check the closed-loop bandwidth of the controller simulate runs (three-variable, designed on each "
+                   "machine tried: seconds each); --no-bandwidth: the amplitude limits only.")
+@click.option("--model", type=RegistryChoice(PLANT_MODELS), default="rigid", show_default=True,
+              help="Plant model whose inverse dynamics give the force (laminar: the box's modes, slower).")
+@record_options
+@param_file_option
+@click.option("--out", "out_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the sized machine's parameter file here (ready for --file), and beside it the "
+                   "performance-curve figure (NAME_performance.png) with the records' demand over it.")
+@json_option
+def command(records, g_levels, band_hz, margin, payload_kg, bandwidth, model, component, units, dt_s, seed, param_file, out_file,
+            as_json):
+    """Size the shaker for RECORDs (files, paper earthquake names or 'synthetic') at every --g.
+
+    The smallest stroke, ISO 3320 actuator, Moog 771-773 valve set and supply
+    of the catalogue (shaketable/data/catalogue.toml) on which every record, at
+    every g-level, times the margin and over the prototype band scaled, fits
+    every limit of `shaketable capacity`, with the bandwidth of the controller
+    simulate runs (three-variable); the payload, table, box, oil and centrifuge
+    are the machine's (--machine, --file). Prints the choice, each case's
+    verdict and binding limit, and each choice one size smaller with the limit
+    that refuses it.
+    """
+    from ..motion import process
+    from ..sizing import CONTROLLER, size_machine, sizing_case, with_payload
+
+    base = parameters(param_file)
+    if payload_kg is not None:
+        base = with_payload(base, payload_kg)
+    cases = []
+    for source in records:
+        motion = process(record_argument(source, component, units, dt_s, seed))
+        name = Path(source).name if Path(source).exists() else source
+        cases += [sizing_case(name, motion, g, margin, band_hz) for g in g_levels]
+    controller = CONTROLLER if bandwidth else None
+    sized = size_machine(base, cases, margin=margin, model=model, controller=controller,
+                         base_origin="the shipped set" if param_file is None else str(param_file))
+    files = []
+    if out_file is not None:
+        from ..figures.sizing import draw_sizing_curve
+
+        files = [write_text(out_file, sized.toml())]
+        files += draw_sizing_curve(sized.params, sized.cases, sized.reports,
+                                   out_file.with_name(out_file.stem + "_performance.png"))
+    if as_json:
+        echo_json({**sized.as_dict(), "files": [str(f) for f in files]})
+        return
+    levels = ", ".join(f"{g:g}" for g in g_levels)
+    click.echo(f"sized for {', '.join(sorted({c.record for c in cases}))} at {levels} g (margin {margin:g}, "
+               + (f"the bandwidth of {controller}" if controller else "no bandwidth check") + f", {model} payload):")
+    for component, label in sized.choice.labels().items():
+        click.echo(f"  {component:9s} {label}")
+    click.echo(f"  installed hydraulic power {sized.as_dict()['hydraulic_power_w'] / 1e3:.3g} kW")
+    click.echo("each case (band at model scale):")
+    for case, report in zip(sized.cases, sized.reports):
+        click.echo(f"  {case.record} at {case.g_level:g} g ({case.band_hz[0]:.4g}-{case.band_hz[1]:.4g} Hz): "
+                   f"{report.text}")
+    click.echo("each choice one size smaller, the others kept:")
+    for component, refusal in sized.smaller.items():
+        click.echo(f"  {component}: " + ("none smaller in the catalogue" if refusal is None else
+                                         refusal.text.split(": ", 1)[1] + f" ({refusal.smaller})"))
+    for f in files:
+        click.echo(str(f))

@@ -1,0 +1,433 @@
+"""Sizing: the smallest catalogue actuator, valve and supply that play a test programme within capacity.
+
+The question a lab asks before it builds or upgrades a shaker, the reverse of
+:mod:`shaketable.capacity`: *which actuator, valve and supply play these
+records at these g-levels, and by how much margin?* (``shaketable size``).
+
+Cases
+    Each record at each g-level, scaled as ``simulate`` plays it (Table 1,
+    :func:`~shaketable.motion.prepare_reference`) and times the margin
+    (``amplitude_scale``), then kept within the band asked for, the prototype
+    band (default the one ``simulate`` scores: 0.1-10 Hz within the record's
+    band, :data:`~shaketable.motion.scaling.SCORED_PROTOTYPE_BAND_HZ`) times the
+    time scale: the demand over the band, its content beyond the band left out
+    (an ideal band-pass on the Fourier bins of the displacement, velocity and
+    acceleration alike, :func:`~shaketable.fftfilter.fft_filter`).
+Catalogue (``data/catalogue.toml``, :func:`load_catalogue`)
+    Standard strokes, ISO 3320 bores and rods (double-rod annulus), Moog
+    771/772/773 valves (one or several on a manifold) and supply pressures,
+    each with where such sizes come from.
+A machine of the catalogue (:func:`sized_parameters`)
+    The base machine (its payload, table, box, oil, centrifuge; ``--machine``)
+    with the choice's piston area, stroke, valve and supply; one chamber holds
+    the half stroke's swept volume and as much again of manifold; the viscous
+    friction scales with the seal's perimeter (√ of the area).
+Fits (:func:`fits`)
+    Every case within every limit of capacity's own check: the amplitude
+    limits by :func:`~shaketable.capacity.utilisation` (stroke, velocity,
+    flow, force, the pressure-flow envelope, the current), the bandwidth by the
+    closed-loop bandwidth of the controller ``simulate`` runs by default
+    (``three-variable``) designed on the machine at the case's g-level; the
+    force by the inverse dynamics of ``model`` (default the rigid payload,
+    capacity's default; ``laminar`` the box's modes, ten times slower).
+The smallest (:func:`size_machine`)
+    The shortest stroke that holds the margin, then the combinations in order
+    of the hydraulic power they install (supply pressure times the valve's
+    no-load flow), the smaller piston first at equal power: the first that
+    fits. Each choice one catalogue size smaller, the others kept, is then
+    refused by the same check, with its binding limit (the shorter stroke, the
+    next smaller piston, valve and supply): the sizing is tight.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import itertools
+import math
+import tomllib
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from importlib import resources
+from typing import TypeVar
+
+import numpy as np
+
+from .capacity import CapacityReport, check_capacity, closed_loop_bandwidths, utilisation
+from .controllers import DiscreteController, design_controller
+from .errors import CapacityError, ParameterError
+from .fftfilter import fft_filter
+from .linearize import no_load_flow
+from .motion import ProcessedMotion, Reference, prepare_reference
+from .params import ShakerParameters, parameters_toml, replace_parameters
+
+T = TypeVar("T")
+
+#: The controller whose closed-loop bandwidth a machine is sized for: the one ``simulate`` runs by default.
+CONTROLLER = "three-variable"
+
+#: Sample time of the references the cases are checked on, s (capacity's 5 kHz grid).
+SAMPLE_TIME_S = 2e-4
+
+
+@dataclass(frozen=True)
+class ActuatorSize:
+    """A double-rod cylinder of the catalogue: bore and rod diameters, m."""
+
+    bore_m: float
+    rod_m: float
+
+    @property
+    def area_m2(self) -> float:
+        """The piston annulus π/4 (D² − d²), m²."""
+        return math.pi / 4.0 * (self.bore_m**2 - self.rod_m**2)
+
+    @property
+    def label(self) -> str:
+        return f"bore {self.bore_m * 1e3:g} / rod {self.rod_m * 1e3:g} mm ({self.area_m2 * 1e4:.4g} cm^2)"
+
+
+@dataclass(frozen=True)
+class ValveSize:
+    """``count`` identical valves of a series on one manifold: each rated ``rated_flow_m3_s`` at the catalogue's
+    rated drop, its 0-100 % step in ``step_time_s``."""
+
+    series: str
+    rated_flow_m3_s: float
+    step_time_s: float
+    count: int
+
+    @property
+    def flow_m3_s(self) -> float:
+        """The manifold's rated flow, m³/s (the valves' flows add)."""
+        return self.count * self.rated_flow_m3_s
+
+    @property
+    def natural_frequency_hz(self) -> float:
+        """The spool's natural frequency whose step (damping 0.7) reaches 100 % in the published time, Hz."""
+        zeta = 0.7
+        return (math.pi - math.acos(zeta)) / (math.sqrt(1.0 - zeta**2) * self.step_time_s) / (2.0 * math.pi)
+
+    @property
+    def label(self) -> str:
+        many = f"{self.count} x " if self.count > 1 else ""
+        return (f"{many}Moog {self.series} {self.rated_flow_m3_s * 6e4:g} L/min ({self.flow_m3_s * 6e4:g} L/min, "
+                f"{self.natural_frequency_hz:.0f} Hz)")
+
+
+@dataclass(frozen=True)
+class Catalogue:
+    """The sizes :func:`size_machine` chooses from, each list from the smallest, and where they come from."""
+
+    strokes_m: tuple[float, ...]
+    actuators: tuple[ActuatorSize, ...]
+    valves: tuple[ValveSize, ...]
+    supplies_pa: tuple[float, ...]
+    rated_drop_pa: float
+    sources: Mapping[str, str]
+
+
+def load_catalogue() -> Catalogue:
+    """The shipped catalogue (``data/catalogue.toml``)."""
+    data = tomllib.loads(resources.files("shaketable").joinpath("data/catalogue.toml").read_text(encoding="utf-8"))
+    actuators = sorted((ActuatorSize(d * 1e-3, r * 1e-3) for d, r in data["actuators"]["sizes"]),
+                       key=lambda a: a.area_m2)
+    valves = sorted((ValveSize(s, q / 6e4, t * 1e-3, int(n)) for s, q, t, n in data["valves"]["sizes"]),
+                    key=lambda v: (v.flow_m3_s, -v.natural_frequency_hz))
+    return Catalogue(tuple(sorted(s * 1e-3 for s in data["stroke"]["strokes_mm"])), tuple(actuators), tuple(valves),
+                     tuple(sorted(p * 1e6 for p in data["supply"]["pressures_mpa"])),
+                     data["valves"]["rated_drop_bar"] * 1e5,
+                     {name: data[name]["source"] for name in ("stroke", "actuators", "valves", "supply")})
+
+
+@dataclass(frozen=True)
+class Choice:
+    """A machine of the catalogue: stroke (m), actuator, valve and supply pressure (Pa)."""
+
+    stroke_m: float
+    actuator: ActuatorSize
+    valve: ValveSize
+    supply_pa: float
+
+    def labels(self) -> dict[str, str]:
+        """Each choice in words, by component."""
+        return {"stroke": f"{self.stroke_m * 1e3:g} mm", "actuator": self.actuator.label, "valve": self.valve.label,
+                "supply": f"{self.supply_pa / 1e6:g} MPa"}
+
+
+def sized_parameters(base: ShakerParameters, choice: Choice, rated_drop_pa: float) -> ShakerParameters:
+    """``base`` with the choice's stroke, piston, valve and supply (module docstring)."""
+    a, area = base.actuator, choice.actuator.area_m2
+    return replace_parameters(base, {
+        "actuator.piston_area": area, "actuator.stroke": choice.stroke_m,
+        "actuator.chamber_volume": area * choice.stroke_m,  # the half stroke's swept volume and as much again
+        "actuator.viscous_friction": a.viscous_friction * math.sqrt(area / a.piston_area),
+        "valve.rated_flow": choice.valve.flow_m3_s, "valve.rated_pressure_drop": rated_drop_pa,
+        "valve.natural_frequency": choice.valve.natural_frequency_hz, "supply.supply_pressure": choice.supply_pa,
+    }, "size")
+
+
+def with_payload(base: ShakerParameters, payload_kg: float) -> ShakerParameters:
+    """``base`` carrying ``payload_kg`` in its laminar box: every mass of the box (rings and sand) scaled alike, its
+    shear-wave velocity and so its modes kept (as :class:`~shaketable.machine.Bench` scales a payload)."""
+    box = base.laminar_box
+    factor = payload_kg / box.total_mass
+    return replace_parameters(base, {"laminar_box.plate_mass": box.plate_mass * factor,
+                                     "laminar_box.sand_density": box.sand_density * factor}, "--payload-kg")
+
+
+@dataclass(frozen=True)
+class Case:
+    """A record at a g-level: its name, and the reference checked (times the margin, within ``band_hz``)."""
+
+    record: str
+    g_level: float
+    reference: Reference
+    band_hz: tuple[float, float]
+
+
+def sizing_case(record: str, motion: ProcessedMotion, g_level: float, margin: float,
+                prototype_band_hz: tuple[float, float] | None = None) -> Case:
+    """The case of ``motion`` at ``g_level`` (module docstring): the reference ``simulate`` plays, times
+    ``margin``, within the prototype band (default the scored one) times the time scale."""
+    ref = prepare_reference(motion, g_level=g_level, amplitude_scale=margin, sample_time_s=SAMPLE_TIME_S)
+    if prototype_band_hz is None:
+        band = ref.scored_band_hz
+    else:
+        lo, hi = prototype_band_hz
+        if not 0.0 <= lo < hi:
+            raise ParameterError(f"--band-hz {lo:g} {hi:g}: give 0 <= LO < HI, prototype Hz")
+        band = (lo * ref.time_scale, min(hi * ref.time_scale, 0.5 / ref.dt_s))
+
+    def within(f_hz: np.ndarray) -> np.ndarray:
+        jw = 2j * math.pi * f_hz
+        keep = ((f_hz >= band[0]) & (f_hz <= band[1])).astype(complex)
+        return keep * np.stack([np.ones_like(jw), jw, jw * jw])
+
+    d, v, a = fft_filter(ref.displacement_m, ref.dt_s, within)
+    return Case(record, g_level, dataclasses.replace(ref, displacement_m=d, velocity_m_s=v, acceleration_m_s2=a), band)
+
+
+@functools.lru_cache(maxsize=16)
+def _design(name: str, params: ShakerParameters) -> DiscreteController:
+    """Controller ``name`` designed with its defaults on ``params`` (kept: the search, the reports and the refusals
+    check the same machines at the same g-levels, and a design takes seconds)."""
+    return design_controller(name, params)
+
+
+def _controllers(controller: str | None) -> dict[str, Callable[[ShakerParameters], DiscreteController]]:
+    """The controller a machine is sized for, by name (none: no bandwidth check)."""
+    return {} if controller is None else {controller: functools.partial(_design, controller)}
+
+
+def first_refusal(params: ShakerParameters, cases: Sequence[Case], model: str = "rigid",
+                  controller: str | None = CONTROLLER) -> tuple[Case, str, float] | None:
+    """The first case ``params`` does not play within every limit (module docstring), its binding limit and that
+    limit's utilisation; None when it plays them all. The amplitude limits of every case first (no design), then
+    the bandwidth of ``controller`` (None: not checked) at each g-level, the widest band first."""
+    for case in cases:
+        u = utilisation(params.at_g(case.g_level), case.reference, model=model)
+        worst = max(u, key=lambda k: math.inf if math.isnan(u[k]) else u[k])
+        if not u[worst] <= 1.0:
+            return case, worst, u[worst]
+    for case in sorted(cases, key=lambda c: -c.g_level) if controller is not None else ():
+        p = params.at_g(case.g_level)
+        u = utilisation(p, case.reference, bandwidths_hz=closed_loop_bandwidths(p, _controllers(controller)),
+                        model=model)
+        if not u["bandwidth"] <= 1.0:
+            return case, "bandwidth", u["bandwidth"]
+    return None
+
+
+def fits(params: ShakerParameters, cases: Sequence[Case], model: str = "rigid",
+         controller: str | None = CONTROLLER) -> bool:
+    """Whether ``params`` plays every case within every limit (:func:`first_refusal`)."""
+    return first_refusal(params, cases, model, controller) is None
+
+
+def check_cases(params: ShakerParameters, cases: Sequence[Case], model: str = "rigid",
+                controller: str | None = CONTROLLER) -> list[CapacityReport]:
+    """Capacity's report (:func:`~shaketable.capacity.check_capacity`) of every case on ``params``, with the
+    bandwidth of ``controller`` (None: none): the verdict and binding limit of each."""
+    return [check_capacity(params.at_g(c.g_level), c.reference, controllers=_controllers(controller),
+                           search_g_level=False,
+                           search_amplitude=False, model=model) for c in cases]
+
+
+@dataclass(frozen=True)
+class Refusal:
+    """A choice one size smaller (``component`` -> ``smaller``), the others kept: the case it fails first, and how."""
+
+    component: str
+    smaller: str
+    record: str
+    g_level: float
+    binding: str
+    utilisation: float | None
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @property
+    def text(self) -> str:
+        u = "" if self.utilisation is None else f" {self.utilisation:.3g}"
+        return (f"{self.component} one size smaller ({self.smaller}): refused by {self.record} at {self.g_level:g} g, "
+                f"{self.binding}{u}")
+
+
+@dataclass(frozen=True)
+class SizedMachine:
+    """The answer of :func:`size_machine`: the choice, its parameter set, each case's report, each smaller choice's
+    refusal (None where the catalogue has no smaller size)."""
+
+    choice: Choice
+    params: ShakerParameters
+    cases: tuple[Case, ...]
+    reports: tuple[CapacityReport, ...]
+    smaller: Mapping[str, Refusal | None]
+    margin: float
+    catalogue: Catalogue
+    base_origin: str
+    controller: str | None = CONTROLLER
+
+    def toml(self) -> str:
+        """The parameter file of the sized machine, ready for ``--file``: every sized entry's source says what was
+        chosen, from which catalogue, and for which programme."""
+        programme = ", ".join(sorted({c.record for c in self.cases})) + " at " + ", ".join(
+            f"{g:g}" for g in sorted({c.g_level for c in self.cases})) + " g"
+        why = f"sized by shaketable size for {programme} with margin {self.margin:g}"
+        labels, src = self.choice.labels(), self.catalogue.sources
+        sources = {
+            "actuator.stroke": f"{why}: stroke {labels['stroke']} ({src['stroke']})",
+            "actuator.piston_area": f"{why}: {labels['actuator']} ({src['actuators']})",
+            "actuator.chamber_volume": f"{why}: the half stroke's swept volume and as much again of manifold",
+            "actuator.viscous_friction": f"{why}: {self.base_origin}'s, scaled with the seal perimeter",
+            "valve.rated_flow": f"{why}: {labels['valve']} ({src['valves']})",
+            "valve.rated_pressure_drop": f"{why}: the catalogue's rating drop",
+            "valve.natural_frequency": f"{why}: {labels['valve']}, from the published step response time",
+            "supply.supply_pressure": f"{why}: {labels['supply']} ({src['supply']})",
+        }
+        header = [f"# shaketable machine {why}.",
+                  "# " + "; ".join(f"{k}: {v}" for k, v in labels.items()) + ".",
+                  f"# Sized entries say so in their source; the others are kept from {self.base_origin}.", ""]
+        return parameters_toml(self.params, sources, f"as in {self.base_origin}", header)
+
+    def as_dict(self) -> dict:
+        """JSON-ready: the choice, the power it installs, each case's verdict and binding limit, each refusal."""
+        return {
+            "choice": self.choice.labels(), "margin": self.margin, "controller": self.controller,
+            "piston_area_m2": self.choice.actuator.area_m2, "stroke_m": self.choice.stroke_m,
+            "valve_rated_flow_m3_s": self.choice.valve.flow_m3_s,
+            "valve_natural_frequency_hz": self.choice.valve.natural_frequency_hz,
+            "supply_pressure_pa": self.choice.supply_pa, "hydraulic_power_w": installed_power_w(self.params),
+            "cases": [{"record": c.record, "g_level": c.g_level, "band_hz": list(c.band_hz), "feasible": r.feasible,
+                       "binding": r.binding, "utilisation": r.utilisation[r.binding], "verdict": r.text,
+                       "utilisations": dict(r.utilisation)} for c, r in zip(self.cases, self.reports)],
+            "smaller": {k: None if v is None else v.as_dict() for k, v in self.smaller.items()},
+        }
+
+
+def installed_power_w(params: ShakerParameters) -> float:
+    """The hydraulic power a machine installs: supply pressure times the valve's no-load flow, W."""
+    return params.supply.supply_pressure * no_load_flow(params)
+
+
+def size_machine(base: ShakerParameters, cases: Sequence[Case], catalogue: Catalogue | None = None, *,
+                 margin: float = 1.2, model: str = "rigid", controller: str | None = CONTROLLER,
+                 base_origin: str = "the base machine") -> SizedMachine:
+    """The smallest machine of ``catalogue`` (default the shipped one) that plays every case (module docstring).
+
+    Parameters
+    ----------
+    base : ShakerParameters
+        The machine whose payload, table, box, oil and centrifuge are kept.
+    cases : sequence of Case
+        The records at their g-levels, times ``margin`` (:func:`sizing_case`).
+    margin : float
+        The margin the cases were made with (recorded in the result).
+    model : str
+        The plant model whose inverse dynamics give the force (default rigid, as capacity's).
+    controller : str or None
+        The controller whose closed-loop bandwidth must hold each case's band (default the one ``simulate``
+        runs); None: the amplitude limits only (no design).
+
+    Raises
+    ------
+    CapacityError
+        When no stroke or no combination of the catalogue plays every case.
+    """
+    cat = load_catalogue() if catalogue is None else catalogue
+    if not cases:
+        raise CapacityError("nothing to size for: give at least one record and one g-level")
+    peak = max(c.reference.peak_displacement_m for c in cases)
+    strokes = [s for s in cat.strokes_m if s / 2.0 >= peak]
+    if not strokes:
+        raise CapacityError(f"no stroke of the catalogue holds the records' peak displacement {peak * 1e3:.4g} mm "
+                            f"(margin included): the longest is {cat.strokes_m[-1] * 1e3:g} mm")
+    stroke = strokes[0]
+    combos = sorted(itertools.product(cat.actuators, cat.valves, cat.supplies_pa),
+                    key=lambda c: (_power(c[1], c[2], base, cat), c[0].area_m2))
+    for actuator, valve, supply in combos:
+        choice = Choice(stroke, actuator, valve, supply)
+        params = _sized(base, choice, cat)
+        if params is not None and fits(params, cases, model, controller):
+            break
+    else:
+        raise CapacityError("no machine of the catalogue plays every record at every g-level within capacity with "
+                            f"margin {margin:g}: the largest is refused (`shaketable capacity` on it says why)")
+    smaller = {name: _refusal(base, name, candidate, cases, cat, model, controller)
+               for name, candidate in _one_size_smaller(choice, cat).items()}
+    return SizedMachine(choice, params, tuple(cases), tuple(check_cases(params, cases, model, controller)), smaller,
+                        margin, cat, base_origin, controller)
+
+
+def _power(valve: ValveSize, supply_pa: float, base: ShakerParameters, cat: Catalogue) -> float:
+    drop = supply_pa - base.supply.tank_pressure
+    return supply_pa * valve.flow_m3_s * math.sqrt(max(drop, 0.0) / cat.rated_drop_pa)
+
+
+def _sized(base: ShakerParameters, choice: Choice, cat: Catalogue) -> ShakerParameters | None:
+    """The machine of ``choice``, or None where it is no machine (e.g. a tank pressure not below the supply)."""
+    try:
+        return sized_parameters(base, choice, cat.rated_drop_pa)
+    except ParameterError:
+        return None
+
+
+def _below(items: Sequence[T], item: T) -> T | None:
+    """The size just below ``item`` in ``items`` (smallest first), None for the smallest."""
+    k = list(items).index(item)
+    return items[k - 1] if k > 0 else None
+
+
+def _one_size_smaller(choice: Choice, cat: Catalogue) -> dict[str, Choice | None]:
+    """Each component one catalogue size smaller, the others kept (None: none smaller)."""
+    stroke, actuator = _below(cat.strokes_m, choice.stroke_m), _below(cat.actuators, choice.actuator)
+    valve, supply = _below(cat.valves, choice.valve), _below(cat.supplies_pa, choice.supply_pa)
+    return {"stroke": None if stroke is None else dataclasses.replace(choice, stroke_m=stroke),
+            "actuator": None if actuator is None else dataclasses.replace(choice, actuator=actuator),
+            "valve": None if valve is None else dataclasses.replace(choice, valve=valve),
+            "supply": None if supply is None else dataclasses.replace(choice, supply_pa=supply)}
+
+
+def _refusal(base: ShakerParameters, component: str, candidate: Choice | None, cases: Sequence[Case],
+             cat: Catalogue, model: str, controller: str | None) -> Refusal | None:
+    """How the one-size-smaller ``candidate`` is refused (:func:`first_refusal`).
+
+    Raises
+    ------
+    CapacityError
+        Should the smaller one fit (the search would have chosen it).
+    """
+    if candidate is None:
+        return None
+    smaller = candidate.labels()[component]
+    params = _sized(base, candidate, cat)
+    if params is None:
+        return Refusal(component, smaller, "-", math.nan, "no machine (its parameters are refused)", None)
+    refused = first_refusal(params, cases, model, controller)
+    if refused is None:
+        raise CapacityError(f"the {component} one size smaller ({smaller}) also plays every case: the search is "
+                            "broken")
+    case, binding, u = refused
+    return Refusal(component, smaller, case.record, case.g_level, binding, float(u) if math.isfinite(u) else None)

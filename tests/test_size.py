@@ -1,0 +1,115 @@
+"""``shaketable size`` (issue 28): the smallest catalogue machine that plays a programme within capacity, each
+choice one size smaller refused by capacity's check (tight sizing), its parameter file and figure."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from shaketable.capacity import check_capacity, utilisation
+from shaketable.cli import main
+from shaketable.motion import process, synthetic_record
+from shaketable.params import default_parameters, load_parameters
+from shaketable.sizing import (first_refusal, load_catalogue, size_machine, sized_parameters, sizing_case,
+                               with_payload)
+
+G_LEVELS = (10.0, 20.0)
+
+
+@pytest.fixture(scope="module")
+def sized():
+    """The synthetic motion at 10 and 20 g on the paper machine's payload, the amplitude limits only (no design)."""
+    motion = process(synthetic_record(seed=0))
+    cases = [sizing_case("synthetic", motion, g, 1.2) for g in G_LEVELS]
+    return size_machine(default_parameters(), cases, controller=None), cases
+
+
+def test_the_catalogue_lists_each_size_with_its_source():
+    cat = load_catalogue()
+    assert set(cat.sources) == {"stroke", "actuators", "valves", "supply"} and all(cat.sources.values())
+    areas = [a.area_m2 for a in cat.actuators]
+    assert areas == sorted(areas) and len(areas) >= 10
+    assert [v.flow_m3_s for v in cat.valves] == sorted(v.flow_m3_s for v in cat.valves)
+    fast, slow = (next(v for v in cat.valves if v.series == s) for s in ("772", "773"))
+    assert fast.natural_frequency_hz == pytest.approx(130.7, rel=1e-3)  # a 4 ms step; 10 ms: 52.3 Hz
+    assert slow.natural_frequency_hz == pytest.approx(52.29, rel=1e-3)
+
+
+def test_the_sized_machine_plays_every_case_within_capacity_with_the_margin(sized):
+    result, cases = sized
+    assert all(r.feasible for r in result.reports)
+    for case in cases:  # the case is the reference x 1.2: the machine holds the margin on every limit
+        assert case.reference.amplitude_scale == 1.2
+        u = utilisation(result.params.at_g(case.g_level), case.reference)
+        assert max(u.values()) <= 1.0
+    assert result.params.actuator.piston_area == result.choice.actuator.area_m2
+    assert result.params.valve.natural_frequency == pytest.approx(result.choice.valve.natural_frequency_hz)
+
+
+def test_each_choice_one_size_smaller_is_refused_by_the_capacity_check(sized):
+    """The sizing is tight: the next smaller stroke, piston, valve and supply each fail capacity's own check."""
+    result, cases = sized
+    cat = result.catalogue
+    refused = {name: r for name, r in result.smaller.items() if r is not None}
+    assert {"stroke", "actuator", "valve"} <= set(refused)
+    for name, refusal in refused.items():
+        assert refusal.binding in ("stroke", "velocity", "flow", "force", "force_velocity", "current")
+        assert refusal.utilisation is None or refusal.utilisation > 1.0  # None: infinite (no opening passes it)
+        choice = result.choice
+        k = {"stroke": cat.strokes_m, "actuator": cat.actuators, "valve": cat.valves, "supply": cat.supplies_pa}[name]
+        field = {"stroke": "stroke_m", "actuator": "actuator", "valve": "valve", "supply": "supply_pa"}[name]
+        smaller = k[list(k).index(getattr(choice, field)) - 1]
+        params = sized_parameters(default_parameters(), dataclasses.replace(choice, **{field: smaller}),
+                                  cat.rated_drop_pa)
+        case = next(c for c in cases if c.g_level == refusal.g_level)
+        report = check_capacity(params.at_g(case.g_level), case.reference, controllers={}, search_g_level=False,
+                                search_amplitude=False)
+        assert not report.feasible and report.binding == refusal.binding
+        assert first_refusal(result.params, cases, controller=None) is None
+
+
+def test_the_parameter_file_is_the_sized_machine_and_says_how(sized, tmp_path):
+    result, _ = sized
+    path = tmp_path / "machine.toml"
+    path.write_text(result.toml(), encoding="utf-8")
+    loaded = load_parameters(path)
+    assert loaded == result.params
+    text = path.read_text(encoding="utf-8")
+    assert "sized by shaketable size for synthetic at 10, 20 g with margin 1.2" in text
+    assert "ISO 3320" in text and "Moog 77" in text
+
+
+def test_payload_scales_the_box():
+    heavy = with_payload(default_parameters(), 90.0)
+    assert heavy.laminar_box.total_mass == pytest.approx(90.0)
+    assert heavy.laminar_box.first_mode_frequency == default_parameters().laminar_box.first_mode_frequency
+
+
+def test_size_command_writes_the_file_and_the_figure(tmp_path):
+    out = tmp_path / "machine.toml"
+    result = CliRunner().invoke(main, ["size", "synthetic", "--g", "10,20", "--no-bandwidth", "--out", str(out),
+                                       "--json"])
+    assert result.exit_code == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert [c["feasible"] for c in data["cases"]] == [True, True]
+    assert data["smaller"]["actuator"]["binding"] in ("force", "force_velocity", "velocity", "flow", "current")
+    assert load_parameters(out).actuator.piston_area == pytest.approx(data["piston_area_m2"])
+    png = tmp_path / "machine_performance.png"
+    assert png.stat().st_size > 0 and str(png) in data["files"]
+    text = CliRunner().invoke(main, ["size", "synthetic", "--g", "10", "--no-bandwidth"])
+    assert text.exit_code == 0 and "one size smaller" in text.stdout
+
+
+@pytest.mark.parametrize("args, words", [
+    (("size", "--g", "10"), ("RECORD",)),
+    (("size", "synthetic", "--g", "10", "--margin", "0.5"), ("--margin",)),
+    (("size", "synthetic", "--g", "10", "--band-hz", "5", "1", "--no-bandwidth"), ("--band-hz", "LO < HI")),
+])
+def test_size_errors_are_one_line(args, words):
+    result = CliRunner().invoke(main, list(args))
+    assert result.exit_code == 1 and len(result.stderr.strip().splitlines()) == 1
+    for w in words:
+        assert w in result.stderr
