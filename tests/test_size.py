@@ -5,6 +5,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -113,3 +117,29 @@ def test_size_errors_are_one_line(args, words):
     assert result.exit_code == 1 and len(result.stderr.strip().splitlines()) == 1
     for w in words:
         assert w in result.stderr
+
+
+@pytest.mark.skipif(not os.environ.get("SHAKETABLE_SLOW"), reason="sizes and plays 4 cases (minutes): set "
+                    "SHAKETABLE_SLOW=1")
+@pytest.mark.xfail(strict=False, reason="measured (issue 28): the machine sized for Mexico City and Northridge "
+                   "H12180 at 20 and 50 g reaches psa_within_10pct 0.57, 0.43, 0.87, 0.30 after 5 iterations on the "
+                   "realistic bench: the valve friction of eq. 2 grows with g and its dither (2.5 x the valve's "
+                   "natural frequency) shakes a table whose oil column the larger piston lifts to that frequency")
+def test_the_sized_machine_plays_mexico_and_a_record_never_tuned_on_at_20_and_50_g(tmp_path):
+    from records_helper import real_record_path
+
+    records = {"mexico": "mexico", "H12180.AT2": str(real_record_path("H12180.AT2"))}
+    out = tmp_path / "machine.toml"
+    sized = CliRunner().invoke(main, ["size", *records.values(), "--g", "20,50", "--out", str(out), "--json"])
+    assert sized.exit_code == 0, sized.stderr
+    data = json.loads(sized.stdout)
+    assert all(r is not None and r["binding"] for r in data["smaller"].values())  # each smaller choice refused
+    scores = {}
+    for record in records.values():
+        for g in ("20", "50"):
+            run = subprocess.run([sys.executable, "-m", "shaketable", "simulate", record, "--g", g, "--iterate", "5",
+                                  "--bench", "realistic", "--file", str(out), "--json", "--out",
+                                  str(tmp_path / f"run-{g}")], capture_output=True, text=True, cwd=tmp_path)
+            assert run.returncode == 0, run.stderr
+            scores[Path(record).name, g] = json.loads(run.stdout)["metrics"]["psa_within_10pct"]
+    assert min(scores.values()) >= 0.9, (data["choice"], scores)
