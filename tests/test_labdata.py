@@ -189,10 +189,33 @@ def test_whitespace_columns_take_their_units_from_the_line_under_the_header(tmp_
     rows = "\n".join(f"{k * 1e-3:.3f}   {k * 0.1:.2f} {k}" for k in range(N))
     (tmp_path / "w.dat").write_text(f"time PosL acceleration\ns mm m/s^2\n{rows}\n")
     run = read_lab_file(tmp_path / "w.dat")
-    assert list(run.channels) == ["posl_m", "acceleration_m_s2"] and run.dt_s == pytest.approx(1e-3)
-    assert run.channel("posl_m")[10] == pytest.approx(1e-3)
+    assert list(run.channels) == ["displacement_m", "acceleration_m_s2"] and run.dt_s == pytest.approx(1e-3)
+    assert run.channel("displacement_m")[10] == pytest.approx(1e-3)
     (tmp_path / "v.dat").write_text(f"t_s displacement_mm acceleration_g\n{rows}\n")
     assert list(read_lab_file(tmp_path / "v.dat").channels) == ["displacement_m", "acceleration_m_s2"]
+
+
+def test_lnec_channel_names_are_their_quantity_in_the_file_s_own_unit_never_a_guessed_one(tmp_path):
+    """LNEC's names (Pos*, Disp*, Acc*, Ref*) are the displacement, acceleration and reference, in the unit of the
+    units line or the Unit: line; without one the file is refused (issue 25)."""
+    rows = "\n".join(f"{k * 1e-3:.3f} {k * 0.1:.2f} {k * 0.01:.2f} {k * 0.2:.2f}" for k in range(N))
+    (tmp_path / "w.dat").write_text(f"time PosL AccL RefL\ns mm g mm\n{rows}\n")
+    run = read_lab_file(tmp_path / "w.dat", required=("reference_m", "displacement_m", "acceleration_m_s2"))
+    assert run.channel("displacement_m")[10] == pytest.approx(1e-3)
+    assert run.channel("acceleration_m_s2")[10] == pytest.approx(0.1 * STANDARD_GRAVITY)
+    assert run.channel("reference_m")[10] == pytest.approx(2e-3)
+    (tmp_path / "lnec.txt").write_text(
+        "Name:\tDispX\tAcc1\nType:\tVoltage\tVoltage\nUnit:\tcm\tm/s^2\nNo. of Samples:\t" + f"{N}\t{N}\n"
+        "Time step [s]:\t0.001\t0.001\nData:\nDispX\tAcc1\n" + "\n".join(f"{k}\t{k}" for k in range(N)) + "\n")
+    lnec = read_lab_file(tmp_path / "lnec.txt")
+    assert list(lnec.channels) == ["displacement_m", "acceleration_m_s2"]
+    assert lnec.channel("displacement_m")[3] == pytest.approx(0.03)
+    (tmp_path / "bare.dat").write_text("t_s PosL AccL\n" + "\n".join(f"{k * 1e-3} {k} {k}" for k in range(N)) + "\n")
+    with pytest.raises(LabDataError, match=r"bare\.dat: column 'PosL' \(a displacement: its unit is not guessed\)"):
+        read_lab_file(tmp_path / "bare.dat")
+    (tmp_path / "g.dat").write_text("time PosL\ns g\n" + "\n".join(f"{k * 1e-3} {k}" for k in range(N)) + "\n")
+    with pytest.raises(LabDataError, match="g is a unit of acceleration, but displacement is a length"):
+        read_lab_file(tmp_path / "g.dat")
 
 
 @pytest.mark.parametrize("text, message", [

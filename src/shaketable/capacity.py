@@ -581,6 +581,15 @@ def _bandwidth_utilisation(band_hz: float, bandwidths_hz: Mapping[str, float]) -
     return {name: band_hz / bw if bw > 0 else math.inf for name, bw in bandwidths_hz.items()}
 
 
+def stuck_fraction(params: ShakerParameters, motion: Motion, model: str = "rigid") -> float:
+    """Fraction of ``motion``'s significant duration during which the valve's friction holds the spool without
+    dither (module docstring, Friction; a drive played as a motion: :meth:`~shaketable.motion.Motion.from_displacement`);
+    friction-limited from :data:`STUCK_FRACTION_LIMITED`, nan where the current demand is infinite."""
+    cap = _machine(params, motion.dt_s, {}, model)
+    h = _histories(params, motion, cap.plant_model)
+    return _stuck_fraction(h.current_a, cap.breakaway_current_a, motion.acceleration_m_s2, motion.dt_s)
+
+
 def _stuck_fraction(current_a: np.ndarray, breakaway_a: float, acceleration_m_s2: np.ndarray, dt_s: float) -> float:
     """Fraction of the significant duration during which the play of the spool's friction does not move
     (nan where the current demand is infinite)."""

@@ -28,6 +28,12 @@ pressure, the reference the controller was given. The files read are
     that is one the reader knows (``Displacement``, ``Acceleration``,
     ``Reference``, ...), else its name, and its unit the ``Unit:``.
 
+  In both LNEC-style headers a channel named as LNEC's files name them is
+  the quantity its name starts with (:data:`CHANNEL_ALIASES`: ``PosL``,
+  ``DispX`` a displacement, ``AccL`` an acceleration, ``RefL`` the
+  reference), in the unit the file
+  gives; a file that gives none is refused (the unit is never guessed).
+
   :func:`write_lab_file` writes each (``.txt`` the ``period`` layout unless told).
 
 Other units are read through the suffixes :data:`shaketable.units.COLUMN_SUFFIXES`
@@ -74,6 +80,11 @@ QUANTITY_DIMENSIONS = {
     "position": "length", "velocity": "velocity", "acceleration": "acceleration", "pressure": "pressure",
     "current": "current", "command": "current",
 }
+#: The quantity a channel named as LNEC's files name them stands for (``PosL``, ``DispX``: displacement; ``AccL``:
+#: acceleration; ``RefL``: the reference), by the name's start (case-blind), for a name whose last word is no quantity of
+#: :data:`QUANTITY_DIMENSIONS`; its unit is the file's own (a units line, the ``Unit:`` line), refused when absent.
+CHANNEL_ALIASES = {"pos": "displacement", "disp": "displacement", "acc": "acceleration", "ref": "reference"}
+_ALIAS = re.compile(r"(" + "|".join(CHANNEL_ALIASES) + r")[a-z0-9_]*")
 #: The file formats read and written, by suffix.
 SUFFIXES = (".csv", ".npz", ".mat", ".txt", ".dat")
 #: The layouts of a text file (.txt, .dat; module docstring), and the one each suffix is written in by default.
@@ -274,8 +285,18 @@ def _is_time(si_name: str) -> bool:
     return si_name in ("t_s", "time_s")
 
 
+def _quantity(name: str) -> str:
+    """The quantity a column's name (without its unit) stands for: its :data:`CHANNEL_ALIASES` one, or itself."""
+    lower = name.lower()
+    alias = _ALIAS.fullmatch(lower)
+    if alias is None or lower.rpartition("_")[2] in QUANTITY_DIMENSIONS:
+        return name
+    return CHANNEL_ALIASES[alias.group(1)]
+
+
 def _dimension(name: str, where: str) -> tuple[str, str, str] | None:
-    """The quantity, dimension and unit of column ``name`` (None for a dimensionless one), checked."""
+    """The quantity (:func:`_quantity`), dimension and unit of column ``name`` (None for a dimensionless one),
+    checked."""
     if name in DIMENSIONLESS:
         return None
     parsed = column_unit(name)
@@ -283,8 +304,12 @@ def _dimension(name: str, where: str) -> tuple[str, str, str] | None:
         suffix = name.rpartition("_")[2] if "_" in name else ""
         known = ", ".join(sorted(COLUMN_SUFFIXES))
         what = f"unknown unit suffix {suffix!r}" if suffix else "no unit suffix"
-        raise LabDataError(f"{where}: column {name!r}: {what} (name it QUANTITY_UNIT with a unit of {known})")
+        aliased = not suffix and _quantity(name).lower() != name.lower()
+        alias = f" (a {_quantity(name)}: its unit is not guessed)" if aliased else ""
+        raise LabDataError(f"{where}: column {name!r}{alias}: {what} (name it QUANTITY_UNIT with a unit of {known}, "
+                           "or give a units line under the header)")
     quantity, dimension, unit = parsed
+    quantity = _quantity(quantity)
     implied = QUANTITY_DIMENSIONS.get(quantity.lower().rpartition("_")[2])
     if implied is not None and implied != dimension:
         raise LabDataError(f"{where}: column {name!r}: {unit} is a unit of {dimension}, but {quantity} is a "

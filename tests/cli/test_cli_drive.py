@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 from click.testing import CliRunner
 
 from shaketable.cli import main
+from shaketable.labdata import read_lab_file
 
 G = "40"
+#: A drive at rest at its ends: within this fraction of its peak displacement.
+REST = 1e-3
 
 
 def _run(*args):
@@ -42,10 +46,11 @@ def test_init_play_next_status_and_undo(tmp_path):
 
 def test_an_identification_run_by_files_on_a_machine_that_is_not_the_model_converges(tmp_path):
     """Without --file the project identifies on the machine itself: rehearsed on the realistic bench (not the
-    design model; its friction dithered as `simulate` dithers it), the displacement NRMSE falls step by step far
-    below the design model's inverse's (measured: 0.136, 0.0149, 0.0121 against 0.136, 0.125, 0.121: issue 25)."""
+    design model; its friction dithered by play's default, as `simulate` dithers it), the displacement NRMSE falls
+    step by step far below the design model's inverse's (measured: 0.136, 0.0149, 0.0121 against 0.136, 0.125,
+    0.121: issue 25), and every drive starts and ends at rest (within 1e-3 of its peak)."""
     project = tmp_path / "p"
-    machine = ("--g", "20", "--bench", "realistic", "--dither-ma", "auto")
+    machine = ("--g", "20", "--bench", "realistic")
     init = _run("drive", "init", "synthetic", "--g", "20", "--noise-um", "2", "--accel-noise-m-s2", "0.05", "--out",
                 project, "--json")
     assert init["identification"] and init["drive"] == str(project / "ident_drive.csv")
@@ -56,17 +61,27 @@ def test_an_identification_run_by_files_on_a_machine_that_is_not_the_model_conve
     nrmse = []
     for k in range(3):
         played = _run("play", step["drive"], *machine, "--out", tmp_path / f"r{k}.csv", "--json")
+        assert played["dither"]["default_remedy"], played["dither"]  # friction-limited: dithered by default
         step = _run("drive", "next", project, "--response", played["response"], "--json")
         nrmse.append(step["scores"]["nrmse"])
+        assert not any("rest" in w for w in step["warnings"]), step["warnings"]
     assert nrmse[0] > nrmse[1] > nrmse[2] and nrmse[2] <= 0.05, nrmse
+    for k in range(4):
+        drive = read_lab_file(project / f"drive_{k:02d}.csv").channel("drive_displacement_m")
+        assert max(abs(drive[0]), abs(drive[-1])) <= REST * np.max(np.abs(drive)), (k, drive[[0, -1]])
 
 
 def test_an_identification_drive_beyond_a_limit_is_told_and_status_waits_for_its_response(tmp_path):
     project = tmp_path / "p"
     res = CliRunner().invoke(main, ["drive", "init", "synthetic", "--g", "40", "--out", str(project), "--json"])
-    assert res.exit_code == 0 and "the identification drive takes inf times the machine's current limit: lower " \
-                                  "--ident-safety" in res.stderr, res.output
+    init = json.loads(res.stdout)
+    # at 40 g the drive at half the no-load velocity needs more current than the valve gives: lowered until it fits
+    assert res.exit_code == 0 and 0.3 < init["identification_level"] < 0.7, res.output
+    assert max(init["utilisation"].values()) <= 1.0 and init["utilisation"]["current"] > 0.5
+    assert (f"the identification drive is lowered to {init['identification_level']:.3g} times its level" in res.stderr
+            and "current limit (inf times it)" in res.stderr), res.stderr
+    assert json.loads((project / "manifest.json").read_text())["identification"]["level"] == init["identification_level"]
     status = _run("drive", "status", project, "--json")
     assert status["iterations"] == [] and status["awaited"] == str(project / "ident_drive.csv")
     safe = _run("drive", "init", "synthetic", "--g", "40", "--ident-safety", "0.2", "--out", tmp_path / "q", "--json")
-    assert max(safe["utilisation"].values()) <= 1.0 and safe["warnings"] == []
+    assert max(safe["utilisation"].values()) <= 1.0 and safe["warnings"] == [] and safe["identification_level"] == 1

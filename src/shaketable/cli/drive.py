@@ -10,7 +10,7 @@ import click
 from ..controllers import CONTROLLERS
 from ..output import claim_folder
 from .options import (RegistryChoice, echo_json, g_option, json_option, param_file_option, parameters,
-                      record_options, reference_scales, scaling_options, sensor_options)
+                      psa_band_option, record_options, reference_scales, scaling_options, sensor_options)
 
 
 @click.group("drive")
@@ -38,12 +38,14 @@ def command() -> None:
               help="Frequency resolution of the identification, Hz, and the low end of its band (default 0.1).")
 @click.option("--ident-safety", type=click.FloatRange(0.0, 1.0, min_open=True), default=None,
               help="Peak displacement and velocity of the identification drive, fractions of the half stroke and of "
-                   "the no-load velocity (default 0.5).")
+                   "the no-load velocity (default 0.5); a drive that would go beyond a limit of the machine (e.g. its "
+                   "current at 40 g) is lowered until it fits, and init says by how much.")
 @click.option("--friction/--no-friction", default=True, show_default=True,
               help="Valve friction in the identification on the given machine.")
 @click.option("--dither-ma", "dither_amplitude", default=None, metavar="MA|auto",
               help="Dither on the valve current during the identification, mA or 'auto' (default none).")
 @sensor_options
+@psa_band_option
 @record_options
 @param_file_option
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("drive-project"),
@@ -51,7 +53,7 @@ def command() -> None:
 @json_option
 def init(target, g_level, time_scale, length_scale, peak_mm, amplitude_scale, controller, first_level, gain,
          identify, ident_duration_s, ident_resolution_hz, ident_safety, friction, dither_amplitude, noise_um, accel_noise_m_s2,
-         pressure_noise_pa, delay_samples, noise_seed,
+         pressure_noise_pa, delay_samples, noise_seed, psa_band_hz,
          component, units, dt_s, seed, param_file, out_dir, as_json):
     """Start a drive project for TARGET: the target, the inverse model and the first drive.
 
@@ -64,7 +66,7 @@ def init(target, g_level, time_scale, length_scale, peak_mm, amplitude_scale, co
     drive; with --no-identify on the given machine file (--file, e.g. what
     `shaketable identify` wrote) in-process. The first drive is
     --first-level times the target, checked against the machine's stroke,
-    velocity and current: PROJECT/drive_00.csv (and drive_00.txt, the
+    velocity, flow and current: PROJECT/drive_00.csv (and drive_00.txt, the
     sample period then the drive, for controllers that import that).
     """
     from ..controllers import design_controller
@@ -102,16 +104,18 @@ def init(target, g_level, time_scale, length_scale, peak_mm, amplitude_scale, co
     toml = default_parameters_toml() if param_file is None else Path(param_file).read_text(encoding="utf-8")
     project = DriveProject.create(out_dir, recipe, toml, None if identify else identified, controller=controller,
                                   sensors=bench.sensors, gain=gain, first_level=first_level, model=bench.model,
-                                  record_path=Path(target) if source == "file" else None, identification=overrides)
+                                  record_path=Path(target) if source == "file" else None, identification=overrides,
+                                  band_hz=psa_band_hz)
+    ident = project.manifest["identification"]
     if identify:
-        util = project.manifest["identification"]["utilisation"]
-        warnings = [f"the identification drive takes {u:.3g} times the machine's {limit} limit: lower "
-                    "--ident-safety" for limit, u in util.items() if u > 1.0]
+        util, warnings = ident["utilisation"], ident["warnings"]
     else:
         util, warnings = project.last.utilisation, project.last.warnings
     summary = {"drive": str(project.folder / project.drive_file(project.awaited)),
                "target": str(project.folder / "target.csv"), "identification": identify,
-               "project": str(project.folder), "sample_time_s": project.dt_s, "utilisation": util,
+               "identification_level": None if ident is None else ident["level"],
+               "project": str(project.folder), "sample_time_s": project.dt_s, "psa_band_hz": list(project.band_hz),
+               "utilisation": util,
                "warnings": warnings}
     what = "the identification drive" if identify else "the first drive"
     _say(summary, as_json, f"drive project {project.folder}: play {what} {summary['drive']}")
@@ -209,6 +213,8 @@ def status(project, as_json):
         echo_json({"iterations": rows, "report": str(report)})
         return
     keys = ("nrmse", "acc_nrmse", "psa_within_10pct", "psa_ratio_min", "psa_ratio_max", "pga_ratio")
+    lo, hi = drive_project.band_hz
+    click.echo(f"acceleration scores over {lo:.4g}-{hi:.4g} Hz (model scale; drive init --psa-band-hz)")
     click.echo("iteration  " + "  ".join(f"{k:>16s}" for k in keys))
     for row in rows:
         click.echo(f"{row['iteration']:9d}  " + "  ".join(

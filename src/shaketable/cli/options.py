@@ -251,6 +251,14 @@ SENSOR_OPTIONS = (
 )
 
 
+#: ``--psa-band-hz LO HI`` of the commands that score a run (``simulate``, ``drive init``).
+psa_band_option = click.option(
+    "--psa-band-hz", type=(float, float), default=None, metavar="LO HI",
+    help="Frequencies the acceleration scores cover, model scale, Hz, 0 <= LO < HI (default: the prototype's "
+         "0.1-10 Hz within the record's band, times the time scale; 0 Hz reaches the longest period the run's "
+         "duration allows).")
+
+
 def sensor_options(func):
     """:data:`SENSOR_OPTIONS` on a command (``simulate``, ``play``, ``drive init``)."""
     for option in reversed(SENSOR_OPTIONS):

@@ -26,7 +26,9 @@ from .options import (RegistryChoice, echo_json, g_option, json_option, param_fi
                    "apply on top of it.")
 @click.option("--friction/--no-friction", default=True, show_default=True, help="Valve friction of eq. 2.")
 @click.option("--dither-ma", "dither_amplitude", default=None, metavar="MA|auto",
-              help="Dither amplitude on the valve current, mA, or 'auto' (as `simulate --dither-ma`; default none).")
+              help="Dither amplitude on the valve current, mA (0: no dither), or 'auto'. Default as `simulate`'s: "
+                   "'auto' where the capacity check finds the drive friction-limited (the spool held for most of its "
+                   "strong motion), none elsewhere.")
 @sensor_options
 @param_file_option
 @click.option("--out", "out_file", type=click.Path(dir_okay=False, path_type=Path), default=Path("response.csv"),
@@ -48,7 +50,9 @@ def command(drive, g_level, controller, bench_name, plant_file, friction, dither
     from ..errors import LabDataError
     from ..labdata import LabRun, read_lab_file, write_lab_file
     from ..simulate import simulate
-    from .simulate import _bench, _dither
+    from ..capacity import STUCK_FRACTION_LIMITED, stuck_fraction
+    from ..motion import Motion
+    from .simulate import _bench, default_dither, dither_entry
 
     params = parameters(param_file, g_level)
     run = read_lab_file(drive, required=("drive_displacement_m",), names=("drive_displacement_m",))
@@ -60,14 +64,17 @@ def command(drive, g_level, controller, bench_name, plant_file, friction, dither
                    noise_seed)
     machine = bench.machine(params)
     plant = bench.plant(params, friction=friction)
-    dither = _dither(dither_amplitude or "0", "sine", None, machine, run.dt_s)
     x = run.channel("drive_displacement_m")
+    limited = (friction and dither_amplitude is None
+               and stuck_fraction(machine, Motion.from_displacement(x, run.dt_s), bench.model) >= STUCK_FRACTION_LIMITED)
+    dither, remedy = default_dither(dither_amplitude, "sine", None, machine, run.dt_s, limited)
     result = simulate(plant, ctrl, x, sample_time_s=run.dt_s, sensors=bench.sensors, dither=dither)
     measured = measured_channels(result, bench.sensors)
     path = write_lab_file(out_file, LabRun(f"{drive} played", run.dt_s, {
         "reference_m": x, **measured, "current_a": result.current_a}, t0_s=run.t0_s), digits=17)
     summary = {"response": str(path), "drive": str(drive), "bench": bench.as_dict(), "controller": controller,
                "g_level": params.centrifuge.g_level, "samples": run.npts, "sample_time_s": run.dt_s,
+               "dither": dither_entry(dither, dither_amplitude, remedy),
                "saturated_fraction": result.saturated_fraction, "stroke_exceeded": result.stroke_exceeded}
     if as_json:
         echo_json(summary)

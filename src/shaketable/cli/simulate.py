@@ -26,7 +26,8 @@ from ..output import claim_folder
 from ..params import load_parameters
 from ..plants import PLANT_MODELS
 from .options import (RegistryChoice, RenamedOption, echo_json, g_option, json_option, out_option, param_file_option, parameters,
-                      record_argument, record_options, reference_scales, scaling_options, sensor_options)
+                      psa_band_option, record_argument, record_options, reference_scales, scaling_options,
+                      sensor_options)
 
 #: Corrections of ``--drive NAME`` for a drive that corrects itself, when --iterate does not say.
 DEFAULT_CORRECTIONS = 3
@@ -88,10 +89,7 @@ DEFAULT_CORRECTIONS = 3
 @click.option("--model", type=RegistryChoice(PLANT_MODELS), default=None,
               help="Plant model of the simulated machine (rigid: eq. 8; laminar: the 20-plate box of eq. 6; "
                    "default: the bench's).")
-@click.option("--psa-band-hz", type=(float, float), default=None, metavar="LO HI",
-              help="Frequencies the acceleration scores cover, model scale, Hz, 0 <= LO < HI (default: the "
-                   "prototype's 0.1-10 Hz within the record's band, times the time scale; 0 Hz reaches the longest "
-                   "period the run's duration allows).")
+@psa_band_option
 @record_options
 @param_file_option
 @out_option
@@ -131,7 +129,6 @@ def command(record, controller, controller_file, g_level, time_scale, length_sca
     dt = 1.0 / output_rate_hz
     ref = prepare_reference(motion, g_level=g, time_scale=time_scale, length_scale=length_scale,
                             amplitude_scale=amplitude, sample_time_s=dt)
-    dither = _dither(dither_amplitude or "0", dither_waveform, dither_frequency, machine, dt)
     sensors = bench.sensors
     plant = bench.plant(params, friction=friction)
     drive_name, iterations = _drive(drive_name, compensate, iterations, iterate_gain)
@@ -143,9 +140,8 @@ def command(record, controller, controller_file, g_level, time_scale, length_sca
     capacity = check_capacity(machine, ref, search_g_level=False, tracking=None if shaped else ctrl,
                               controllers={controller: lambda p: analysed(ctrl, p, sensors.delay_samples)},
                               model=bench.model)
-    remedy = friction and dither_amplitude is None and capacity.friction_limited
-    if remedy:  # the default remedy where the spool would stick
-        dither = _dither("auto", dither_waveform, dither_frequency, machine, dt)
+    dither, remedy = default_dither(dither_amplitude, dither_waveform, dither_frequency, machine, dt,
+                                    friction and capacity.friction_limited)
     psa_band, band_how = metrics_band(ref, psa_band_hz, "--psa-band-hz")
     # every run scored as the final one is (the PSA band of --psa-band-hz); the drive's limits are the machine's
     run = play(plant, ctrl, ref, drive_name, design=params, machine=machine, sensors=sensors, dither=dither,
@@ -178,9 +174,7 @@ def command(record, controller, controller_file, g_level, time_scale, length_sca
         "controller": controller, "controller_ts_s": ctrl.Ts_s, "drive": drive_name, "g_level": g,
         "model": bench.model, "friction": friction, "sensors": sensors.as_dict(), "bench": bench.as_dict(),
         "plant_file": None if plant_file is None else str(plant_file),
-        "dither": None if dither is None else {"waveform": dither.waveform, "amplitude_a": dither.amplitude_a,
-                                               "frequency_hz": dither.frequency_hz,
-                                               "auto": remedy or dither_amplitude == "auto", "default_remedy": remedy},
+        "dither": dither_entry(dither, dither_amplitude, remedy),
         "reference": {"time_scale": ref.time_scale, "length_scale": ref.length_scale,
                       "amplitude_scale": ref.amplitude_scale, "peak_displacement_m": ref.peak_displacement_m,
                       "peak_velocity_m_s": ref.peak_velocity_m_s, "peak_acceleration_m_s2": ref.peak_acceleration_m_s2,
@@ -283,6 +277,23 @@ def _bench(name, plant_file, model, noise_um, accel_noise_m_s2, pressure_noise_p
     sensors = dataclasses.replace(bench.sensors, **{k: v for k, v in given.items() if v is not None})
     return dataclasses.replace(bench, params=None if plant_file is None else load_parameters(plant_file),
                                model=bench.model if model is None else model, sensors=sensors)
+
+
+def default_dither(amplitude: str | None, waveform: str, frequency_hz: float | None, params, dt_s: float,
+                   friction_limited: bool) -> tuple[Dither | None, bool]:
+    """The dither of --dither-ma as given (:func:`_dither`), or, not given, 'auto' where the valve's friction would
+    hold the spool (``friction_limited``: the capacity check's, friction on) and none elsewhere; and whether that
+    default remedy was taken (``simulate``, ``play``)."""
+    remedy = amplitude is None and friction_limited
+    return _dither("auto" if remedy else amplitude or "0", waveform, frequency_hz, params, dt_s), remedy
+
+
+def dither_entry(dither: Dither | None, amplitude: str | None, remedy: bool) -> dict | None:
+    """The JSON of the dither played (:func:`default_dither`'s)."""
+    if dither is None:
+        return None
+    return {"waveform": dither.waveform, "amplitude_a": dither.amplitude_a, "frequency_hz": dither.frequency_hz,
+            "auto": remedy or (amplitude or "").strip().lower() == "auto", "default_remedy": remedy}
 
 
 def _dither(amplitude: str, waveform: str, frequency_hz: float | None, params, dt_s: float) -> Dither | None:

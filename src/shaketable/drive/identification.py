@@ -47,6 +47,7 @@ from ..capacity import machine_capacity
 from ..controllers.base import DiscreteController
 from ..errors import SimulationError
 from ..motion import Motion
+from ..plants import checked_model
 from ..plants.base import PlantModel
 from ..sensors import Sensors
 from ..simulate import SimulationResult, simulate
@@ -240,14 +241,22 @@ def _checked(band_hz: tuple[float, float], dt_s: float, safety: float) -> tuple[
     return f_lo, f_hi
 
 
-def _at_safe_level(params, x: np.ndarray, dt_s: float, safety: float, taper_s: float) -> np.ndarray:
-    """``x`` faded in and out over ``taper_s`` (cosine) and scaled so that its peak displacement and velocity are
-    ``safety`` times the half stroke and the no-load velocity (:func:`~shaketable.capacity.machine_capacity`)."""
+def faded(x: np.ndarray, dt_s: float, taper_s: float) -> np.ndarray:
+    """``x`` faded in over its first and out over its last ``taper_s`` s (half of it at most) by a cosine
+    (``(1 - cos(π t / taper_s)) / 2``): a drive that starts and ends at rest, whatever ``x`` does there."""
     n_samples = x.size
     k = min(int(round(taper_s / dt_s)), n_samples // 2)
     fade = 0.5 * (1.0 - np.cos(np.pi * np.arange(k) / max(k, 1)))
-    x[:k] *= fade
-    x[n_samples - k:] *= fade[::-1]
+    out = np.array(x, dtype=float)
+    out[:k] *= fade
+    out[n_samples - k:] *= fade[::-1]
+    return out
+
+
+def _at_safe_level(params, x: np.ndarray, dt_s: float, safety: float, taper_s: float) -> np.ndarray:
+    """``x`` faded in and out over ``taper_s`` (cosine) and scaled so that its peak displacement and velocity are
+    ``safety`` times the half stroke and the no-load velocity (:func:`~shaketable.capacity.machine_capacity`)."""
+    x = faded(x, dt_s, taper_s)
     cap = machine_capacity(params, dt_s, {})
     scale = safety * min(cap.half_stroke_m / np.max(np.abs(x)),
                          cap.no_load_velocity_m_s / np.max(np.abs(np.gradient(x, dt_s))))
@@ -334,7 +343,8 @@ def identify(plant: PlantModel, controller: DiscreteController, *, dt_s: float, 
         Seed of the excitation.
     """
     drive = identification_drive(plant.params, dt_s=dt_s, band_hz=band_hz, duration_s=duration_s,
-                                 resolution_hz=resolution_hz, safety=safety, shape_m=shape_m, floor=floor, seed=seed)
+                                 resolution_hz=resolution_hz, safety=safety, shape_m=shape_m, floor=floor, seed=seed,
+                                 model=checked_model(plant))[0]
     res = simulate(plant, controller, drive, sample_time_s=dt_s, sensors=sensors, dither=dither)
     return response_from_run(drive, measured_channels(res, sensors), dt_s=dt_s, band_hz=band_hz,
                              resolution_hz=resolution_hz, estimator=estimator, smoothing=smoothing)
@@ -342,15 +352,46 @@ def identify(plant: PlantModel, controller: DiscreteController, *, dt_s: float, 
 
 def identification_drive(params, *, dt_s: float, band_hz: tuple[float, float], duration_s: float = 8.0,
                          resolution_hz: float = 0.5, safety: float = 0.2, shape_m: np.ndarray | None = None,
-                         floor: float = 0.0, seed: int = 0) -> np.ndarray:
-    """The drive (m) :func:`identify` plays on the machine ``params`` (its parameters as :func:`identify`'s), for
-    a lab to play it on its own (``shaketable drive init --identify``)."""
+                         floor: float = 0.0, seed: int = 0, model: str = "rigid") -> tuple[np.ndarray, float, dict]:
+    """The drive (m) :func:`identify` plays on the machine ``params`` (its parameters as :func:`identify`'s, the
+    plant ``model``'s name), for a lab to play it on its own (``shaketable drive init --identify``): the
+    :func:`broadband_drive` at ``safety``, lowered where it would go beyond a limit of the machine
+    (:func:`within_limits`: at 40 g its velocity needs more current than the valve gives); with its level and its
+    utilisation of each limit before it was lowered."""
     n = int(round(duration_s / dt_s))
     nperseg = int(round(1.0 / (resolution_hz * dt_s)))
     if nperseg < 16 or 2 * nperseg > n:
         raise SimulationError(f"identification: {duration_s:g} s at {resolution_hz:g} Hz resolution gives fewer "
                               "than two Welch segments; lengthen duration_s or coarsen resolution_hz")
-    return broadband_drive(params, n, dt_s, band_hz, safety=safety, shape_m=shape_m, floor=floor, seed=seed)
+    drive = broadband_drive(params, n, dt_s, band_hz, safety=safety, shape_m=shape_m, floor=floor, seed=seed)
+    return within_limits(params, drive, dt_s, model)
+
+
+def within_limits(params, drive_m: np.ndarray, dt_s: float, model: str = "rigid") -> tuple[np.ndarray, float, dict]:
+    """An identification drive (m) lowered, where it goes beyond a limit of the machine ``params``, to the largest
+    level at which every amplitude limit holds (stroke, velocity, flow, force, spool and current:
+    :func:`~shaketable.capacity.max_amplitude_scale`, on the plant ``model``'s inverse dynamics, rounded down to 3
+    digits); the drive, its level (1: as it was) and its utilisation of each limit before.
+
+    Raises
+    ------
+    SimulationError
+        When even a vanishing drive goes beyond a limit (e.g. the static load beyond the stall force), naming it.
+    """
+    from ..capacity import max_amplitude_scale, utilisation
+    from .iteration import round_down
+
+    motion = Motion.from_displacement(drive_m, dt_s)
+    before = utilisation(params, motion, model=model)
+    if max(before.values()) <= 1.0:
+        return drive_m, 1.0, before
+    level = min(1.0, round_down(max_amplitude_scale(params, machine_capacity(params, dt_s, {}, model), motion)))
+    if level <= 0.0:
+        rest = utilisation(params, motion.scaled(0.0), model=model)
+        binding = max(rest, key=lambda k: rest[k])
+        raise SimulationError(f"the identification drive cannot be played at {params.centrifuge.g_level:g} g: even "
+                              f"at a vanishing level it takes {rest[binding]:.3g} times the machine's {binding} limit")
+    return level * drive_m, level, before
 
 
 def response_from_run(drive: np.ndarray, measured: dict[str, np.ndarray], *, dt_s: float,

@@ -33,8 +33,13 @@ measure it coherently by their secant response (``update``,
 updates the FRF from the drive/response pairs: on a linear plant that is the
 exact response after one pair, whatever the first was.
 
+Ends: every correction is faded in and out over ``taper_s`` (:data:`TAPER_S`, a cosine,
+:func:`~shaketable.drive.identification.faded`), so that every drive starts and ends at rest as the target
+does (without it a corrected drive of Mexico City at 20 g on the realistic bench ended 0.024 mm, 2e-3 of its
+peak, off rest: the correction of the runs' drift is not zero there).
+
 Limits: a corrected drive is accepted only if, as a motion, it fits the
-stroke, the no-load velocity and the current limit (utilisations of
+stroke, the no-load velocity and flow and the current limit (utilisations of
 :func:`shaketable.capacity.check_capacity` ≤ 1); otherwise the inverse is
 first stiffened (``ε`` doubled, up to :data:`MAX_STIFFENING` times: the
 frequencies where the loop hardly moves the table, beyond the oil column,
@@ -85,18 +90,24 @@ from ..sensors import Sensors
 from ..settings import Settings, setting
 from ..simulate import SimulationResult, simulate
 from .base import DriveShaper
-from .identification import CHANNELS, FrequencyResponse, measured_channels, update_from_runs
+from .identification import CHANNELS, FrequencyResponse, faded, measured_channels, update_from_runs
 
 DOMAINS = {"acceleration": "acceleration_m_s2", "displacement": "displacement_m"}
 
 #: Limits a drive must respect (:func:`shaketable.capacity.utilisation`).
-DRIVE_LIMITS = ("stroke", "velocity", "current")
+DRIVE_LIMITS = ("stroke", "velocity", "flow", "current")
 
 #: Halvings of a correction step tried before the previous drive is kept.
 MAX_HALVINGS = 8
 
 #: Largest factor on the regularisation's ``min_gain`` tried before a correction step is shortened.
 MAX_STIFFENING = 8.0
+
+#: Length (s, model scale) of the cosine fade-in and fade-out of every correction, the identification drive's.
+TAPER_S = 0.25
+TAPER_DOC = ("Length of the cosine fade of every correction at both ends, s (faded, shaketable.drive.identification; "
+             "as the identification drive's): the drive starts and ends at rest, as the target does (its pads, "
+             "quiet for 0.75 s and more at both ends on the paper's records at 10-40 g, are where the fade acts).")
 
 
 @dataclass(frozen=True)
@@ -284,6 +295,7 @@ class IterativeDrive(Settings):
     update: bool = setting(True, doc="Update the response from the last two runs (class docstring).")
     model: str = setting("rigid", choices=PLANT_MODELS,
                          doc="Plant model of the machine: its inverse dynamics give the force and current a drive takes.")
+    taper_s: float = setting(TAPER_S, low=0.0, doc=TAPER_DOC)
     frf_: FrequencyResponse = field(init=False, repr=False)
     gain_: float = field(init=False)
     steps_: list[float] = field(default_factory=list, init=False)
@@ -325,7 +337,11 @@ class IterativeDrive(Settings):
         channels, crossover = corrected_channels(self.domain, self.sensors)
         errors = {c: level * target_of(desired, dt, c) - measured[c] for c in channels}
         base = np.asarray(previous_drive_m) / level
-        full = correction(self.frf_, errors, dt, self.regularisation, crossover) / level
+
+        def step(regularisation: Regularisation) -> np.ndarray:  # the correction at the full level, faded at the ends
+            return faded(correction(self.frf_, errors, dt, regularisation, crossover) / level, dt, self.taper_s)
+
+        full = step(self.regularisation)
         top = self.frf_.band_hz[1] if self.regularisation.cutoff_hz is None else self.regularisation.cutoff_hz
         size = error_size(errors, dt, crossover, top) / level
         self.errors_m_.append(size)
@@ -341,8 +357,8 @@ class IterativeDrive(Settings):
         while alpha < 1.0 and stiffening < MAX_STIFFENING and self.regularisation.min_gain > 0.0:
             stiffening *= 2.0  # a trust region: first give up the frequencies the loop hardly passes
             stiffer = dataclasses.replace(self.regularisation, min_gain=stiffening * self.regularisation.min_gain)
-            step = self.gain_ * correction(self.frf_, errors, dt, stiffer, crossover) / level
-            drive, alpha, refused = limited_step(self.params, self.reference, base, step, self.model)
+            drive, alpha, refused = limited_step(self.params, self.reference, base, self.gain_ * step(stiffer),
+                                                 self.model)
         self.steps_.append(alpha)
         self.limits_.append(max(refused.items(), key=lambda item: item[1]) if refused else None)
         self.stiffenings_.append(stiffening)
@@ -407,7 +423,7 @@ class IdentifiedInverseDrive:
 
     Attributes as :class:`IterativeDrive` (``frf``, ``params``, ``reference``,
     ``domain``, ``sensors``: below their noise crossover the displacement
-    error is inverted, ``regularisation``, ``model``); it ignores any previous run. Its
+    error is inverted, ``regularisation``, ``model``, ``taper_s``); it ignores any previous run. Its
     correction is confined to the reference's band: below it the target is
     empty. Without the sensors (acceleration inverted everywhere) Mammoth
     Lakes at 20 g on the realistic bench drifts to NRMSE 20 unconfined, 4.7
@@ -421,16 +437,18 @@ class IdentifiedInverseDrive:
     regularisation: Regularisation = field(default_factory=Regularisation)
     sensors: Sensors = field(default_factory=Sensors)
     model: str = "rigid"
+    taper_s: float = TAPER_S
 
     def next_drive(self, desired_m: np.ndarray, previous_drive_m: np.ndarray | None,
                    previous_result) -> np.ndarray:
-        """``T + W H⁻¹ (T − H T)``, within the limits (:func:`limited_step`)."""
+        """``T + W H⁻¹ (T − H T)``, faded at both ends over ``taper_s`` s, within the limits (:func:`limited_step`)."""
         desired = np.asarray(desired_m, dtype=float)
         channels, crossover = corrected_channels(self.domain, self.sensors)
         dt = self.reference.dt_s
         errors = {c: target_of(desired, dt, c) - predicted(self.frf, desired, dt, c) for c in channels}
-        step = band_limited(correction(self.frf, errors, dt, self.regularisation, crossover), dt,
-                            (self.reference.band_hz[0], math.inf))  # nothing to correct where the target is empty
+        step = faded(band_limited(correction(self.frf, errors, dt, self.regularisation, crossover), dt,
+                                  (self.reference.band_hz[0], math.inf)),  # nothing to correct where it is empty
+                     dt, self.taper_s)
         return limited_step(self.params, self.reference, desired, step, self.model)[0]
 
 

@@ -24,7 +24,8 @@ holds that iteration (``shaketable drive init|next|status``):
 ``ident_drive.csv`` (and ``ident_drive.txt``), ``ident_response.*``
     The identification drive the project asks to be played first (the one
     :func:`~shaketable.drive.identification.identify_for_reference` plays,
-    :func:`~shaketable.drive.identification.identification_drive`) and its
+    :func:`~shaketable.drive.identification.identification_drive`, lowered where it would go beyond a limit of
+    the machine: the manifest says to what level and why) and its
     response, read and checked as a drive's; the response is estimated from
     it as the in-process identification estimates it
     (:func:`~shaketable.drive.identification.response_from_run`), and the
@@ -267,13 +268,15 @@ class DriveProject:
                     "model": model, "settings": plain(settings or {}), "identification": None}
         if frf is None:
             ident = plain(reference_identification(recipe.dt_s, reference, **(identification or {})))
-            drive = identification_drive(params, shape_m=reference.displacement_m,
-                                         **{k: ident[k] for k in _DRIVE_SETTINGS if k in ident})
+            drive, level, before = identification_drive(params, shape_m=reference.displacement_m, model=model,
+                                                        **{k: ident[k] for k in _DRIVE_SETTINGS if k in ident})
             util = drive_utilisation(params, Motion.from_displacement(drive, reference.dt_s), model)
+            warnings = [] if level == 1.0 else [_lowered(level, before, ident["safety"])]
             _write_drive(folder, IDENT_DRIVE, LabRun("identification drive", reference.dt_s,
                                                      {"drive_displacement_m": drive}), files)
             manifest.update(identification={"settings": ident, "drive": IDENT_DRIVE, "utilisation": util,
-                                            "response": None, "alignment_shift_s": None}, frf=None, iterations=[])
+                                            "level": level, "warnings": warnings, "response": None,
+                                            "alignment_shift_s": None}, frf=None, iterations=[])
         else:
             first = _first_drive(folder, frf, params, reference, sensors, gain, first_level, model, files)
             manifest.update(frf=_frf_entry(frf), iterations=[plain(first.__dict__)])
@@ -397,12 +400,12 @@ class DriveProject:
                                "its header says")
 
     def scores(self, aligned: dict[str, np.ndarray], k: int) -> dict[str, float]:
-        """The scores of drive ``k``'s aligned response against its level's target (the iterated view and
-        ``pga_ratio``)."""
+        """The scores of drive ``k``'s aligned response against its level's target (the iterated view,
+        ``pga_ratio`` and the band the PSA is scored over, ``psa_band_lo_hz`` and ``psa_band_hi_hz``)."""
         level = self.level(k)
         return run_scores(level * self.reference.acceleration_m_s2, level * self.reference.displacement_m,
                           aligned["displacement_m"], aligned["acceleration_m_s2"], self.dt_s, self.band_hz,
-                          (*metric_names("iterated"), "pga_ratio"))
+                          (*metric_names("iterated"), "pga_ratio", "psa_band_lo_hz", "psa_band_hi_hz"))
 
     # ----------------------------------------------------------------- iterating
 
@@ -541,6 +544,15 @@ def _drive_entry(folder: Path, k: int, drive: np.ndarray, dt_s: float, params: S
         warnings.append(f"the drive does not start and end at rest ({drive[0] * 1e3:.3g} and {drive[-1] * 1e3:.3g} mm)")
     _write_drive(folder, f"drive_{k:02d}.csv", LabRun(f"drive {k}", dt_s, {"drive_displacement_m": drive}), files)
     return Iteration(k, f"drive_{k:02d}.csv", util, warnings)
+
+
+def _lowered(level: float, before: dict[str, float], safety: float) -> str:
+    """What lowering the identification drive to ``level`` (:func:`~shaketable.drive.identification.within_limits`)
+    did, and why."""
+    over = ", ".join(f"{limit} limit ({u:.3g} times it)" for limit, u in before.items() if u > 1.0)
+    return (f"the identification drive is lowered to {level:.3g} times its level (its peak displacement and velocity "
+            f"{level * safety:.3g} of the half stroke and of the no-load velocity, not {safety:.3g}): at its level it "
+            f"went beyond the machine's {over}")
 
 
 def _reverted(shaper: IterativeDrive) -> list[str]:
