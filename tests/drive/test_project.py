@@ -73,7 +73,10 @@ def test_the_file_loop_gives_the_in_process_drives(machine, tmp_path):
     for k, drive in enumerate(run.drives_m):
         scale = np.max(np.abs(drive))
         np.testing.assert_allclose(project.drive(k), drive, rtol=0, atol=1e-9 * scale)
+        assert max(abs(drive[0]), abs(drive[-1])) <= 1e-3 * scale, (k, drive[[0, -1]])  # at rest at both ends
     assert project.iterations[1].scores["nrmse"] == pytest.approx(run.scores[1]["nrmse"], rel=0.05)
+    assert (project.iterations[1].scores["psa_band_lo_hz"], project.iterations[1].scores["psa_band_hi_hz"]) == \
+        pytest.approx(project.band_hz)
 
 
 def test_the_identification_run_by_files_gives_the_in_process_inverse_model_and_drives(machine, tmp_path):
@@ -127,7 +130,7 @@ def test_a_bad_response_is_refused_with_its_reason(machine, tmp_path):
         project.aligned(LabRun("bad.csv", good.dt_s, {c: x[: n - round(0.1 / good.dt_s)] for c, x in ch.items()}))
     with pytest.raises(LabDataError, match=r"reference_m is 1000 times drive_00.csv: recorded in another unit"):
         project.aligned(response(reference_m=1e3 * ch["reference_m"]))
-    with pytest.raises(LabDataError, match=r"acceleration_m_s2 is 0.0[89]\d* times its displacement's second"):
+    with pytest.raises(LabDataError, match=r"acceleration_m_s2 is 0.10\d* times its displacement's second"):
         project.aligned(response(acceleration_m_s2=ch["acceleration_m_s2"] / 9.80665))
     with pytest.raises(LabDataError, match="not drive_00.csv of this project .* another run or another project"):
         project.aligned(response(reference_m=ch["reference_m"] + 0.05 * np.roll(ch["reference_m"], 2000)))
@@ -137,6 +140,21 @@ def test_a_bad_response_is_refused_with_its_reason(machine, tmp_path):
         project.next(tmp_path / "r.csv")
     with pytest.raises(LabDataError, match="sampled every"):
         project.aligned(LabRun("bad.csv", 2 * good.dt_s, ch))
+
+
+def test_a_noisy_displacement_is_not_taken_for_a_wrong_unit(machine, tmp_path):
+    """A small record's displacement transducer noise times ω² swamps its second derivative in the upper band (the
+    response to Lake Hughes #12A at 20 g on the realistic bench was refused as 0.48 times it, issue 25): the units
+    are checked where the two channels are coherent, and a unit error is still refused."""
+    project = _project(machine, tmp_path / "p")
+    good = read_lab_file(_play(machine, project.folder / project.last.drive, tmp_path / "r.csv"))
+    noise = np.random.default_rng(5).normal(0.0, 20e-6, good.npts)  # 1 % of the peak, white to 2.5 kHz
+    noisy = LabRun("noisy.csv", good.dt_s, {**good.channels, "displacement_m": good.channel("displacement_m") + noise})
+    aligned, _ = project.aligned(noisy)
+    np.testing.assert_array_equal(aligned["acceleration_m_s2"], good.channel("acceleration_m_s2"))
+    with pytest.raises(LabDataError, match=r"acceleration_m_s2 is 0.10\d* times its displacement's second"):
+        project.aligned(LabRun("noisy.csv", good.dt_s, {**noisy.channels,
+                                                        "acceleration_m_s2": good.channel("acceleration_m_s2") / 9.80665}))
 
 
 @pytest.mark.parametrize("identifying", [False, True], ids=["inverse-given", "identification-run"])

@@ -78,14 +78,14 @@ import numpy as np
 
 from ..errors import LabDataError, OutputError, ParameterError
 from ..labdata import LabRun, read_lab_file, write_lab_file
-from ..metrics import acceleration_from_displacement, band_limited, metric_names
+from ..metrics import acceleration_from_displacement, metric_names
 from ..motion import Motion, Reference
 from ..output import write_bytes, write_text
 from ..params import ShakerParameters, load_parameters
 from ..sensors import Sensors
 from ..serialization import plain
-from .identification import (CHANNELS, FrequencyResponse, identification_drive, reference_identification,
-                             response_from_run)
+from .identification import (CHANNELS, FrequencyResponse, estimate_frf, identification_drive,
+                             reference_identification, response_from_run)
 from .iteration import (IterativeDrive, check_gain, drive_utilisation, iteration_warnings, run_scores,
                         scoring_band)
 
@@ -96,6 +96,8 @@ VERSION = 1
 MATCH_TOLERANCE = 1e-3
 #: Range of the ratio of the recorded acceleration to the displacement's second derivative accepted (its units).
 ACCELERATION_RATIO = (0.5, 2.0)
+#: Least coherence of the acceleration with the displacement's second derivative at which their ratio is taken.
+UNIT_COHERENCE = 0.9
 #: Fraction of a sample under which an alignment is taken as whole (the file's own drive, not shifted at all).
 WHOLE_LAG = 1e-6
 #: Significant digits of the drive and response files (every float read back as it was).
@@ -389,15 +391,26 @@ class DriveProject:
                            "once aligned): a response of another run or another project")
 
     def _check_acceleration(self, aligned: dict[str, np.ndarray], where: str) -> None:
+        """Refuse a response whose acceleration is not its displacement's second derivative (a unit not the one its
+        header says): their ratio, the median of ``|H1|`` from the second derivative to the acceleration over the
+        frequencies of the scored band where the two are coherent (:data:`UNIT_COHERENCE`; where the
+        displacement transducer's noise times ``ω²`` swamps the second derivative, a small record's upper band, a
+        ratio over the whole band would be that noise's)."""
         dt, band = self.dt_s, self.band_hz
-        second = band_limited(acceleration_from_displacement(aligned["displacement_m"], dt), dt, band)
-        measured = band_limited(aligned["acceleration_m_s2"], dt, band)
-        ratio = float(np.dot(measured, second) / max(np.dot(second, second), np.finfo(float).tiny))
+        second = acceleration_from_displacement(aligned["displacement_m"], dt)
+        nperseg = max(16, min(second.size // 4, int(round(1.0 / (max(band[0], 1.0 / (second.size * dt)) * dt)))))
+        f, h, coherence = estimate_frf(second, aligned["acceleration_m_s2"], dt, nperseg)
+        use = (f >= band[0]) & (f <= band[1]) & (coherence >= UNIT_COHERENCE)
+        span = f"{band[0]:.3g}-{band[1]:.3g} Hz"
+        if not np.any(use):
+            raise LabDataError(f"{where}: its acceleration_m_s2 and its displacement's second derivative are coherent "
+                               f"(γ² >= {UNIT_COHERENCE:g}) at no frequency of {span}: not one motion's two channels")
+        ratio = float(np.median(np.abs(h[use])))
         lo, hi = ACCELERATION_RATIO
         if not lo <= ratio <= hi:
             raise LabDataError(f"{where}: its acceleration_m_s2 is {ratio:.4g} times its displacement's second "
-                               f"derivative over {band[0]:.3g}-{band[1]:.3g} Hz: one of the two is not in the unit "
-                               "its header says")
+                               f"derivative over {span} (where coherent): one of the two is not in the unit its "
+                               "header says")
 
     def scores(self, aligned: dict[str, np.ndarray], k: int) -> dict[str, float]:
         """The scores of drive ``k``'s aligned response against its level's target (the iterated view,
