@@ -14,7 +14,6 @@ import shlex
 import tempfile
 from pathlib import Path
 
-import numpy as np
 from click.testing import CliRunner
 
 from shaketable.cli import main as cli
@@ -72,13 +71,13 @@ def main() -> None:
             print("identification read; dither", played.get("dither"))
             continue
         k = step_json["iteration"]
-        s, mine = step_json["scores"], issue_scores(DriveProject(folder), k)
-        print(f"drive {k}: nrmse {s['nrmse']:.4g}  project band {DriveProject(folder).band_hz[0]:.3g}-"
-              f"{DriveProject(folder).band_hz[1]:.3g} Hz: psa {s['psa_within_10pct']:.3f} "
-              f"[{s['psa_ratio_min']:.3f}, {s['psa_ratio_max']:.3f}]  up to {ISSUE_TOP_HZ:g} Hz: psa "
-              f"{mine['psa_within_10pct']:.3f} [{mine['psa_ratio_min']:.3f}, {mine['psa_ratio_max']:.3f}]  "
-              f"ends {np.round(1e3 * read_lab_file(drive).channel('drive_displacement_m')[[0, -1]], 4)} mm  "
-              f"utilisation {step_json['utilisation']}", flush=True)
+        project = DriveProject(folder)
+        s, mine, played_drive = step_json["scores"], issue_scores(project, k), project.drive(k)
+        print(f"drive {k}: nrmse {s['nrmse']:.4g}  {s['psa_band_lo_hz']:.3g}-{s['psa_band_hi_hz']:.3g} Hz: psa "
+              f"{s['psa_within_10pct']:.3f} [{s['psa_ratio_min']:.3f}, {s['psa_ratio_max']:.3f}]  up to "
+              f"{ISSUE_TOP_HZ:g} Hz: psa {mine['psa_within_10pct']:.3f} [{mine['psa_ratio_min']:.3f}, "
+              f"{mine['psa_ratio_max']:.3f}]  ends {abs(played_drive[[0, -1]]).max() / abs(played_drive).max():.2g} of "
+              f"its peak  dither {played['dither'] and played['dither']['amplitude_a']}", flush=True)
         if k >= args.steps:
             break
 

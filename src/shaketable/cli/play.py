@@ -29,12 +29,15 @@ from .options import (RegistryChoice, echo_json, g_option, json_option, param_fi
               help="Dither amplitude on the valve current, mA (0: no dither), or 'auto'. Default as `simulate`'s: "
                    "'auto' where the capacity check finds the drive friction-limited (the spool held for most of its "
                    "strong motion), none elsewhere.")
+@click.option("--dither-frequency-hz", "dither_frequency", type=click.FloatRange(0.0, min_open=True), default=None,
+              help="Dither frequency, Hz (as `simulate --dither-frequency-hz`; default with 'auto' 2.5 times the "
+                   "valve's natural frequency, 200 Hz for the paper's valve).")
 @sensor_options
 @param_file_option
 @click.option("--out", "out_file", type=click.Path(dir_okay=False, path_type=Path), default=Path("response.csv"),
               show_default=True, help="The response file to write (.csv, .npz, .mat, .txt or .dat).")
 @json_option
-def command(drive, g_level, controller, bench_name, plant_file, friction, dither_amplitude, noise_um,
+def command(drive, g_level, controller, bench_name, plant_file, friction, dither_amplitude, dither_frequency, noise_um,
             accel_noise_m_s2, pressure_noise_pa, delay_samples, noise_seed, param_file, out_file, as_json):
     """Play the DRIVE file through a simulated machine and write what its transducers record.
 
@@ -67,7 +70,7 @@ def command(drive, g_level, controller, bench_name, plant_file, friction, dither
     x = run.channel("drive_displacement_m")
     limited = (friction and dither_amplitude is None
                and stuck_fraction(machine, Motion.from_displacement(x, run.dt_s), bench.model) >= STUCK_FRACTION_LIMITED)
-    dither, remedy = default_dither(dither_amplitude, "sine", None, machine, run.dt_s, limited)
+    dither, remedy = default_dither(dither_amplitude, "sine", dither_frequency, machine, run.dt_s, limited)
     result = simulate(plant, ctrl, x, sample_time_s=run.dt_s, sensors=bench.sensors, dither=dither)
     measured = measured_channels(result, bench.sensors)
     path = write_lab_file(out_file, LabRun(f"{drive} played", run.dt_s, {
