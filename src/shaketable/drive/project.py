@@ -24,7 +24,8 @@ holds that iteration (``shaketable drive init|next|status``):
 ``ident_drive.csv`` (and ``ident_drive.txt``), ``ident_response.*``
     The identification drive the project asks to be played first (the one
     :func:`~shaketable.drive.identification.identify_for_reference` plays,
-    :func:`~shaketable.drive.identification.identification_drive`) and its
+    :func:`~shaketable.drive.identification.identification_drive`, lowered where it would go beyond a limit of
+    the machine: the manifest says to what level and why) and its
     response, read and checked as a drive's; the response is estimated from
     it as the in-process identification estimates it
     (:func:`~shaketable.drive.identification.response_from_run`), and the
@@ -77,14 +78,14 @@ import numpy as np
 
 from ..errors import LabDataError, OutputError, ParameterError
 from ..labdata import LabRun, read_lab_file, write_lab_file
-from ..metrics import acceleration_from_displacement, band_limited, metric_names
+from ..metrics import acceleration_from_displacement, metric_names
 from ..motion import Motion, Reference
 from ..output import write_bytes, write_text
 from ..params import ShakerParameters, load_parameters
 from ..sensors import Sensors
 from ..serialization import plain
-from .identification import (CHANNELS, FrequencyResponse, identification_drive, reference_identification,
-                             response_from_run)
+from .identification import (CHANNELS, FrequencyResponse, estimate_frf, identification_drive,
+                             reference_identification, response_from_run)
 from .iteration import (IterativeDrive, check_gain, drive_utilisation, iteration_warnings, run_scores,
                         scoring_band)
 
@@ -95,6 +96,8 @@ VERSION = 1
 MATCH_TOLERANCE = 1e-3
 #: Range of the ratio of the recorded acceleration to the displacement's second derivative accepted (its units).
 ACCELERATION_RATIO = (0.5, 2.0)
+#: Least coherence of the acceleration with the displacement's second derivative at which their ratio is taken.
+UNIT_COHERENCE = 0.9
 #: Fraction of a sample under which an alignment is taken as whole (the file's own drive, not shifted at all).
 WHOLE_LAG = 1e-6
 #: Significant digits of the drive and response files (every float read back as it was).
@@ -267,13 +270,15 @@ class DriveProject:
                     "model": model, "settings": plain(settings or {}), "identification": None}
         if frf is None:
             ident = plain(reference_identification(recipe.dt_s, reference, **(identification or {})))
-            drive = identification_drive(params, shape_m=reference.displacement_m,
-                                         **{k: ident[k] for k in _DRIVE_SETTINGS if k in ident})
+            drive, level, before = identification_drive(params, shape_m=reference.displacement_m, model=model,
+                                                        **{k: ident[k] for k in _DRIVE_SETTINGS if k in ident})
             util = drive_utilisation(params, Motion.from_displacement(drive, reference.dt_s), model)
+            warnings = [] if level == 1.0 else [_lowered(level, before, ident["safety"])]
             _write_drive(folder, IDENT_DRIVE, LabRun("identification drive", reference.dt_s,
                                                      {"drive_displacement_m": drive}), files)
             manifest.update(identification={"settings": ident, "drive": IDENT_DRIVE, "utilisation": util,
-                                            "response": None, "alignment_shift_s": None}, frf=None, iterations=[])
+                                            "level": level, "warnings": warnings, "response": None,
+                                            "alignment_shift_s": None}, frf=None, iterations=[])
         else:
             first = _first_drive(folder, frf, params, reference, sensors, gain, first_level, model, files)
             manifest.update(frf=_frf_entry(frf), iterations=[plain(first.__dict__)])
@@ -386,23 +391,34 @@ class DriveProject:
                            "once aligned): a response of another run or another project")
 
     def _check_acceleration(self, aligned: dict[str, np.ndarray], where: str) -> None:
+        """Refuse a response whose acceleration is not its displacement's second derivative (a unit not the one its
+        header says): their ratio, the median of ``|H1|`` from the second derivative to the acceleration over the
+        frequencies of the scored band where the two are coherent (:data:`UNIT_COHERENCE`; where the
+        displacement transducer's noise times ``ω²`` swamps the second derivative, a small record's upper band, a
+        ratio over the whole band would be that noise's)."""
         dt, band = self.dt_s, self.band_hz
-        second = band_limited(acceleration_from_displacement(aligned["displacement_m"], dt), dt, band)
-        measured = band_limited(aligned["acceleration_m_s2"], dt, band)
-        ratio = float(np.dot(measured, second) / max(np.dot(second, second), np.finfo(float).tiny))
+        second = acceleration_from_displacement(aligned["displacement_m"], dt)
+        nperseg = max(16, min(second.size // 4, int(round(1.0 / (max(band[0], 1.0 / (second.size * dt)) * dt)))))
+        f, h, coherence = estimate_frf(second, aligned["acceleration_m_s2"], dt, nperseg)
+        use = (f >= band[0]) & (f <= band[1]) & (coherence >= UNIT_COHERENCE)
+        span = f"{band[0]:.3g}-{band[1]:.3g} Hz"
+        if not np.any(use):
+            raise LabDataError(f"{where}: its acceleration_m_s2 and its displacement's second derivative are coherent "
+                               f"(γ² >= {UNIT_COHERENCE:g}) at no frequency of {span}: not one motion's two channels")
+        ratio = float(np.median(np.abs(h[use])))
         lo, hi = ACCELERATION_RATIO
         if not lo <= ratio <= hi:
             raise LabDataError(f"{where}: its acceleration_m_s2 is {ratio:.4g} times its displacement's second "
-                               f"derivative over {band[0]:.3g}-{band[1]:.3g} Hz: one of the two is not in the unit "
-                               "its header says")
+                               f"derivative over {span} (where coherent): one of the two is not in the unit its "
+                               "header says")
 
     def scores(self, aligned: dict[str, np.ndarray], k: int) -> dict[str, float]:
-        """The scores of drive ``k``'s aligned response against its level's target (the iterated view and
-        ``pga_ratio``)."""
+        """The scores of drive ``k``'s aligned response against its level's target (the iterated view,
+        ``pga_ratio`` and the band the PSA is scored over, ``psa_band_lo_hz`` and ``psa_band_hi_hz``)."""
         level = self.level(k)
         return run_scores(level * self.reference.acceleration_m_s2, level * self.reference.displacement_m,
                           aligned["displacement_m"], aligned["acceleration_m_s2"], self.dt_s, self.band_hz,
-                          (*metric_names("iterated"), "pga_ratio"))
+                          (*metric_names("iterated"), "pga_ratio", "psa_band_lo_hz", "psa_band_hi_hz"))
 
     # ----------------------------------------------------------------- iterating
 
@@ -541,6 +557,15 @@ def _drive_entry(folder: Path, k: int, drive: np.ndarray, dt_s: float, params: S
         warnings.append(f"the drive does not start and end at rest ({drive[0] * 1e3:.3g} and {drive[-1] * 1e3:.3g} mm)")
     _write_drive(folder, f"drive_{k:02d}.csv", LabRun(f"drive {k}", dt_s, {"drive_displacement_m": drive}), files)
     return Iteration(k, f"drive_{k:02d}.csv", util, warnings)
+
+
+def _lowered(level: float, before: dict[str, float], safety: float) -> str:
+    """What lowering the identification drive to ``level`` (:func:`~shaketable.drive.identification.within_limits`)
+    did, and why."""
+    over = ", ".join(f"{limit} limit ({u:.3g} times it)" for limit, u in before.items() if u > 1.0)
+    return (f"the identification drive is lowered to {level:.3g} times its level (its peak displacement and velocity "
+            f"{level * safety:.3g} of the half stroke and of the no-load velocity, not {safety:.3g}): at its level it "
+            f"went beyond the machine's {over}")
 
 
 def _reverted(shaper: IterativeDrive) -> list[str]:
