@@ -119,3 +119,34 @@ else:
     _CACHE = _cache_enabled()
     jit = njit(cache=_CACHE, error_model="numpy")
     jit_inline = njit(cache=_CACHE, error_model="numpy", inline="always")
+
+
+_NEVER_CALLED: list = []  # the function of native_step(0), made once and kept alive
+
+
+def native_step(address: int = 0):
+    """A C function ``double f(void *state, const double *y, const double *r)`` at ``address``, as the compiled
+    kernels call it (numba's first-class function type: one compiled loop for every such function), or, interpreted,
+    as ctypes calls it. ``address`` 0 (the default) stands for a loop without one: a function that returns NaN,
+    never called."""
+    import ctypes
+
+    kind = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_size_t, ctypes.c_size_t, ctypes.c_size_t)
+    if not address:
+        if not _NEVER_CALLED:
+            _NEVER_CALLED.append(kind(lambda s, y, r: float("nan")))
+        address = int(ctypes.cast(_NEVER_CALLED[0], ctypes.c_void_p).value or 0)
+    if INTERPRETED:
+        return kind(address)
+    from numba import types
+
+    signature = types.float64(types.uintp, types.uintp, types.uintp)
+
+    class _Address(types.WrapperAddressProtocol):
+        def __wrapper_address__(self):
+            return address
+
+        def signature(self):
+            return signature
+
+    return _Address()

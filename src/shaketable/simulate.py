@@ -53,6 +53,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._jit import native_step
 from .controllers.adaptation import POWER_FLOOR_M2
 from .controllers.base import DiscreteController, preview_channel
 from .controllers.interop import as_controller
@@ -334,6 +335,7 @@ def simulate(
     dither=None,
     substeps: int | None = None,
     spool_substeps: int | None = None,
+    native=None,
 ) -> SimulationResult:
     """Run the closed loop on the nonlinear plant (compiled; see module docstring).
 
@@ -373,6 +375,10 @@ def simulate(
     spool_substeps : int, optional
         Spool sub-steps per RK4 substep when there is friction (even); default
         :data:`SPOOL_SUBSTEPS`.
+    native : shaketable.codegen.NativeController, optional
+        The controller's export as C, compiled: its ``st_command`` computes the command in the loop in place of the
+        Python controller (``controller`` still gives the channels it reads and the sample time), reset before the
+        run; its feedforward gain is not recorded (``feedforward_gain`` is None).
     """
     controller = as_controller(controller, plant.limits.current_limit_a)
     nf = SPOOL_SUBSTEPS if spool_substeps is None else spool_substeps
@@ -388,19 +394,36 @@ def simulate(
     setup_kernel = plant.definition.kernel_setup
     if setup_kernel is not None:
         coeffs, state = setup_kernel(plant, setup.x0, setup.dt / nsub)
+    if native is not None:
+        native.check(controller)
+        native.reset(float(np.mean(r**2)))
     args = (coeffs, state, plant.u2, *_controller_arrays(controller), *_nonlinear_arrays(controller, r),
             setup.refs.held, setup.refs.column, setup.refs.shift,
             meas_idx, setup.sensor_error,
             sensors.delay_samples, setup.extra, float(plant.limits.current_limit_a), setup.ratio, nsub, nf, prop, f0, setup.dt,
-            hist)
+            hist, native_step(0 if native is None else native.command_address),
+            np.zeros(0, dtype=np.uint8) if native is None else native.state)
     start, start_cpu = time.perf_counter(), time.thread_time()
     plant.definition.closed_loop(args)
     wall, cpu = time.perf_counter() - start, time.thread_time() - start_cpu
     return _result(plant, setup, r, hist, wall, sensors,
                    {"substeps": nsub, "spool_substeps": nf if f0 > 0.0 else 1, "kernel_cpu_time_s": cpu,
                     "integrator": ("RK4" if setup_kernel is None else "ETDRK4 (payload modes exact)")
-                    + " + exact friction (Strang), spool sub-cycled"},
-                   controller.feedforward_adaptation is not None)
+                    + " + exact friction (Strang), spool sub-cycled",
+                    **({} if native is None else {"controller_c": native.describe()})},
+                   native is None and controller.feedforward_adaptation is not None)
+
+
+def controller_inputs(plant: PlantModel, controller: DiscreteController, reference, result: SimulationResult, *,
+                      sample_time_s: float | None = None, sensors: Sensors = Sensors()) -> tuple[np.ndarray, np.ndarray]:
+    """What the controller read in ``result``, a run of :func:`simulate` with these arguments: its inputs ``[r, y]``
+    at each of its samples (:attr:`~DiscreteController.input_names`; the measured channels with their sensor error)
+    and those samples' indices on the run's grid (every ``T_s / dt``-th)."""
+    setup, _ = _loop_inputs(plant, controller, reference, sample_time_s, sensors, None)
+    k = np.arange(0, result.t_s.size, setup.ratio)
+    columns = result.columns()
+    measured = np.column_stack([columns[m][k] for m in controller.measurements]) + setup.sensor_error[k]
+    return np.hstack([setup.refs.channels()[k], measured]), k
 
 
 def _controller_arrays(controller: DiscreteController):

@@ -177,7 +177,8 @@ def closed_loop_template(rhs, outputs, args, subcycled_step=rk4_subcycled_spool_
     :mod:`shaketable.plants.exponential`).
 
     ``args = (c, x0, u2, ac, bc, cc, dc, flow, adapt, r_held, r_column, r_shift, meas_idx, noise, delay, extra,
-    i_limit, ratio, nsub, nf, prop, f0, dt, hist)`` (the reference channels: :class:`shaketable.simulate.ReferenceSources`);
+    i_limit, ratio, nsub, nf, prop, f0, dt, hist, external, ext_state)`` (the reference channels:
+    :class:`shaketable.simulate.ReferenceSources`);
     ``flow`` is empty or :meth:`FlowLinearisation.as_array
     <shaketable.controllers.flow_linearisation.FlowLinearisation.as_array>`, ``adapt`` empty or
     :meth:`ReferenceGainAdaptation.as_array <shaketable.controllers.adaptation.ReferenceGainAdaptation.as_array>`;
@@ -185,9 +186,13 @@ def closed_loop_template(rhs, outputs, args, subcycled_step=rk4_subcycled_spool_
     smooth flow over ``dt / nsub / nf`` (:func:`spool_propagator`; any array when it is not sub-cycled).
     ``hist`` (N × (n_outputs + 4)) receives the outputs, the valve current,
     a saturation flag, the controller's command (before the delay) and θ per sample.
+    ``external`` (:func:`shaketable._jit.native_step`) computes the command in place of the controller's matrices and
+    nonlinear steps when ``ext_state`` is not empty: ``external(state, y, r)`` on the addresses of ``ext_state``, the
+    measured and the reference channels (a controller exported as C, :mod:`shaketable.codegen`; θ is then not known
+    and recorded as 1).
     """
     (c, x0, u2, ac, bc, cc, dc, flow, adapt, r_held, r_column, r_shift, meas_idx, noise, delay, extra, i_limit,
-     ratio, nsub, nf, prop, f0, dt, hist) = args
+     ratio, nsub, nf, prop, f0, dt, hist, external, ext_state) = args
     subcycle = f0 > 0.0 and nf > 1
     n = x0.size
     n_out = hist.shape[1] - 4
@@ -217,33 +222,36 @@ def closed_loop_template(rhs, outputs, args, subcycled_step=rk4_subcycled_spool_
                 v[j] = r_held[r_column[j], k + r_shift[j]]
             for j in range(n_meas):
                 v[n_ref + j] = y[meas_idx[j]] + noise[k, j]
-            cmd = 0.0
-            for j in range(v.size):
-                cmd += dc[0, j] * v[j]
-            for j in range(xc.size):
-                cmd += cc[0, j] * xc[j]
-            for i in range(xc.size):
-                acc = 0.0
+            if ext_state.size:
+                cmd = external(ext_state.ctypes.data, v.ctypes.data + np.uintp(8 * n_ref), v.ctypes.data)
+            else:
+                cmd = 0.0
                 for j in range(v.size):
-                    acc += bc[i, j] * v[j]
+                    cmd += dc[0, j] * v[j]
                 for j in range(xc.size):
-                    acc += ac[i, j] * xc[j]
-                xc_new[i] = acc
-            xc[:] = xc_new
-            if adapt.size:
-                ff = 0.0
-                for j in range(int(adapt[0]), int(adapt[1])):
-                    ff += dc[0, j] * v[j]
-                cmd += (theta - 1.0) * ff
-                ref = v[int(adapt[2])]
-                phi = adapt[9] * ref + s1
-                s1 = adapt[10] * ref - adapt[12] * phi + s2
-                s2 = adapt[11] * ref - adapt[13] * phi
-                power += adapt[4] * (phi * phi - power)
-                theta += adapt[4] * (ref - v[int(adapt[3])]) * phi / (power + adapt[5])
-                theta = min(max(theta, adapt[6]), adapt[7])
-            if flow.size:
-                cmd *= flow_linearising_gain(cmd, v[n_ref + int(flow[0])] + flow[1], flow[2], flow[3], flow[4], flow[5])
+                    cmd += cc[0, j] * xc[j]
+                for i in range(xc.size):
+                    acc = 0.0
+                    for j in range(v.size):
+                        acc += bc[i, j] * v[j]
+                    for j in range(xc.size):
+                        acc += ac[i, j] * xc[j]
+                    xc_new[i] = acc
+                xc[:] = xc_new
+                if adapt.size:
+                    ff = 0.0
+                    for j in range(int(adapt[0]), int(adapt[1])):
+                        ff += dc[0, j] * v[j]
+                    cmd += (theta - 1.0) * ff
+                    ref = v[int(adapt[2])]
+                    phi = adapt[9] * ref + s1
+                    s1 = adapt[10] * ref - adapt[12] * phi + s2
+                    s2 = adapt[11] * ref - adapt[13] * phi
+                    power += adapt[4] * (phi * phi - power)
+                    theta += adapt[4] * (ref - v[int(adapt[3])]) * phi / (power + adapt[5])
+                    theta = min(max(theta, adapt[6]), adapt[7])
+                if flow.size:
+                    cmd *= flow_linearising_gain(cmd, v[n_ref + int(flow[0])] + flow[1], flow[2], flow[3], flow[4], flow[5])
             for j in range(delay):
                 line[j] = line[j + 1]
             line[delay] = cmd
