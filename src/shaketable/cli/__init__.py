@@ -40,6 +40,7 @@ COMMANDS = {
     "records": ("records", "Fetch and verify the paper's public strong-motion records (pinned by sha256)."),
     "design": ("design", "Design a registered controller and print its analysis."),
     "simulate": ("simulate", "Simulate the closed loop tracking a record."),
+    "export": ("export", "Export a saved design as C for a real-time target, with golden vectors to check it."),
     "paper": ("paper", "Reproduce the paper's study (Tables 2-4, Figures 5-6)."),
     "capacity": ("capacity", "Can this shaker play this record at N g? Capacity, bandwidth and friction limits."),
     "identify": ("identify", "Identify the machine from its test data: machine.toml with each parameter's 1-sigma."),

@@ -8,6 +8,7 @@ its options generated from the fields of the design's settings dataclass
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import click
 
@@ -94,21 +95,37 @@ def _design_command(entry) -> click.Command:
     @g_option
     @param_file_option
     @json_option
+    @click.option("--export", "export_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+                  help="Also export the design as C (double, the auto dither) to this folder, as `shaketable export "
+                       "DESIGN.json --to c --out DIR` does (that command for the other choices).")
     @click.option("--robustness", "with_robustness", is_flag=True,
                   help="Also report the worst margins over bulk modulus x [0.5, 2], moving mass x [0.7, 1.5] "
                        "with one sample of computation delay (JSON key 'robustness').")
     @settings_options(entry.settings)
-    def run(g_level, param_file, as_json, with_robustness, **fields):
+    def run(g_level, param_file, as_json, export_dir, with_robustness, **fields):
         params = parameters(param_file, g_level)
         ctrl = design(entry.name, params, entry.settings(**fields))
         report = check_robustness(ctrl, params) if with_robustness else None
+        exported = None
+        if export_dir is not None:
+            from ..output import claim_folder
+            from .export import export_design
+
+            with claim_folder(export_dir):
+                exported = export_design(ctrl, export_dir, params)
         if as_json:
             out = ctrl.as_dict()
             if report is not None:
                 out["robustness"] = report.as_dict()
+            if exported is not None:
+                out["export"] = exported
             click.echo(dumps(out, 2))
             return
         _print_summary(ctrl, entry)
+        if exported is not None:
+            from .export import echo_export
+
+            echo_export(exported, export_dir)
         if report is not None:
             w = report.worst_point
             click.echo(f"  robustness (delay {report.delay_samples} sample): worst gain margin "

@@ -58,6 +58,12 @@ DEFAULT_CORRECTIONS = 3
                    "checked (refused if malformed or unstable on the design model at --g; a warning when designed "
                    "at another g-level or current limit, or when its analysis is not its matrices'), never trusted "
                    "for what the machine is.")
+@click.option("--controller-c", "controller_c", type=click.Path(file_okay=False, exists=True, path_type=Path),
+              default=None,
+              help="Run a design exported as C (`shaketable export ... --out DIR`): its design.json is the saved "
+                   "design (checked as --controller-file's), and the loop computes the command with the exported "
+                   "code, built by the system C compiler, in place of the Python controller: the back-to-back check "
+                   "of a build. The plain run only (no --drive, --iterate, --compensate).")
 @click.option("--drive", "drive_name", type=RegistryChoice(DRIVES), default=None,
               help="How the drive is shaped (beyond the paper; default none: the reference itself): "
                    + "; ".join(f"{d.name}: {d.summary}" for d in DRIVES.values())
@@ -96,7 +102,7 @@ DEFAULT_CORRECTIONS = 3
 @param_file_option
 @out_option
 @json_option
-def command(record, controller, controller_file, g_level, time_scale, length_scale, peak_mm, amplitude_scale, friction,
+def command(record, controller, controller_file, controller_c, g_level, time_scale, length_scale, peak_mm, amplitude_scale, friction,
             dither_amplitude,
             dither_frequency, dither_waveform, drive_name, compensate, iterations, iterate_gain, bench_name, plant_file,
             noise_um,
@@ -119,6 +125,10 @@ def command(record, controller, controller_file, g_level, time_scale, length_sca
                    noise_seed)
     machine = bench.machine(params)  # every check about the machine is the simulated one's; params only designs
     file_warnings = []
+    if controller_c is not None:
+        if controller_file is not None:
+            raise click.UsageError("give --controller-c or --controller-file, not both")
+        controller_file = controller_c / "design.json"
     if controller_file is not None:
         ctrl, file_warnings = load_for_run(controller_file.read_text(encoding="utf-8"),
                                            f"--controller-file {controller_file}", params, machine)
@@ -136,6 +146,13 @@ def command(record, controller, controller_file, g_level, time_scale, length_sca
     plant = bench.plant(params, friction=friction)
     drive_name, iterations = _drive(drive_name, compensate, iterations, iterate_gain)
     entry = DRIVES[drive_name]
+    native = None
+    if controller_c is not None:
+        if drive_name != "none" or iterations:
+            raise click.UsageError("--controller-c runs the plain loop: no --drive, --iterate or --compensate")
+        from ..codegen import NativeController
+
+        native = NativeController(controller_c)
     # The loop as run: this controller on the machine, its analysis recomputed there (never the design's own); the
     # motion checked is what the loop makes of the reference, or the reference itself where the drive is shaped to
     # make the table follow it (--drive, --iterate, --compensate), as the iteration's own limits check it.
@@ -149,7 +166,7 @@ def command(record, controller, controller_file, g_level, time_scale, length_sca
     psa_band, band_how = metrics_band(ref, psa_band_hz, "--psa-band-hz")
     # every run scored as the final one is (the PSA band of --psa-band-hz); the drive's limits are the machine's
     run = play(plant, ctrl, ref, drive_name, design=params, machine=machine, sensors=sensors, dither=dither,
-               iterations=iterations, gain=iterate_gain, band_hz=psa_band)
+               iterations=iterations, gain=iterate_gain, band_hz=psa_band, native=native)
     drive, res = run.drives_m[-1], run.results[-1]
     metrics = score_run(reference_target(ref, psa_band), res)  # against the desired motion, whatever the drive
     outside = psa_outside_band(ref.acceleration_m_s2, res.acceleration_m_s2, dt, psa_band, ref.band_hz)
@@ -175,7 +192,8 @@ def command(record, controller, controller_file, g_level, time_scale, length_sca
     summary = {
         "metrics": metrics, "simulated_time_s": res.simulated_time_s, "wall_time_s": res.wall_time_s,
         "real_time_factor": res.simulated_time_s / res.wall_time_s if res.wall_time_s > 0 else None,
-        "controller": controller, "controller_ts_s": ctrl.Ts_s, "drive": drive_name, "g_level": g,
+        "controller": controller, "controller_c": None if native is None else native.describe(),
+        "controller_ts_s": ctrl.Ts_s, "drive": drive_name, "g_level": g,
         "model": bench.model, "friction": friction, "sensors": sensors.as_dict(), "bench": bench.as_dict(),
         "plant_file": None if plant_file is None else str(plant_file),
         "dither": None if dither is None else {"waveform": dither.waveform, "amplitude_a": dither.amplitude_a,

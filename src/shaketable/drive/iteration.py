@@ -572,7 +572,7 @@ class IterationRun:
 
 def iterate(plant: PlantModel, controller: DiscreteController, reference: Reference, shaper: DriveShaper,
             n_iterations: int, *, sensors: Sensors = Sensors(), dither=None, band_hz: tuple[float, float] | None = None,
-            f_max_hz: float | None = None) -> IterationRun:
+            f_max_hz: float | None = None, native=None) -> IterationRun:
     """Play ``reference`` ``n_iterations + 1`` times, the drive from ``shaper`` each time, each run scored over
     :func:`scoring_band` (:attr:`IterationRun.scores`).
 
@@ -580,7 +580,8 @@ def iterate(plant: PlantModel, controller: DiscreteController, reference: Refere
     reference: it is played with the reference's exact velocity and acceleration
     (:meth:`~shaketable.motion.Reference.channels`), as every unshaped run is; any other drive as a displacement.
     ``dither`` is a valve-current add-on (:class:`~shaketable.controllers.dither.ValveCurrent`) or a function of
-    the drive returning one (for a friction feedforward that follows the drive), or None.
+    the drive returning one (for a friction feedforward that follows the drive), or None. ``native`` as
+    :func:`~shaketable.simulate.simulate`'s (the controller's C export, built).
     """
     if n_iterations < 0:
         raise SimulationError(f"iterations: must be >= 0, got {n_iterations!r}")
@@ -594,7 +595,7 @@ def iterate(plant: PlantModel, controller: DiscreteController, reference: Refere
         times.append(time.perf_counter() - start)
         extra = dither(drive) if callable(dither) else dither
         result = simulate(plant, controller, reference.channels() if drive is desired else drive,
-                          sample_time_s=reference.dt_s, sensors=sensors, dither=extra)
+                          sample_time_s=reference.dt_s, sensors=sensors, dither=extra, native=native)
         drives.append(drive)
         results.append(result)
     return IterationRun(drives, results, times, shaper, reference, band)
