@@ -102,8 +102,8 @@ DEFAULT_CORRECTIONS = 3
 @param_file_option
 @out_option
 @json_option
-def command(record, controller, controller_file, controller_c, g_level, time_scale, length_scale, peak_mm, amplitude_scale, friction,
-            dither_amplitude,
+def command(record, controller, controller_file, controller_c, g_level, time_scale, length_scale, peak_mm,
+            amplitude_scale, friction, dither_amplitude,
             dither_frequency, dither_waveform, drive_name, compensate, iterations, iterate_gain, bench_name, plant_file,
             noise_um,
             accel_noise_m_s2, pressure_noise_pa, delay_samples, fmt, decimate, noise_seed, output_rate_hz, model,
