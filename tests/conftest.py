@@ -18,7 +18,7 @@ from shaketable.params import default_parameters, default_parameters_toml
 #: kernels), so that a tolerance stated at round-off instead of at the problem's scale fails here before it
 #: fails on a user's machine of another CPU type.
 NUMERIC_MODULES = frozenset({
-    "test_adaptation", "test_capacity", "test_controller_analysis", "test_dither", "test_exponential",
+    "test_adaptation", "test_capacity", "test_codegen", "test_controller_analysis", "test_dither", "test_exponential",
     "test_feedback_linearisation", "test_flow_linearisation", "test_friction", "test_gpc", "test_hydraulics",
     "test_inverse", "test_iteration", "test_linearize", "test_lqg_ltr", "test_metrics",
     "test_plant", "test_preview", "test_processing", "test_robustness", "test_scaling", "test_sensors",

@@ -42,7 +42,7 @@ def test_design_export_writes_the_code_the_vectors_and_the_coefficients(gpc_expo
                                   "frequency_hz": 100.0}
     header = (gpc_export / "gpc_rst.h").read_text()
     for api in ("#define ST_N_MEASUREMENTS 1", "#define ST_N_REFERENCES 24", "void st_reset(st_state *s);",
-                "st_real st_step(st_state *s, const st_real y[ST_N_MEASUREMENTS], const st_real r[ST_N_REFERENCES]);",
+                "double st_step(st_state *s, const double y[ST_N_MEASUREMENTS], const double r[ST_N_REFERENCES]);",
                 "extern const double st_sample_time_s;"):
         assert api in header
 

@@ -34,14 +34,14 @@ int main(void)
     st_reset(&s);
     for (int k = 0; k < 200; k++) {
         double t = k * st_sample_time_s;
-        st_real y[ST_N_MEASUREMENTS], r[ST_N_REFERENCES];
+        double y[ST_N_MEASUREMENTS], r[ST_N_REFERENCES];
         for (int j = 0; j < ST_N_MEASUREMENTS; j++) {
-            y[j] = (st_real)channel(st_measurement_names[j], t - st_sample_time_s);
+            y[j] = channel(st_measurement_names[j], t - st_sample_time_s);
         }
         for (int j = 0; j < ST_N_REFERENCES; j++) {
-            r[j] = (st_real)channel(st_reference_names[j], t);
+            r[j] = channel(st_reference_names[j], t);
         }
-        printf("%.17g\n", (double)st_step(&s, y, r));
+        printf("%.17g\n", st_step(&s, y, r));
     }
     return 0;
 }

@@ -7,8 +7,8 @@ fused multiply-add changes a sum the simulator does in two roundings.
 
 :class:`NativeController` is the loaded controller: the header's API called
 from Python, one sample at a time (:meth:`~NativeController.step`) or over a
-whole record (:meth:`~NativeController.replay`), and the address of a
-``double`` shim of ``st_command`` that the compiled closed loop calls
+whole record (:meth:`~NativeController.replay`), and the address of
+``st_command``, which the compiled closed loop calls
 (:func:`shaketable.simulate.simulate`'s ``native``).
 """
 
@@ -32,24 +32,6 @@ WARNING_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
 OPTIMISATION_FLAGS = ("-O2", "-ffp-contract=off")
 #: The manifest an export writes next to its sources.
 MANIFEST = "export.json"
-
-_SHIM = """#include "{stem}.h"
-/* The closed loop's view of st_command: double channels whatever st_real is. */
-double st_shim_command(void *s, const double *y, const double *r);
-double st_shim_command(void *s, const double *y, const double *r)
-{{
-    st_real ym[ST_N_MEASUREMENTS];
-    st_real rr[ST_N_REFERENCES];
-    for (int j = 0; j < ST_N_MEASUREMENTS; j++) {{
-        ym[j] = (st_real)y[j];
-    }}
-    for (int j = 0; j < ST_N_REFERENCES; j++) {{
-        rr[j] = (st_real)r[j];
-    }}
-    return (double)st_command((st_state *)s, ym, rr);
-}}
-"""
-
 
 def find_compiler() -> list[str] | None:
     """The C compiler's command: ``CC`` (split as a shell would), else gcc, cc or clang from the path; None if none."""
@@ -111,28 +93,22 @@ class NativeController:
         self.folder = Path(folder)
         self.manifest = read_manifest(self.folder)
         stem = self.manifest["stem"]
-        self._build = Path(tempfile.mkdtemp(prefix="shaketable-c-"))
-        shim = self._build / "shim.c"
-        shim.write_text(_SHIM.format(stem=stem), encoding="utf-8")
-        library = compile_c([self.folder / f"{stem}.c", shim], self._build / f"lib{stem}.so", shared=True,
-                            compiler=compiler, flags=("-I", str(self.folder)))
+        build = Path(tempfile.mkdtemp(prefix="shaketable-c-"))
+        library = compile_c([self.folder / f"{stem}.c"], build / f"lib{stem}.so", shared=True, compiler=compiler)
         self._lib = ctypes.CDLL(str(library))
-        shutil.rmtree(self._build, ignore_errors=True)  # loaded: the file is no longer needed
-        self.real = ctypes.c_double if self.manifest["precision"] == "double" else ctypes.c_float
-        self.dtype = np.float64 if self.manifest["precision"] == "double" else np.float32
+        shutil.rmtree(build, ignore_errors=True)  # loaded: the file is no longer needed
         self.n_measurements = len(self.manifest["measurements"])
         self.n_references = len(self.manifest["references"])
         self.state = np.zeros(ctypes.c_size_t.in_dll(self._lib, "st_state_bytes").value, dtype=np.uint8)
         self.sample_time_s = ctypes.c_double.in_dll(self._lib, "st_sample_time_s").value
-        ptr = ctypes.c_void_p
-        for name, res, args in (("st_reset", None, [ptr]), ("st_set_record_power", None, [ptr, ctypes.c_double]),
-                                ("st_command", self.real, [ptr, ptr, ptr]),
-                                ("st_valve_current", self.real, [ptr, self.real]),
-                                ("st_step", self.real, [ptr, ptr, ptr]), ("st_feedforward_gain", self.real, [ptr])):
+        ptr, real = ctypes.c_void_p, ctypes.c_double
+        for name, res, args in (("st_reset", None, [ptr]), ("st_set_record_power", None, [ptr, real]),
+                                ("st_command", real, [ptr, ptr, ptr]), ("st_valve_current", real, [ptr, real]),
+                                ("st_step", real, [ptr, ptr, ptr]), ("st_feedforward_gain", real, [ptr])):
             fn = getattr(self._lib, name)
             fn.restype, fn.argtypes = res, args
         self._s = self.state.ctypes.data
-        self.command_address = ctypes.cast(self._lib.st_shim_command, ctypes.c_void_p).value
+        self.command_address = ctypes.cast(self._lib.st_command, ctypes.c_void_p).value
         self.reset()
 
     def reset(self, mean_square_m2: float | None = None) -> None:
@@ -155,8 +131,8 @@ class NativeController:
 
     def step(self, y, r, *, split: bool = False):
         """One sample: the valve current (A), or ``(command, current)`` with ``split``."""
-        y = np.ascontiguousarray(y, dtype=self.dtype)
-        r = np.ascontiguousarray(r, dtype=self.dtype)
+        y = np.ascontiguousarray(y, dtype=float)
+        r = np.ascontiguousarray(r, dtype=float)
         if not split:
             return float(self._lib.st_step(self._s, y.ctypes.data, r.ctypes.data))
         command = self._lib.st_command(self._s, y.ctypes.data, r.ctypes.data)
@@ -172,8 +148,8 @@ class NativeController:
         if inputs.ndim != 2 or inputs.shape[1] != p + self.n_measurements:
             raise DesignError(f"replay: inputs must be N x {p + self.n_measurements}, got {inputs.shape}")
         self.reset(mean_square_m2)
-        r = np.ascontiguousarray(inputs[:, :p], dtype=self.dtype)
-        y = np.ascontiguousarray(inputs[:, p:], dtype=self.dtype)
+        r = np.ascontiguousarray(inputs[:, :p], dtype=float)
+        y = np.ascontiguousarray(inputs[:, p:], dtype=float)
         out = {key: np.empty(inputs.shape[0]) for key in ("command_a", "valve_current_a", "feedforward_gain")}
         lib, s = self._lib, self._s
         yp, rp = y.ctypes.data, r.ctypes.data

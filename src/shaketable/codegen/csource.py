@@ -21,23 +21,29 @@ simulator does) added, and the sum limited to ± the design's current limit;
 ``st_step`` is the two. The computation delay is the bench's, not the
 controller's: none is in the code.
 
-With ``precision="single"`` every stored number and every operation is
-``float`` (``st_real``), the dither's phase excepted, on another realization
-of the same linear map (:func:`single_precision_realization`): balanced
-coordinates, and the state update in delta form ``x ← x + ((A − I) x + B v)``.
-A controller at 5 kHz has poles within 1e-6 of 1 (an integrator), which a
-``float`` ``A`` would move by a fraction of their distance to 1; in delta
-form ``A − I`` keeps them, and balancing keeps every state's rounding at the
-same weight in the output. On lqg-ltr at 10 g (2000 samples of the golden
-run) the command differs from the simulator's by 1.5e-5 of its peak in the
-original coordinates, 7.5e-6 in delta form, 1.6e-6 balanced and in delta form.
+With ``precision="single"`` every stored number and every operation of the
+controller is ``float`` (``st_real``); the API stays ``double`` (the issue's:
+a harness drives both builds alike), the dither's phase, the adaptation's
+regressor biquad (its poles within 1e-3 of 1) and the valve amplifier are
+``double``. The linear part runs on another realization of the same map
+(:func:`single_precision_realization`): balanced coordinates, the state
+update in delta form ``x ← x + ((A − I) x + B v)``, and the states, the
+adapted gain and its power accumulated by compensated (Kahan) sums; a
+reference channel that is also measured is read as its error, formed in
+double (:func:`error_inputs`). Measured on the whole study record (Mexico
+City, realistic bench), the worst difference from the simulator's command
+over its peak: lqg-ltr at 1 g (1.1 million samples) 2.4e-5 balanced in delta
+form alone, 4.5e-5 in modal coordinates with compensated sums but ``r`` and
+``y`` rounded to ``float`` separately (1.8e-5 from that rounding alone),
+1.1e-6 with all of the above (2.5e-6 at 10 g, where modal coordinates gave
+1.1e-5); three-variable at 10 g 9.3e-5 with its regressor in ``float``,
+3.5e-6 in double.
 """
 
 from __future__ import annotations
 
 import math
 import re
-import warnings
 
 import numpy as np
 
@@ -79,10 +85,36 @@ def _names(names) -> str:
     return "{" + ", ".join(f'"{n}"' for n in names) + "}"
 
 
+_KAHAN = """
+/* *sum += term, compensated (Kahan): *lost keeps what the float addition dropped, added back at the next one. */
+static void st_add(st_real *sum, st_real *lost, st_real term)
+{
+    const st_real y = term - *lost;
+    const st_real t = *sum + y;
+    *lost = (t - *sum) - y;
+    *sum = t;
+}
+"""
+
+
+def error_inputs(controller: DiscreteController) -> list[tuple[int, int]]:
+    """``(j, m)``: reference input ``j`` (a present channel, not the adaptation's) read by the single-precision code as
+    its error ``r_j − y_m`` from measurement ``m`` of the same channel, formed in double. Rounded to ``float``
+    separately, ``r`` and ``y`` carry errors of 6e-8 of the motion, which an integrator (lqg-ltr's, 1000 s time
+    constant at 5 kHz) sums over a whole record: 1.8e-5 of the peak command on Mexico City at 1 g; the error
+    rounded is 6e-8 of itself."""
+    ad = controller.feedforward_adaptation
+    taken = set() if ad is None else {ad.reference_input, *range(*ad.feedforward_inputs)}
+    return [(j, controller.measurements.index(name)) for j, name in enumerate(controller.references)
+            if name in controller.measurements and j not in taken]
+
+
 def single_precision_realization(controller: DiscreteController) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(A − I, B, C)`` of the controller in balanced coordinates (equal, diagonal controllability and
     observability gramians: ``x = T x_b``), or in its own coordinates when it has no balanced realization (a pole on
     the unit circle, a state that is not controllable or observable)."""
+    import warnings
+
     from scipy.linalg import LinAlgError, LinAlgWarning, cholesky, solve_discrete_lyapunov, svd
 
     A, B, C = controller.A, controller.B, controller.C
@@ -111,10 +143,14 @@ def header(controller: DiscreteController, stem: str, precision: str = "double")
     ad = controller.feedforward_adaptation
     power_note = "" if ad is not None else ": no adaptation, ignored"
     extra = ""
+    if precision == "single":
+        extra += "    st_real x_lost[ST_N_STATES];   /* what the states' float additions lost (compensated sums) */\n"
     if ad is not None:
         extra += ("    st_real theta;      /* adapted feedforward gain */\n"
                   "    st_real power_m2;   /* running power of the regressor, m^2 */\n"
-                  "    st_real s1, s2;     /* the regressor biquad's states (transposed direct form II) */\n")
+                  "    double s1, s2;      /* the regressor biquad's states (transposed direct form II), double */\n")
+        if precision == "single":
+            extra += "    st_real theta_lost, power_lost;   /* compensated sums */\n"
     return f"""/* {controller.name} at {controller.design.get('g_level', float('nan')):g} g, exported by shaketable.
  * One controller sample: st_step(s, y, r) reads the measurements y and the references r and returns the valve
  * current (A). C99, no allocation, only <math.h>. {precision} precision (st_real = {real}). */
@@ -146,13 +182,13 @@ void st_reset(st_state *s);
 /* The record's mean square displacement (m^2) the adaptation's power starts at{power_note}. */
 void st_set_record_power(st_state *s, double mean_square_m2);
 /* One sample: the controller's command, A (before dither and limit); advances the controller's states. */
-st_real st_command(st_state *s, const st_real y[ST_N_MEASUREMENTS], const st_real r[ST_N_REFERENCES]);
+double st_command(st_state *s, const double y[ST_N_MEASUREMENTS], const double r[ST_N_REFERENCES]);
 /* The valve amplifier: command plus dither, limited to +/- st_current_limit_a, A; advances the dither's clock. */
-st_real st_valve_current(st_state *s, st_real command_a);
+double st_valve_current(st_state *s, double command_a);
 /* One sample: st_valve_current(s, st_command(s, y, r)), the valve current in A. */
-st_real st_step(st_state *s, const st_real y[ST_N_MEASUREMENTS], const st_real r[ST_N_REFERENCES]);
+double st_step(st_state *s, const double y[ST_N_MEASUREMENTS], const double r[ST_N_REFERENCES]);
 /* The adapted feedforward gain theta (1 without adaptation). */
-st_real st_feedforward_gain(const st_state *s);
+double st_feedforward_gain(const st_state *s);
 
 #endif
 """
@@ -171,6 +207,15 @@ def source(controller: DiscreteController, stem: str, precision: str = "double",
         dither.check_sampling(controller.Ts_s)  # evaluated at every controller sample
     delta = precision == "single"
     a, b, c = single_precision_realization(controller) if delta else (controller.A, controller.B, controller.C)
+    d = controller.D
+    pairs = error_inputs(controller) if delta else []
+    if pairs:
+        b, d = b.copy(), d.copy()
+        for j, m in pairs:  # v_j = r_j - y_m: B v = B_j v_j + (B_m + B_j) y_m + ..., the same for D
+            b[:, p + m] += b[:, j]
+            d[:, p + m] += d[:, j]
+    errors = "".join(f"    v[{j}] = (st_real)(r[{j}] - y[{m}]);   /* the error {controller.references[j]}, in double */\n"
+                     for j, m in pairs)
     parts = [f"""/* {controller.name}: generated by shaketable (codegen), do not edit. */
 #include "{stem}.h"
 #include <math.h>
@@ -185,18 +230,24 @@ const size_t st_state_bytes = sizeof(st_state);
 static const st_real ST_A[ST_N_STATES][ST_N_STATES] = {_matrix(a, precision)};{"  /* A - I (delta form) */" if delta else ""}
 static const st_real ST_B[ST_N_STATES][ST_N_INPUTS] = {_matrix(b, precision)};
 static const st_real ST_C[ST_N_STATES] = {_array(c, precision)};
-static const st_real ST_D[ST_N_INPUTS] = {_array(controller.D, precision)};
+static const st_real ST_D[ST_N_INPUTS] = {_array(d, precision)};
 """]
-    reset = ["    for (int i = 0; i < ST_N_STATES; i++) {\n        s->x[i] = 0;\n    }\n", "    s->k = 0;\n"]
+    lost = "\n        s->x_lost[i] = 0;" if delta else ""
+    reset = [f"    for (int i = 0; i < ST_N_STATES; i++) {{\n        s->x[i] = 0;{lost}\n    }}\n", "    s->k = 0;\n"]
     power = "    (void)s;\n    (void)mean_square_m2;\n"
+    def add(target: str, lost: str, term: str) -> str:
+        """``target += term``; in single precision a compensated (Kahan) sum, ``s-><lost>`` what it lost."""
+        return f"{target} += {term};" if not delta else f"st_add(&{target}, &s->{lost}, {term});"
+
     adapt = ""
     if ad is not None:
         lo, hi = ad.feedforward_inputs
-        b0, b1, b2, a1, a2 = (lit(c) for c in ad.regressor)
+        b0, b1, b2, a1, a2 = (_literal(c, "double") for c in ad.regressor)  # its poles are within 1e-3 of 1
         rate = lit(controller.Ts_s / ad.time_constant_s)
         from ..controllers.adaptation import POWER_FLOOR_M2
 
-        reset.append(f"    s->theta = 1;\n    s->power_m2 = {lit(1e-6)};\n    s->s1 = 0;\n    s->s2 = 0;\n")
+        reset.append(f"    s->theta = 1;\n    s->power_m2 = {lit(1e-6)};\n    s->s1 = 0;\n    s->s2 = 0;\n"
+                     + ("    s->theta_lost = 0;\n    s->power_lost = 0;\n" if delta else ""))
         power = "    s->power_m2 = (st_real)mean_square_m2;\n"
         adapt = f"""    {{   /* feedforward adaptation (controllers/adaptation.py) */
         st_real ff = 0;
@@ -205,11 +256,13 @@ static const st_real ST_D[ST_N_INPUTS] = {_array(controller.D, precision)};
         }}
         u += (s->theta - 1) * ff;
         const st_real ref = v[{ad.reference_input}];
-        const st_real phi = {b0} * ref + s->s1;
-        s->s1 = {b1} * ref - {a1} * phi + s->s2;
-        s->s2 = {b2} * ref - {a2} * phi;
-        s->power_m2 += {rate} * (phi * phi - s->power_m2);
-        s->theta += {rate} * (ref - v[{ad.measured_input}]) * phi / (s->power_m2 + {lit(POWER_FLOOR_M2)});
+        const double filtered = {b0} * ref + s->s1;
+        s->s1 = {b1} * ref - {a1} * filtered + s->s2;
+        s->s2 = {b2} * ref - {a2} * filtered;
+        const st_real phi = (st_real)filtered;
+        {add("s->power_m2", "power_lost", f"{rate} * (phi * phi - s->power_m2)")}
+        {add("s->theta", "theta_lost",
+             f"{rate} * (ref - v[{ad.measured_input}]) * phi / (s->power_m2 + {lit(POWER_FLOOR_M2)})")}
         s->theta = s->theta < {lit(ad.theta_min)} ? {lit(ad.theta_min)} : s->theta;
         s->theta = s->theta > {lit(ad.theta_max)} ? {lit(ad.theta_max)} : s->theta;
     }}
@@ -223,17 +276,17 @@ static const st_real ST_D[ST_N_INPUTS] = {_array(controller.D, precision)};
         u *= root * {lit(fl.max_gain)} <= {lit(fl.mean_root_pa05)} ? {lit(fl.max_gain)} : {lit(fl.mean_root_pa05)} / root;
     }}
 """
-    shape = {"sine": f"cos{suffix}((st_real)(6.283185307179586 * phase))",
-             "square": "(phase < 0.5 - 1e-9 || phase > 1.0 - 1e-9) ? (st_real)1 : (st_real)-1",
-             "triangle": "(st_real)(4.0 * fabs(phase - 0.5) - 1.0)"}[dither.waveform]
+    shape = {"sine": "cos(6.283185307179586 * phase)",
+             "square": "(phase < 0.5 - 1e-9 || phase > 1.0 - 1e-9) ? 1.0 : -1.0",
+             "triangle": "4.0 * fabs(phase - 0.5) - 1.0"}[dither.waveform]
     what = f"{dither.waveform} {dither.amplitude_a * 1e3:g} mA at {dither.frequency_hz:g} Hz"
     dither_code = "    (void)s;\n" if dither.amplitude_a == 0.0 else f"""    {{   /* dither (controllers/dither.py), {what} */
         const double cycles = {dither.frequency_hz!r} * ((double)s->k * st_sample_time_s);
         const double phase = cycles - floor(cycles);
-        i += {lit(dither.amplitude_a)} * ({shape});
+        i += {dither.amplitude_a!r} * ({shape});
     }}
 """
-    parts.append(f"""
+    parts.append(f"""{_KAHAN if delta else ""}
 void st_reset(st_state *s)
 {{
 {''.join(reset)}}}
@@ -242,15 +295,15 @@ void st_set_record_power(st_state *s, double mean_square_m2)
 {{
 {power}}}
 
-st_real st_command(st_state *s, const st_real y[ST_N_MEASUREMENTS], const st_real r[ST_N_REFERENCES])
+double st_command(st_state *s, const double y[ST_N_MEASUREMENTS], const double r[ST_N_REFERENCES])
 {{
     st_real v[ST_N_INPUTS];
     st_real x_new[ST_N_STATES];
     for (int j = 0; j < ST_N_REFERENCES; j++) {{
-        v[j] = r[j];
+        v[j] = (st_real)r[j];
     }}
-    for (int j = 0; j < ST_N_MEASUREMENTS; j++) {{
-        v[ST_N_REFERENCES + j] = y[j];
+{errors}    for (int j = 0; j < ST_N_MEASUREMENTS; j++) {{
+        v[ST_N_REFERENCES + j] = (st_real)y[j];
     }}
     st_real u = 0;
     for (int j = 0; j < ST_N_INPUTS; j++) {{
@@ -267,34 +320,34 @@ st_real st_command(st_state *s, const st_real y[ST_N_MEASUREMENTS], const st_rea
         for (int j = 0; j < ST_N_STATES; j++) {{
             acc += ST_A[i][j] * s->x[j];
         }}
-        x_new[i] = {"s->x[i] + acc" if delta else "acc"};
+        x_new[i] = acc;
     }}
     for (int i = 0; i < ST_N_STATES; i++) {{
-        s->x[i] = x_new[i];
+        {add("s->x[i]", "x_lost[i]", "x_new[i]") if delta else "s->x[i] = x_new[i];"}
     }}
-{adapt}{flow}    return u;
+{adapt}{flow}    return (double)u;
 }}
 
-st_real st_valve_current(st_state *s, st_real command_a)
+double st_valve_current(st_state *s, double command_a)
 {{
-    st_real i = command_a;
+    double i = command_a;
 {dither_code}    s->k++;
-    if (i > (st_real)st_current_limit_a) {{
-        i = (st_real)st_current_limit_a;
-    }} else if (i < -(st_real)st_current_limit_a) {{
-        i = -(st_real)st_current_limit_a;
+    if (i > st_current_limit_a) {{
+        i = st_current_limit_a;
+    }} else if (i < -st_current_limit_a) {{
+        i = -st_current_limit_a;
     }}
     return i;
 }}
 
-st_real st_step(st_state *s, const st_real y[ST_N_MEASUREMENTS], const st_real r[ST_N_REFERENCES])
+double st_step(st_state *s, const double y[ST_N_MEASUREMENTS], const double r[ST_N_REFERENCES])
 {{
     return st_valve_current(s, st_command(s, y, r));
 }}
 
-st_real st_feedforward_gain(const st_state *s)
+double st_feedforward_gain(const st_state *s)
 {{
-{'    return s->theta;' if ad is not None else '    (void)s;' + chr(10) + '    return 1;'}
+{'    return (double)s->theta;' if ad is not None else '    (void)s;' + chr(10) + '    return 1.0;'}
 }}
 """)
     return "".join(parts)

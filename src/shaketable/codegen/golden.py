@@ -130,17 +130,17 @@ int main(int argc, char **argv)
             fclose(f);
             return 2;
         }}
-        st_real y[ST_N_MEASUREMENTS], r[ST_N_REFERENCES];
+        double y[ST_N_MEASUREMENTS], r[ST_N_REFERENCES];
         for (int j = 0; j < ST_N_MEASUREMENTS; j++) {{
-            y[j] = (st_real)row[j];
+            y[j] = row[j];
         }}
         for (int j = 0; j < ST_N_REFERENCES; j++) {{
-            r[j] = (st_real)row[ST_N_MEASUREMENTS + j];
+            r[j] = row[ST_N_MEASUREMENTS + j];
         }}
-        const st_real command = st_command(&s, y, r);
-        const st_real current = st_valve_current(&s, command);
-        const double e_command = fabs((double)command - row[ST_N_MEASUREMENTS + ST_N_REFERENCES]) / PEAK_COMMAND_A;
-        const double e_current = fabs((double)current - row[ST_N_MEASUREMENTS + ST_N_REFERENCES + 1]) / PEAK_CURRENT_A;
+        const double command = st_command(&s, y, r);
+        const double current = st_valve_current(&s, command);
+        const double e_command = fabs(command - row[ST_N_MEASUREMENTS + ST_N_REFERENCES]) / PEAK_COMMAND_A;
+        const double e_current = fabs(current - row[ST_N_MEASUREMENTS + ST_N_REFERENCES + 1]) / PEAK_CURRENT_A;
         worst_command = e_command > worst_command ? e_command : worst_command;
         worst_current = e_current > worst_current ? e_current : worst_current;
         n++;
