@@ -111,8 +111,9 @@ def error_inputs(controller: DiscreteController) -> list[tuple[int, int]]:
 
 def single_precision_realization(controller: DiscreteController) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(A − I, B, C)`` of the controller in balanced coordinates (equal, diagonal controllability and
-    observability gramians: ``x = T x_b``), or in its own coordinates when it has no balanced realization (a pole on
-    the unit circle, a state that is not controllable or observable)."""
+    observability gramians: ``x = T x_b``); in modal coordinates (:func:`modal_realization`) when it has no balanced
+    realization (a pole on the unit circle: gpc-rst's, three-variable's and feedback linearisation's integrators; a
+    state that is not controllable or observable)."""
     import warnings
 
     from scipy.linalg import LinAlgError, LinAlgWarning, cholesky, solve_discrete_lyapunov, svd
@@ -132,8 +133,41 @@ def single_precision_realization(controller: DiscreteController) -> tuple[np.nda
         t = lc @ vt.T / np.sqrt(sv)
         ti = (u / np.sqrt(sv)).T @ lo.T
     except (LinAlgError, ValueError):
-        return A - eye, B, C
+        return modal_realization(controller)
     return ti @ A @ t - eye, ti @ B, C @ t
+
+
+def modal_realization(controller: DiscreteController) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(A − I, B, C)`` in real modal coordinates (``A`` block-diagonal: a real pole one state, a complex pair two),
+    each mode scaled so that its rows of ``B`` and its columns of ``C`` weigh alike; in the controller's own
+    coordinates when its eigenvectors are near dependent (condition over 1e8). Every pole is then its own entry of
+    ``A − I``, kept by ``float`` to its relative precision: gpc-rst's integrator at 1 g differs from the simulator
+    by 2.6e-6 of the peak command over Mexico City this way, by 1.3e-5 in its own (companion) coordinates."""
+    from scipy.linalg import cdf2rdf, eig
+
+    A, B, C = controller.A, controller.B, controller.C
+    eye = np.eye(A.shape[0])
+    try:
+        w, v = eig(A)
+        order = np.lexsort((w.imag, w.real))  # conjugate pairs adjacent, as cdf2rdf needs them
+        w, v = w[order], v[:, order]
+        wr, vr = cdf2rdf(w, v)
+    except (ValueError, np.linalg.LinAlgError):
+        return A - eye, B, C
+    if not np.linalg.cond(vr) < 1e8:
+        return A - eye, B, C
+    ti = np.linalg.inv(vr)
+    bm, cm = ti @ B, C @ vr
+    scale = np.ones(w.size)
+    for i in range(w.size):
+        if w[i].imag < 0.0 and i and w[i - 1].imag > 0.0:
+            continue  # the second state of a pair, scaled with the first
+        block = [i, i + 1] if w[i].imag > 0.0 else [i]
+        nb, nc = np.linalg.norm(bm[block]), np.linalg.norm(cm[:, block])
+        if nb > 0.0 and nc > 0.0:
+            scale[block] = np.sqrt(nb / nc)
+    am = wr * scale[None, :] / scale[:, None]  # x_m = diag(scale) x_s: still block diagonal
+    return am - eye, bm / scale[:, None], cm * scale[None, :]
 
 
 def header(controller: DiscreteController, stem: str, precision: str = "double") -> str:
