@@ -5,11 +5,15 @@ from __future__ import annotations
 import copy
 import dataclasses
 import json
+import os
+import shutil
+import tempfile
 import tomllib
 from pathlib import Path
 
 import pytest
 
+from shaketable.design_cache import CACHE_ENV
 from shaketable.params import default_parameters, default_parameters_toml
 
 #: The test modules whose assertions compare floating-point results of the physics and the numerics (plant,
@@ -27,11 +31,20 @@ NUMERIC_MODULES = frozenset({
 
 
 def pytest_configure(config):
-    """Refuse a name in :data:`NUMERIC_MODULES` that is no test module (its tests would silently lose the mark)."""
+    """Refuse a name in :data:`NUMERIC_MODULES` that is no test module (its tests would silently lose the mark), and
+    give the session a design cache of its own (:mod:`shaketable.design_cache`; the commands the tests start in
+    subprocesses inherit it): the tests never read or write the user's."""
+    config._shaketable_cache_dir = tempfile.mkdtemp(prefix="shaketable-test-designs-")
+    os.environ[CACHE_ENV] = config._shaketable_cache_dir
     modules = {path.stem for path in Path(__file__).parent.rglob("test_*.py")}
     missing = sorted(NUMERIC_MODULES - modules)
     if missing:
         raise pytest.UsageError(f"tests/conftest.py NUMERIC_MODULES names no test module: {', '.join(missing)}")
+
+
+def pytest_unconfigure(config):
+    """Remove the session's design cache."""
+    shutil.rmtree(getattr(config, "_shaketable_cache_dir", ""), ignore_errors=True)
 
 
 def pytest_collection_modifyitems(config, items):

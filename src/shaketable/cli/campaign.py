@@ -10,6 +10,7 @@ import click
 from ..campaign import load_campaign_spec, run_campaign
 from ..campaign.executors import dask_executor
 from ..output import claim_folder
+from .options import no_cache_option
 from .options import echo_json, json_option, out_option, progress_bar
 
 
@@ -26,6 +27,7 @@ from .options import echo_json, json_option, out_option, progress_bar
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 @out_option
 @json_option
+@no_cache_option
 def command(spec, scheduler, workers, resume, samples, no_progress, out_dir, as_json):
     """Run the campaign of SPEC (TOML; see shaketable.campaign.spec) into --out.
 

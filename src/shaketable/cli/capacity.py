@@ -15,6 +15,7 @@ from ..errors import CapacityError
 from ..motion import prepare_reference, process
 from ..output import claim_folder
 from ..plants import PLANT_MODELS
+from .options import no_cache_option
 from .options import (RegistryChoice, echo_json, g_levels_option, json_option, param_file_option, parameters,
                       record_argument, record_options, reference_scales, scaling_options)
 
@@ -37,6 +38,7 @@ SAMPLE_TIME_S = 2e-4
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Write the performance-curve and bandwidth-vs-g figures to this folder.")
 @json_option
+@no_cache_option
 def command(record, g_levels, time_scale, length_scale, peak_mm, amplitude_scale, controller, model, component, units, dt_s, seed,
             param_file, out_dir, as_json):
     """Check whether RECORD (a file, a paper earthquake name, or 'synthetic') fits the shaker at each --g.

@@ -15,7 +15,7 @@ from ..controllers.registry import CONTROLLERS, design
 from ..settings import setting_fields
 from ..controllers.robustness import check_robustness
 from ..serialization import dumps
-from .options import g_option, json_option, param_file_option, parameters
+from .options import g_option, json_option, no_cache_option, param_file_option, parameters
 
 
 def _fmt(v) -> str:
@@ -94,6 +94,7 @@ def _design_command(entry) -> click.Command:
     @g_option
     @param_file_option
     @json_option
+    @no_cache_option
     @click.option("--robustness", "with_robustness", is_flag=True,
                   help="Also report the worst margins over bulk modulus x [0.5, 2], moving mass x [0.7, 1.5] "
                        "with one sample of computation delay (JSON key 'robustness').")

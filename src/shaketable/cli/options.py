@@ -99,6 +99,26 @@ g_levels_option = click.option("--g", "g_levels", type=GLevel(several=True), mul
                                callback=_flattened, metavar="N[,N...]",
                                help="Centrifugal acceleration N in g; several: repeat --g or give a list (1,10,20,40).")
 json_option = click.option("--json", "as_json", is_flag=True, help="Print machine-readable JSON.")
+
+
+def _no_cache(ctx: click.Context, param: click.Parameter, value: bool) -> None:
+    """--no-cache: turn the design cache off for this command (and the worker processes it starts), then back."""
+    if not value:
+        return
+    import os
+
+    from ..design_cache import NO_CACHE_ENV
+
+    before = os.environ.get(NO_CACHE_ENV)
+    os.environ[NO_CACHE_ENV] = "1"
+    ctx.call_on_close(lambda: os.environ.__setitem__(NO_CACHE_ENV, before) if before is not None
+                      else os.environ.pop(NO_CACHE_ENV, None))
+
+
+no_cache_option = click.option(
+    "--no-cache", is_flag=True, expose_value=False, callback=_no_cache,
+    help="Design every controller afresh, neither reading nor writing the design cache (the user's cache folder, "
+         "or SHAKETABLE_CACHE_DIR).")
 out_option = click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
                           default=Path("shaketable-out"), show_default=True, help="Output folder.")
 

@@ -17,6 +17,7 @@ from ..plants import PLANT_MODELS
 from ..report import render_tables, write_study
 from ..study import StudySettings, load_motions, run_paper_study
 from ..study.runner import process_pool
+from .options import no_cache_option
 from .options import RegistryChoice, echo_json, json_option, out_option, param_file_option, parameters, progress_bar
 
 
@@ -41,6 +42,7 @@ from .options import RegistryChoice, echo_json, json_option, out_option, param_f
 @param_file_option
 @out_option
 @json_option
+@no_cache_option
 def command(records, umbria, model, benches, no_benches, peak_mm, require_records, jobs, no_progress, param_file,
             out_dir, as_json):
     """Run every case of the paper's Tables 2-4 and write tables, figures, summary.json and report.html to --out.

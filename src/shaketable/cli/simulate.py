@@ -25,6 +25,7 @@ from ..motion import prepare_reference, process
 from ..output import claim_folder
 from ..params import load_parameters
 from ..plants import PLANT_MODELS
+from .options import no_cache_option
 from .options import (RegistryChoice, RenamedOption, echo_json, g_option, json_option, out_option, param_file_option, parameters,
                       record_argument, record_options, reference_scales, scaling_options, sensor_options)
 
@@ -96,6 +97,7 @@ DEFAULT_CORRECTIONS = 3
 @param_file_option
 @out_option
 @json_option
+@no_cache_option
 def command(record, controller, controller_file, g_level, time_scale, length_scale, peak_mm, amplitude_scale, friction,
             dither_amplitude,
             dither_frequency, dither_waveform, drive_name, compensate, iterations, iterate_gain, bench_name, plant_file,

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 
+from .. import design_cache
 from ..errors import DesignError
 from ..params import ShakerParameters
 from ..registry import Registry
@@ -54,14 +55,20 @@ def design(name: str, params: ShakerParameters, settings=None) -> DiscreteContro
     Every design the package makes comes from here, and its ``design`` dict carries the design's ``g_level`` and
     its closed-loop ``analysis`` (:func:`~shaketable.controllers.analysis.analyze`) whatever its module returned:
     the analysis a module made for its own margin check (at its computation delay) is kept, any other design gets
-    the analysis of its sampled loop on the design model.
+    the analysis of its sampled loop on the design model. A design is computed once and then read from the design
+    cache (:mod:`~shaketable.design_cache`), as its JSON export.
     """
     entry = controller_type(name)
-    ctrl = entry.design(params, entry.settings() if settings is None else settings)
-    facts: dict = {"g_level": params.centrifuge.g_level}
-    if "analysis" not in ctrl.design:
-        facts["analysis"] = analyze(ctrl, params).as_dict()
-    return dataclasses.replace(ctrl, design={**ctrl.design, **facts})
+    settings = entry.settings() if settings is None else settings
+
+    def compute() -> DiscreteController:
+        ctrl = entry.design(params, settings)
+        facts: dict = {"g_level": params.centrifuge.g_level}
+        if "analysis" not in ctrl.design:
+            facts["analysis"] = analyze(ctrl, params).as_dict()
+        return dataclasses.replace(ctrl, design={**ctrl.design, **facts})
+
+    return design_cache.cached(name, entry.design, params, settings, compute)
 
 
 def scaled_settings(settings, factors: Mapping[str, float]):

@@ -1,0 +1,169 @@
+"""The design cache: a controller is designed once for a given controller, settings, parameter set and package.
+
+:func:`~shaketable.controllers.registry.design`, where every design the
+package makes comes from, looks a design up here first and stores it after
+computing it. An entry is the design's JSON export
+(:meth:`~shaketable.controllers.base.DiscreteController.to_json`) with the
+key it was stored under, in a file named by the key's SHA-256 digest:
+
+* the key (:func:`design_key`) holds the controller's name and its design
+  function, every field of its settings, every value of the parameter set
+  (the g-level included), the package's version and a digest of the
+  package's own source files (so that a changed design code, even at the
+  same version number, is a new key). Designs of a controller registered
+  from outside the package are never cached: their code is not in the digest;
+* the folder is the user's cache folder (``platformdirs.user_cache_dir``,
+  ``shaketable/designs``), or :data:`CACHE_ENV` when set; ``NO_CACHE_ENV``
+  set to anything but ``""``/``"0"`` (the commands' ``--no-cache``) designs
+  afresh and stores nothing;
+* an entry is written to a temporary file of the folder and moved into place
+  (``os.replace``): concurrent runs see either no entry or a whole one;
+* an entry that cannot be read, is not JSON, is not a controller, or was
+  stored under another key (a digest collision or an edited file) is
+  recomputed and replaced, never used. A folder that cannot be written
+  leaves the design computed, with a warning.
+
+A design read back equals the fresh one: JSON keeps every finite float
+exactly (``repr``), and the entry keeps the design dict in its
+:func:`~shaketable.serialization.plain` form beside the export (whose reader keeps the
+keys it does not rebuild from, ``Ts_s`` among them, out of the dict); tests/controllers/test_design_cache.py
+checks a simulation of each registered design read back bit for bit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import json
+import os
+import tempfile
+import warnings
+from collections.abc import Callable
+from importlib import metadata
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .errors import DesignError
+from .serialization import plain
+
+if TYPE_CHECKING:
+    from .controllers.base import DiscreteController
+
+#: Environment variable naming the cache folder (overrides the user's cache folder).
+CACHE_ENV = "SHAKETABLE_CACHE_DIR"
+#: Environment variable that turns the cache off (``--no-cache``: set so that worker processes inherit it).
+NO_CACHE_ENV = "SHAKETABLE_NO_CACHE"
+#: Version of the entries' layout (a new one makes every old entry a miss).
+ENTRY_FORMAT = 1
+
+_PACKAGE = Path(__file__).resolve().parent
+
+
+def cache_dir() -> Path:
+    """The folder of the design cache: :data:`CACHE_ENV`, else the user's cache folder's ``shaketable/designs``."""
+    given = os.environ.get(CACHE_ENV)
+    if given:
+        return Path(given)
+    import platformdirs
+
+    return Path(platformdirs.user_cache_dir("shaketable")) / "designs"
+
+
+def enabled() -> bool:
+    """The cache is on (:data:`NO_CACHE_ENV` unset, empty or ``"0"``)."""
+    return os.environ.get(NO_CACHE_ENV, "") in ("", "0")
+
+
+@functools.cache
+def package_digest() -> str:
+    """The package's version and the SHA-256 of its source files (``*.py`` and ``data/*``, in path order)."""
+    h = hashlib.sha256()
+    try:
+        h.update(metadata.version("shaketable").encode())
+    except metadata.PackageNotFoundError:  # run from a source tree that is not installed: the source decides
+        pass
+    for path in sorted([*_PACKAGE.rglob("*.py"), *(_PACKAGE / "data").glob("*")]):
+        h.update(str(path.relative_to(_PACKAGE)).encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def _leaf(value):
+    """JSON form of what :func:`json.dumps` does not know in a parameter set or settings (arrays, paths)."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"design cache: cannot key a {type(value).__name__}")
+
+
+def design_key(name: str, design: Callable, params, settings) -> str:
+    """The canonical JSON of everything a design depends on (sorted keys; floats by ``repr``, inf and nan kept)."""
+    return json.dumps({"format": ENTRY_FORMAT, "package": package_digest(), "controller": name,
+                       "design": f"{design.__module__}.{design.__qualname__}",
+                       "settings": {"type": type(settings).__qualname__, **dataclasses.asdict(settings)},
+                       "params": dataclasses.asdict(params), "g_level": params.centrifuge.g_level},
+                      sort_keys=True, default=_leaf)
+
+
+def cacheable(design: Callable) -> bool:
+    """A design function of the package itself (its code is in :func:`package_digest`)."""
+    return design.__module__.split(".")[0] == __package__
+
+
+def _entry_path(key: str) -> Path:
+    return cache_dir() / f"{hashlib.sha256(key.encode()).hexdigest()}.json"
+
+
+def load(key: str) -> DiscreteController | None:
+    """The design stored under ``key``, or None when there is none or it is not a whole entry of this key."""
+    from .controllers.base import DiscreteController
+
+    try:
+        entry = json.loads(_entry_path(key).read_text(encoding="utf-8"))
+        if not (isinstance(entry, dict) and entry.get("key") == key and isinstance(entry.get("design"), dict)):
+            return None
+        ctrl = DiscreteController.from_json(json.dumps(entry["controller"]), "design cache entry")
+        return dataclasses.replace(ctrl, design=entry["design"])
+    except (OSError, UnicodeError, ValueError, KeyError, TypeError, RecursionError, DesignError):
+        return None
+
+
+def store(key: str, controller: DiscreteController) -> None:
+    """Write ``controller`` under ``key`` atomically (a temporary file moved into place); a warning if it cannot."""
+    path = _entry_path(key)
+    text = json.dumps({"key": key, "controller": controller.as_dict(), "design": plain(controller.design)},
+                      allow_nan=False)
+    tmp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile("w", encoding="utf-8", dir=path.parent, prefix=".tmp-", suffix=".json",
+                                         delete=False) as f:
+            tmp = Path(f.name)
+            f.write(text)
+        os.replace(tmp, path)
+    except OSError as exc:
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+        warnings.warn(f"design cache {path.parent}: cannot store a design ({exc}); it is computed again next time "
+                      f"(set {CACHE_ENV} to a writable folder, or --no-cache)", stacklevel=3)
+
+
+def cached(name: str, design: Callable, params, settings,
+           compute: Callable[[], DiscreteController]) -> DiscreteController:
+    """The design of ``name`` from the cache, or ``compute()`` stored there (the cache off or the design not the
+    package's: ``compute()`` alone)."""
+    if not (enabled() and cacheable(design)):
+        return compute()
+    key = design_key(name, design, params, settings)
+    hit = load(key)
+    if hit is not None:
+        return hit
+    ctrl = compute()
+    store(key, ctrl)
+    hit = load(key)  # the design as every later run reads it
+    return ctrl if hit is None else hit
