@@ -151,3 +151,18 @@ def test_two_micrometre_displacement_noise_at_most_doubles_the_command(designs, 
 
     assert rms(noisy.command_a) <= 2.0 * rms(quiet.command_a)
     assert rms(noisy.command_a - quiet.command_a) > 0.0  # the noise does reach the command
+
+
+def test_the_memoised_check_has_the_verdicts_of_the_point_by_point_one(default, monkeypatch):
+    """Issue 27: the check reuses the controller's and the plants' frequency responses and the plants' ZOH across the
+    box's points; every point's margins and the verdict are those of each point analysed from scratch (no memo)."""
+    from shaketable.controllers import analysis, design_plant
+
+    params = default.at_g(10.0)
+    ctrl = design_controller("gpc-rst", params)
+    memoised = check_robustness(ctrl, params, n=3)
+    monkeypatch.setattr(analysis, "MEMO_MIN_POINTS", 10**9)  # every response solved afresh
+    monkeypatch.setattr(design_plant, "_zoh", design_plant._zoh.__wrapped__)  # every plant discretised afresh
+    fresh = check_robustness(ctrl, params, n=3)
+    assert memoised.grid == fresh.grid  # the same numbers at every point: the memo only skips repeated work
+    assert (memoised.holds, memoised.worst_point) == (fresh.holds, fresh.worst_point)

@@ -35,7 +35,9 @@ the first frequency where ``|T_ry|`` falls 3 dB below its value at DC.
 
 from __future__ import annotations
 
+import hashlib
 import math
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import control
@@ -163,14 +165,41 @@ def bandwidth_rad_s(response, w: np.ndarray) -> float:
     return brentq(lambda v: float(np.abs(response(np.array([v]))[0]) - level), w[j - 1], w[j])
 
 
-def frequency_response_matrix(sys: control.StateSpace, w: np.ndarray) -> np.ndarray:
-    """Frequency response of a MIMO state-space system, shape ``(len(w), outputs, inputs)``.
+#: Frequency responses of :func:`frequency_response_matrix` on grids of at least :data:`MEMO_MIN_POINTS`
+#: frequencies, by the digest of the system and the grid (the last :data:`MEMO_SIZE`): an analysis evaluates the
+#: controller's and the plant's responses on one grid for L, S, T, KS and T_ry, and a robustness check or a robust gain
+#: search the same controller on several plants and the same plants for several controllers.
+_RESPONSES: OrderedDict[bytes, np.ndarray] = OrderedDict()
+MEMO_MIN_POINTS, MEMO_SIZE = 64, 64
 
-    The batched solve of :func:`frequency_response` for every input and output.
+
+def frequency_response_matrix(sys: control.StateSpace, w: np.ndarray) -> np.ndarray:
+    """Frequency response of a MIMO state-space system, shape ``(len(w), outputs, inputs)`` (read-only).
+
+    The batched solve of :func:`frequency_response` for every input and output, computed once per system and grid
+    of :data:`MEMO_MIN_POINTS` frequencies or more (the same numbers: the memo is keyed by the bytes of both).
     """
     w = np.atleast_1d(np.asarray(w, dtype=float))
-    z = np.exp(1j * w * sys.dt) if sys.isdtime(strict=True) else 1j * w
-    a, b, c, d = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+    dt = sys.dt if sys.isdtime(strict=True) else None
+    a, b, c, d = (np.ascontiguousarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+    if w.size < MEMO_MIN_POINTS:
+        return _response_matrix(a, b, c, d, dt, w)
+    h = hashlib.blake2b(repr((dt, a.shape, b.shape, c.shape)).encode(), digest_size=20)
+    for m in (a, b, c, d, w):
+        h.update(m.tobytes())
+    key = h.digest()
+    out = _RESPONSES.get(key)
+    if out is None:
+        out = _response_matrix(a, b, c, d, dt, w)
+        out.setflags(write=False)
+        _RESPONSES[key] = out
+        while len(_RESPONSES) > MEMO_SIZE:
+            _RESPONSES.popitem(last=False)
+    return out
+
+
+def _response_matrix(a, b, c, d, dt: float | None, w: np.ndarray) -> np.ndarray:
+    z = np.exp(1j * w * dt) if dt is not None else 1j * w
     n = a.shape[0]
     if n == 0:
         return np.broadcast_to(d.astype(complex), (w.size, *d.shape)).copy()

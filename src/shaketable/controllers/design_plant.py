@@ -14,6 +14,7 @@ mapped back to SI where they are reported (gains ``K_f``, ``K_c``, polynomials).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -90,8 +91,27 @@ class DesignPlant:
         return control.ss(self.A * t[None, :] / t[:, None], self.B / t[:, None], c * t[None, :], 0.0)
 
     def discrete(self, sample_time_s: float, outputs: tuple[str, ...] | None = None) -> control.StateSpace:
-        """Zero-order-hold discretisation (exact for a piecewise-constant current) in scaled states."""
-        return control.c2d(self.scaled_ss(outputs), sample_time_s, "zoh")
+        """Zero-order-hold discretisation (exact for a piecewise-constant current) in scaled states.
+
+        The hold leaves the output matrix as it is: one discretisation (:func:`_zoh`, computed once per plant and
+        sample time) serves every choice of ``outputs``.
+        """
+        t = self.state_scale
+        ad, bd = _zoh(np.ascontiguousarray(self.A * t[None, :] / t[:, None]).tobytes(),
+                      np.ascontiguousarray(self.B / t[:, None]).tobytes(), float(sample_time_s))
+        c = self.C if outputs is None else self.output_rows(outputs)
+        return control.ss(ad, bd, c * t[None, :], 0.0, sample_time_s)
+
+
+@functools.lru_cache(maxsize=256)
+def _zoh(a: bytes, b: bytes, sample_time_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """``A_d, B_d`` of the 5-state plant ``(A, B)`` (their bytes) held over ``sample_time_s`` (read-only arrays)."""
+    cont = control.ss(np.frombuffer(a).reshape(5, 5), np.frombuffer(b).reshape(5, 1), np.zeros((1, 5)), 0.0)
+    disc = control.c2d(cont, sample_time_s, "zoh")
+    ad, bd = np.array(disc.A), np.array(disc.B)
+    ad.setflags(write=False)
+    bd.setflags(write=False)
+    return ad, bd
 
 
 def design_plant(params: ShakerParameters) -> DesignPlant:
