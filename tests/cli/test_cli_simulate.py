@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -221,3 +222,17 @@ def test_the_default_controller_tracks_best_on_a_machine_that_is_not_the_model(t
     best = min(runs, key=lambda name: runs[name]["metrics"]["nrmse"])
     assert default["controller"] == best and default["metrics"] == runs[best]["metrics"]
     assert default["capacity"]["friction_limited"] and default["dither"]["default_remedy"]
+
+
+def test_json_alone_draws_nothing(runner, tmp_path, monkeypatch):
+    """Issue 27: --json without --out writes the histories to the default folder and draws no figure."""
+    monkeypatch.chdir(tmp_path)
+    t = np.arange(400) * 0.01  # a 4 s record, 0.4 s at 10 g
+    (tmp_path / "short.txt").write_text("\n".join(f"{0.1 * math.sin(2 * math.pi * 2.0 * x) * math.sin(math.pi * x / 4):.6f}"
+                                                  for x in t))
+    args = ["simulate", "short.txt", "--units", "g", "--dt-s", "0.01", "--controller", "gpc-rst", "--g", "10", "--json"]
+    res = runner.invoke(main, args)
+    assert res.exit_code == 0, res.output
+    files = json.loads(res.stdout)["files"]
+    assert [Path(f).name for f in files] == ["simulation.csv"] and not list(tmp_path.rglob("*.png"))
+    # with --out the figures are drawn: test_simulate_synthetic_json

@@ -16,8 +16,6 @@ from ..controllers.saved import analysed, load_for_run
 from ..drive import DRIVES, play
 from ..drive.iteration import iteration_warnings, round_down
 from ..errors import SimulationError
-from ..figures.run import draw_acceleration, draw_run
-from ..figures.style import drawn
 from ..export import FORMATS, drive_columns, write_columns
 from ..metrics import (metric_names, metrics_band, psa_outside_band, reference_target, score_run,
                        score_warnings)
@@ -111,7 +109,8 @@ def command(record, controller, controller_file, g_level, time_scale, length_sca
     by the chosen controller on the nonlinear plant of the bench (the design
     model by default). Writes the time histories (CSV), a plot of the run and
     one of the target against the achieved acceleration and their 5 %-damped
-    response spectra to --out, prints the metrics.
+    response spectra to --out, prints the metrics. With --json and no --out
+    the figures are not drawn (the histories are written).
     """
     params = parameters(param_file, g_level)
     g = params.centrifuge.g_level
@@ -165,9 +164,7 @@ def command(record, controller, controller_file, g_level, time_scale, length_sca
              f"PSA ratio [{metrics['psa_ratio_min']:.2f}, {metrics['psa_ratio_max']:.2f}], "
              f"{metrics['psa_within_10pct']:.0%} within ±10 %, PGA ratio {metrics['pga_ratio']:.2f}")
     spectra_band = (min(psa_band[0], ref.band_hz[0]), max(psa_band[1], ref.band_hz[1]))
-    figures = [drawn(out_dir / "simulation.png", draw_run, res, ref.displacement_m),
-               drawn(out_dir / "acceleration.png", draw_acceleration, res, ref.acceleration_m_s2, spectra_band, title,
-                     scored_hz=psa_band)]  # a figure that fails is a warning, the run's results are kept
+    figures = _figures(out_dir, res, ref, spectra_band, title, psa_band) if _draws(as_json) else []
     files = [write_columns(columns, out_dir / f"simulation.{fmt}", fmt, decimate),
              *(f for drawn_files, _ in figures for f in drawn_files)]
     if shaped:  # the drive a lab's controller would play, at the controller's rate
@@ -230,6 +227,22 @@ def command(record, controller, controller_file, g_level, time_scale, length_sca
         click.echo(f"  iteration {k}: " + " ".join(f"{key} {value:.4g}" for key, value in scores.items()))
     for f in files:
         click.echo(str(f))
+
+
+def _draws(as_json: bool) -> bool:
+    """The figures are drawn: without --json, or with --out given."""
+    source = click.get_current_context().get_parameter_source("out_dir")
+    return not as_json or source is not click.core.ParameterSource.DEFAULT
+
+
+def _figures(out_dir, res, ref, spectra_band, title, psa_band) -> list:
+    """The run's two figures, each ``(files, warnings)``: a figure that fails is a warning, the results are kept."""
+    from ..figures.run import draw_acceleration, draw_run
+    from ..figures.style import drawn
+
+    return [drawn(out_dir / "simulation.png", draw_run, res, ref.displacement_m),
+            drawn(out_dir / "acceleration.png", draw_acceleration, res, ref.acceleration_m_s2, spectra_band, title,
+                  scored_hz=psa_band)]
 
 
 def _drive(name: str | None, compensate: bool, iterations: int, gain: float) -> tuple[str, int]:
