@@ -105,7 +105,6 @@ from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from scipy import signal
 
 from ._jit import jit
 from .controllers import CONTROLLERS, DiscreteController, breakaway_current_a, design_controller, friction_dither
@@ -493,6 +492,7 @@ class _Histories:
 def _histories(params: ShakerParameters, motion: Motion, model: str = "rigid") -> _Histories:
     """Force, flow, spool opening and current the motion needs at every sample (module docstring); the force by
     the plant model's inverse dynamics (:meth:`~shaketable.plants.base.PlantModel.actuator_force`)."""
+    from scipy import signal
     a, v = params.actuator, params.valve
     plant = build_plant(params, model)
     c = plant.coeffs
@@ -521,6 +521,7 @@ def _valve_filter(natural_frequency_over_nyquist: float) -> np.ndarray:
     """The second-order Butterworth low-pass at the valve's natural frequency, second-order sections (kept: a
     bisection of :func:`max_amplitude_scale` asks for the same at every step, and designing it took as long as
     filtering with it)."""
+    from scipy import signal
     sos = signal.butter(2, natural_frequency_over_nyquist, output="sos")
     sos.flags.writeable = False  # kept: nobody may change it
     return sos

@@ -98,7 +98,7 @@ def _leaf(value):
         return value.item()
     if isinstance(value, Path):
         return str(value)
-    raise TypeError(f"design cache: cannot key a {type(value).__name__}")
+    raise DesignError(f"design cache: cannot key a {type(value).__name__} (a setting or parameter of no JSON form)")
 
 
 def design_key(name: str, design: Callable, params, settings) -> str:

@@ -39,10 +39,9 @@ import hashlib
 import math
 from collections import OrderedDict
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
-from scipy.optimize import brentq
 
 from ..errors import DesignError
 from ..params import ShakerParameters
@@ -50,6 +49,9 @@ from ..serialization import plain
 from .base import DiscreteController, preview_channel
 from .interop import as_controller
 from .design_plant import design_plant
+
+if TYPE_CHECKING:  # python-control loads matplotlib: imported where a design or an analysis needs it
+    import control
 
 #: Lowest frequency of every margin/bandwidth search, rad/s.
 W_LOW_RAD_S = 1e-2
@@ -122,6 +124,7 @@ def loop_margins(loop, w: np.ndarray) -> Margins:
     w : ndarray
         Increasing grid to search on (see :func:`frequency_grid`).
     """
+    from scipy.optimize import brentq
     h = loop(w)
     logmag = np.log(np.abs(h))
     wc, pm = [], []
@@ -149,6 +152,7 @@ def bandwidth_rad_s(response, w: np.ndarray) -> float:
 
     Returns the top of the grid when it never does.
     """
+    from scipy.optimize import brentq
     h = np.abs(response(w))
     try:
         with np.errstate(all="ignore"):
@@ -294,6 +298,7 @@ class LoopSystems:
 
 def loop_systems(controller: DiscreteController, params: ShakerParameters, delay_samples: int = 0) -> LoopSystems:
     """The ZOH plant at the controller's sample time and the controller's reference and measured channels."""
+    import control
     dp = design_plant(params)
     c = controller
     p = len(c.references)
@@ -320,6 +325,7 @@ def closed_loop(controller: DiscreteController, params: ShakerParameters, delay_
     (scaled), controller, then the ``delay_samples`` samples of current
     waiting for the valve (``z⁻ᵈ``).
     """
+    import control
     d_k = check_delay(delay_samples)
     dp = design_plant(params)
     plant = dp.discrete(controller.Ts_s)

@@ -17,13 +17,16 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from ..errors import DesignError
 from ..linearize import linearize, no_load_flow
 from ..params import ShakerParameters
+
+if TYPE_CHECKING:  # python-control loads matplotlib: imported where a design or an analysis needs it
+    import control
 
 
 def state_scales(params: ShakerParameters) -> np.ndarray:
@@ -86,6 +89,7 @@ class DesignPlant:
 
     def scaled_ss(self, outputs: tuple[str, ...] | None = None) -> control.StateSpace:
         """Continuous plant in scaled state ``x̃ = T⁻¹ x``; input still in A, outputs SI (default y in m)."""
+        import control
         t = self.state_scale
         c = self.C if outputs is None else self.output_rows(outputs)
         return control.ss(self.A * t[None, :] / t[:, None], self.B / t[:, None], c * t[None, :], 0.0)
@@ -96,6 +100,7 @@ class DesignPlant:
         The hold leaves the output matrix as it is: one discretisation (:func:`_zoh`, computed once per plant and
         sample time) serves every choice of ``outputs``.
         """
+        import control
         t = self.state_scale
         ad, bd = _zoh(np.ascontiguousarray(self.A * t[None, :] / t[:, None]).tobytes(),
                       np.ascontiguousarray(self.B / t[:, None]).tobytes(), float(sample_time_s))
@@ -106,6 +111,7 @@ class DesignPlant:
 @functools.lru_cache(maxsize=256)
 def _zoh(a: bytes, b: bytes, sample_time_s: float) -> tuple[np.ndarray, np.ndarray]:
     """``A_d, B_d`` of the 5-state plant ``(A, B)`` (their bytes) held over ``sample_time_s`` (read-only arrays)."""
+    import control
     cont = control.ss(np.frombuffer(a).reshape(5, 5), np.frombuffer(b).reshape(5, 1), np.zeros((1, 5)), 0.0)
     disc = control.c2d(cont, sample_time_s, "zoh")
     ad, bd = np.array(disc.A), np.array(disc.B)

@@ -102,7 +102,6 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-import scipy.signal
 
 from ..errors import DesignError, NumericalFailure
 from ..params import ShakerParameters
@@ -165,6 +164,7 @@ def carima_model(params: ShakerParameters, sample_time_s: float,
         ``[0, …, 0, b₁, …, b_n]`` (m/A; ``1 + d`` leading zeros: one sample of
         delay from the hold and ``d`` of computation delay).
     """
+    import scipy.signal
     gd = design_plant(params).discrete(sample_time_s)
     num, den = scipy.signal.ss2tf(gd.A, gd.B, gd.C, gd.D)
     num = np.atleast_2d(num)[0]
@@ -264,6 +264,7 @@ def rst_state_space(r: np.ndarray, s: np.ndarray, t: list[np.ndarray]) -> tuple[
     is put in controller canonical form by :func:`scipy.signal.tf2ss`, and
     transposed.
     """
+    import scipy.signal
     n = max(r.size, s.size, *(p.size for p in t))
 
     def pad(p: np.ndarray) -> np.ndarray:

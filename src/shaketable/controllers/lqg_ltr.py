@@ -103,11 +103,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov, solve_sylvester
-from scipy.optimize import brentq
 
 from ..errors import DesignError, NumericalFailure
 from ..params import ShakerParameters
@@ -115,6 +114,9 @@ from ..settings import Settings, setting
 from .analysis import analyze, bandwidth_rad_s, frequency_grid, frequency_response, loop_margins, require_margins
 from .base import ControllerType, DiscreteController
 from .design_plant import DesignPlant, check_sample_rate, design_plant
+
+if TYPE_CHECKING:  # python-control loads matplotlib: imported where a design or an analysis needs it
+    import control
 
 PLACEMENTS = ("input", "paper")
 DISCRETIZATIONS = ("tustin", "zoh")
@@ -279,11 +281,13 @@ class LqgLtrDesign:
 
     def kalman_loop(self) -> control.StateSpace:
         """``L_f(s) = C_a (sI − A_a)⁻¹ K_f`` (m/m), scaled states."""
+        import control
         return control.ss(self._scaled(self.Aa, True, True), self._scaled(self.Kf, True, False),
                           self._scaled(self.Ca, False, True), 0.0)
 
     def kalman_sensitivities(self) -> tuple[control.StateSpace, control.StateSpace]:
         """``(S_f, T_f)`` of the Kalman loop (Fig. 3)."""
+        import control
         a = self._scaled(self.Aa - self.Kf @ self.Ca, True, True)
         b = self._scaled(self.Kf, True, False)
         c = self._scaled(self.Ca, False, True)
@@ -293,6 +297,7 @@ class LqgLtrDesign:
 
     def controller(self) -> control.StateSpace:
         """``K(s) = (A_a − B_a K_c − K_f C_a, K_f, −K_c)``: measured y (m) to valve current (A)."""
+        import control
         ak = self.Aa - self.Ba @ self.Kc - self.Kf @ self.Ca
         return control.ss(self._scaled(ak, True, True), self._scaled(self.Kf, True, False),
                           self._scaled(-self.Kc, False, True), 0.0)
@@ -308,6 +313,7 @@ class LqgLtrDesign:
 
 
 def _kalman_bandwidth(aa, g, ca, q, t, sy) -> float:
+    import control
     kf, _ = kalman_gain(aa, g, ca, q, t, sy)
     a = (aa - kf @ ca) * t[None, :] / t[:, None]
     tf = control.ss(a, kf / t[:, None], ca * t[None, :], 0.0)
@@ -323,6 +329,7 @@ def continuous_design(params: ShakerParameters, settings: LqgLtrSettings = LqgLt
         When no q gives the target bandwidth, or a Riccati equation has no
         stabilising solution.
     """
+    from scipy.optimize import brentq
     plant = design_plant(params)
     aa, ba, ca, g = augmented_model(plant, settings)
     t = augmented_scales(plant, settings)
@@ -389,6 +396,7 @@ def design_lqg_ltr(
         Ts_s`` (SI), the Kalman and continuous loop summaries, the settings
         and the analysis (:func:`~shaketable.controllers.analysis.analyze`).
     """
+    import control
     ts = check_sample_rate(settings.sample_rate_hz)
     with NumericalFailure(DesignError, f"lqg-ltr at {params.centrifuge.g_level:g} g"):
         design = continuous_design(params, settings)

@@ -106,10 +106,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, replace
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from ..errors import DesignError
 from ..linearize import hydraulic_natural_frequency_hz, velocity_gain
@@ -121,6 +120,9 @@ from .base import ControllerType, DiscreteController
 from .flow_linearisation import flow_linearisation
 from .design_plant import check_sample_rate, design_plant
 from .robustness import box_corners, largest_passing, meets_margins
+
+if TYPE_CHECKING:  # python-control loads matplotlib: imported where a design or an analysis needs it
+    import control
 
 REFERENCES = ("displacement_m", "velocity_m_s", "acceleration_m_s2")
 MEASUREMENTS = ("displacement_m", "acceleration_m_s2", "load_pressure_pa")
@@ -184,6 +186,7 @@ class ThreeVariableSettings(Settings):
 
 def _continuous_controller(kp, kvf, kaf, ka, kdp, w_hp, w_i, settings: ThreeVariableSettings) -> control.StateSpace:
     """``u(s)`` from ``[r, ṙ, r̈, y, ÿ, p_L]``: the high-pass state, the error's integral, then the optional notch."""
+    import control
     # x1' = -w_hp x1 + w_hp p ;  HP(p) = p - x1.   x2' = r - y ;  K_p (1 + w_i / s) (r - y)
     n = 2 if w_i > 0.0 else 1  # no integral state without integral action (it would be a pole at z = 1)
     a = np.array([[-w_hp, 0.0], [0.0, 0.0]])[:n, :n]
@@ -200,6 +203,7 @@ def _continuous_controller(kp, kvf, kaf, ka, kdp, w_hp, w_i, settings: ThreeVari
 
 def _inner_plant(plant, ka: float, kdp: float, w_hp: float) -> control.StateSpace:
     """Scaled continuous plant with ``u = v − K_a ÿ − K_ΔP HP(p_L)`` closed: input v, outputs y and ẏ."""
+    import control
     g = plant.scaled_ss(("displacement_m", "velocity_m_s", "acceleration_m_s2", "load_pressure_pa"))
     a, b, c = g.A, g.B, g.C
     fb_x = ka * c[2] + kdp * c[3]  # u = v - fb_x x + kdp * xf   (xf the high-pass state)
@@ -244,6 +248,8 @@ def design_three_variable(params: ShakerParameters, settings: ThreeVariableSetti
         holds the gains (SI), the settings and the analysis with one sample
         of delay.
     """
+    from scipy.optimize import minimize_scalar
+    import control
     ts = check_sample_rate(settings.sample_rate_hz)
     plant = design_plant(params)
     kv = velocity_gain(params)

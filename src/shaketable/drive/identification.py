@@ -41,7 +41,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 from ..capacity import machine_capacity
 from ..controllers.base import DiscreteController
@@ -183,6 +182,7 @@ def sweep_drive(params, n_samples: int, dt_s: float, band_hz: tuple[float, float
     :func:`broadband_drive` (the same ``safety`` of the half stroke and the
     no-load velocity).
     """
+    from scipy import signal
     f_lo, f_hi = _checked(band_hz, dt_s, safety)
     t = np.arange(n_samples) * dt_s
     x = signal.chirp(t, f0=f_lo, t1=max(t[-1], dt_s), f1=f_hi, method="logarithmic", phi=-90.0)
@@ -274,6 +274,7 @@ def estimate_frf(x: np.ndarray, y: np.ndarray, dt_s: float, nperseg: int, estima
     ``smoothing``: relative half-width of the constant-percentage band the
     Welch spectra are averaged over (0: none, :func:`smooth_spectrum`).
     """
+    from scipy import signal
     if estimator not in ESTIMATORS:
         raise SimulationError(f"FRF estimator: must be one of {', '.join(ESTIMATORS)}, got {estimator!r}")
     if not 0.0 <= smoothing < 1.0:

@@ -38,7 +38,6 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-from scipy import signal
 
 from ..errors import ParameterError, RecordError
 from ..settings import Settings, refuse, setting
@@ -185,6 +184,7 @@ def process(record: Record, settings: ProcessingSettings = ProcessingSettings())
         When nothing of the motion is left (a constant or linear record
         after the baseline, say).
     """
+    from scipy import signal
     dt = record.dt_s
     acc = np.array(record.acceleration_m_s2, dtype=float)
     report: list[ProcessingStep] = []

@@ -21,7 +21,6 @@ import math
 from fractions import Fraction
 
 import numpy as np
-from scipy import interpolate, signal
 
 from ..errors import ParameterError
 from .records import MAX_SAMPLES
@@ -65,6 +64,7 @@ def resample(histories: list[np.ndarray], dt_in_s: float, dt_out_s: float) -> tu
         If the output, or the upsampled input, would exceed
         :data:`~shaketable.motion.records.MAX_SAMPLES`.
     """
+    from scipy import interpolate, signal
     n = histories[0].size
     span = (n - 1) * dt_in_s / dt_out_s
     longest = max(span, n * max(1.0, 4.0 * dt_in_s / dt_out_s))  # the output, or the upsampled input

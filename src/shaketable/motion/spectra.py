@@ -30,7 +30,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 from scipy.fft import next_fast_len
 
 from ..errors import ParameterError
@@ -199,6 +198,7 @@ def sdof_response(acceleration_m_s2: np.ndarray, dt_s: float, period_s: float, d
     u_m : numpy.ndarray
         Relative displacement, m; with ``velocity``, ``(u_m, v_m_s)``.
     """
+    from scipy import signal
     acc = np.asarray(acceleration_m_s2, dtype=float)
     a, b = nigam_jennings(2.0 * math.pi / period_s, damping, dt_s)
     u = signal.lfilter(*_filter_coefficients(a, b, 0), acc)
