@@ -132,3 +132,21 @@ def test_no_cache_designs_afresh_and_stores_nothing(cache):
     assert design_cache.enabled()  # the option does not outlive its command
     result = CliRunner().invoke(main, ["design", "gpc-rst", "--g", "10", "--json"])
     assert result.exit_code == 0 and len(_entries(cache)) == 1
+
+
+def test_an_analysis_at_another_delay_is_computed_once_and_read_back_the_same(cache, p10, monkeypatch):
+    from shaketable.controllers.saved import analysed
+
+    ctrl = design("gpc-rst", p10)  # analysed by its design at one sample of delay
+    monkeypatch.setenv(design_cache.NO_CACHE_ENV, "1")
+    fresh = analysed(ctrl, p10, 0).design["analysis"]
+    monkeypatch.delenv(design_cache.NO_CACHE_ENV)
+    before = set(_entries(cache))
+    assert analysed(ctrl, p10, 0).design["analysis"] == fresh
+    (path,) = set(_entries(cache)) - before
+    entry = json.loads(path.read_text())
+    entry["analysis"]["marker"] = "read from the cache"
+    path.write_text(json.dumps(entry))
+    assert analysed(ctrl, p10, 0).design["analysis"]["marker"] == "read from the cache"
+    path.write_text(path.read_text()[:40])  # truncated: recomputed
+    assert analysed(ctrl, p10, 0).design["analysis"] == fresh

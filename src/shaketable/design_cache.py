@@ -20,7 +20,11 @@ key it was stored under, in a file named by the key's SHA-256 digest:
   (``os.replace``): concurrent runs see either no entry or a whole one;
 * an entry that cannot be read, is not JSON, is not a controller, or was
   stored under another key (a digest collision or an edited file) is
-  recomputed and replaced, never used. A folder that cannot be written
+  recomputed and replaced, never used.
+* the analysis of a design at a computation delay it was not designed for
+  (:func:`~shaketable.controllers.saved.analysed`: ``capacity`` analyses every
+  design as the loop ``simulate`` runs) is kept the same way
+  (:func:`cached_analysis`). A folder that cannot be written
   leaves the design computed, with a warning.
 
 A design read back equals the fresh one: JSON keeps every finite float
@@ -119,25 +123,19 @@ def _entry_path(key: str) -> Path:
     return cache_dir() / f"{hashlib.sha256(key.encode()).hexdigest()}.json"
 
 
-def load(key: str) -> DiscreteController | None:
-    """The design stored under ``key``, or None when there is none or it is not a whole entry of this key."""
-    from .controllers.base import DiscreteController
-
+def _read(key: str) -> dict | None:
+    """The entry stored under ``key``, or None when there is none or it is not a JSON object of this key."""
     try:
         entry = json.loads(_entry_path(key).read_text(encoding="utf-8"))
-        if not (isinstance(entry, dict) and entry.get("key") == key and isinstance(entry.get("design"), dict)):
-            return None
-        ctrl = DiscreteController.from_json(json.dumps(entry["controller"]), "design cache entry")
-        return dataclasses.replace(ctrl, design=entry["design"])
-    except (OSError, UnicodeError, ValueError, KeyError, TypeError, RecursionError, DesignError):
+    except (OSError, UnicodeError, ValueError, RecursionError):
         return None
+    return entry if isinstance(entry, dict) and entry.get("key") == key else None
 
 
-def store(key: str, controller: DiscreteController) -> None:
-    """Write ``controller`` under ``key`` atomically (a temporary file moved into place); a warning if it cannot."""
+def _write(key: str, entry: dict) -> None:
+    """Write ``entry`` under ``key`` atomically (a temporary file moved into place); a warning if it cannot."""
     path = _entry_path(key)
-    text = json.dumps({"key": key, "controller": controller.as_dict(), "design": plain(controller.design)},
-                      allow_nan=False)
+    text = json.dumps({"key": key, **entry}, allow_nan=False)
     tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -150,7 +148,26 @@ def store(key: str, controller: DiscreteController) -> None:
         if tmp is not None:
             tmp.unlink(missing_ok=True)
         warnings.warn(f"design cache {path.parent}: cannot store a design ({exc}); it is computed again next time "
-                      f"(set {CACHE_ENV} to a writable folder, or --no-cache)", stacklevel=3)
+                      f"(set {CACHE_ENV} to a writable folder, or --no-cache)", stacklevel=4)
+
+
+def load(key: str) -> DiscreteController | None:
+    """The design stored under ``key``, or None when there is none or it is not a whole entry of this key."""
+    from .controllers.base import DiscreteController
+
+    entry = _read(key)
+    if entry is None or not isinstance(entry.get("design"), dict):
+        return None
+    try:
+        ctrl = DiscreteController.from_json(json.dumps(entry["controller"]), "design cache entry")
+    except (KeyError, DesignError):
+        return None
+    return dataclasses.replace(ctrl, design=entry["design"])
+
+
+def store(key: str, controller: DiscreteController) -> None:
+    """Write ``controller`` under ``key`` (:func:`_write`)."""
+    _write(key, {"controller": controller.as_dict(), "design": plain(controller.design)})
 
 
 def cached(name: str, design: Callable, params, settings,
@@ -167,3 +184,21 @@ def cached(name: str, design: Callable, params, settings,
     store(key, ctrl)
     hit = load(key)  # the design as every later run reads it
     return ctrl if hit is None else hit
+
+
+def cached_analysis(controller: DiscreteController, params, delay_samples: int,
+                    compute: Callable[[], dict]) -> dict:
+    """The analysis dict of ``controller`` on ``params`` at ``delay_samples`` from the cache, or ``compute()``
+    stored there (keyed by the controller's whole JSON export, every parameter value, the delay and the package:
+    ``capacity`` analyses each design it checks as the loop ``simulate`` runs)."""
+    if not enabled():
+        return compute()
+    key = json.dumps({"format": ENTRY_FORMAT, "package": package_digest(), "analysis_of": controller.to_json(None),
+                      "params": dataclasses.asdict(params), "delay_samples": delay_samples},
+                     sort_keys=True, default=_leaf)
+    entry = _read(key)
+    if entry is not None and isinstance(entry.get("analysis"), dict):
+        return entry["analysis"]
+    analysis = plain(compute())
+    _write(key, {"analysis": analysis})
+    return analysis

@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from .. import design_cache
 from ..errors import DesignError, NumericalFailure
 from ..params import ShakerParameters
 from .analysis import Analysis, analyze
@@ -45,8 +46,9 @@ def analysed(controller: DiscreteController, params: ShakerParameters, delay_sam
     DesignError
         When the analysis cannot be computed (one line naming the controller and the g-level).
     """
-    return dataclasses.replace(controller, design={**controller.design, "analysis": _analysis(
-        controller, params, delay_samples, controller.name).as_dict()})
+    analysis = design_cache.cached_analysis(controller, params, delay_samples, lambda: _analysis(
+        controller, params, delay_samples, controller.name).as_dict())
+    return dataclasses.replace(controller, design={**controller.design, "analysis": analysis})
 
 
 def at_delay(controller: DiscreteController, params: ShakerParameters, delay_samples: int) -> DiscreteController:
