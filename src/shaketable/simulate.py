@@ -47,6 +47,8 @@ against which the compiled loop is checked, and the benchmark's baseline.
 from __future__ import annotations
 
 import math
+import os
+import sys
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -393,6 +395,7 @@ def simulate(
             meas_idx, setup.sensor_error,
             sensors.delay_samples, setup.extra, float(plant.limits.current_limit_a), setup.ratio, nsub, nf, prop, f0, setup.dt,
             hist)
+    _ready(plant.definition.closed_loop, args, plant.definition.name)  # before the clock: a run's time is the run's
     start, start_cpu = time.perf_counter(), time.thread_time()
     plant.definition.closed_loop(args)
     wall, cpu = time.perf_counter() - start, time.thread_time() - start_cpu
@@ -401,6 +404,24 @@ def simulate(
                     "integrator": ("RK4" if setup_kernel is None else "ETDRK4 (payload modes exact)")
                     + " + exact friction (Strang), spool sub-cycled"},
                    controller.feedforward_adaptation is not None)
+
+
+def _ready(kernel, args: tuple, model: str) -> None:
+    """Load ``kernel``'s compiled code for ``args`` from numba's cache, or compile it, saying so on stderr when its
+    cache holds none (the first run: about 20 s); nothing for a kernel already loaded or run interpreted."""
+    if not hasattr(kernel, "typeof_pyval"):  # SHAKETABLE_INTERPRETED: plain Python
+        return
+    sig = (kernel.typeof_pyval(args),)
+    if sig in kernel.overloads:
+        return
+    try:  # numba's own index of the cached signatures of this function
+        cached = os.path.exists(kernel._cache._cache_file._index_path)
+    except AttributeError:  # no cache (an unwritable folder) or another numba layout: nothing to tell apart
+        cached = True
+    if not cached:
+        print(f"shaketable: compiling the {model} simulator once (about 20 s; later runs load it from numba's "
+              "cache)", file=sys.stderr, flush=True)
+    kernel.compile(sig)
 
 
 def _controller_arrays(controller: DiscreteController):
