@@ -15,6 +15,7 @@ from shaketable.controllers import breakaway_current_a, friction_dither
 from shaketable.errors import ShaketableError, SimulationError
 from shaketable.motion import ProcessingSettings, Record, prepare_reference
 from shaketable.plants import build_plant
+from shaketable.params import default_parameters
 from shaketable.simulate import simulate
 from shaketable.units import STANDARD_GRAVITY
 
@@ -363,3 +364,33 @@ def test_the_searches_can_be_left_out_without_changing_the_verdict(default):
     quick = check_capacity(p, ref, controllers={}, search_g_level=False, search_amplitude=False)
     assert quick.max_amplitude_scale is None and full.max_amplitude_scale > 0
     assert (quick.binding, quick.feasible, quick.utilisation) == (full.binding, full.feasible, full.utilisation)
+
+
+def test_the_g_level_search_reports_each_g_level_it_checks(monkeypatch):
+    """Issue 27: ``progress(g)`` before each check (the command line's progress bar), the known ones not again."""
+    from shaketable import capacity
+
+    monkeypatch.setattr(capacity, "_fits_at", lambda params, reference_at, g, *rest: g <= 13.0)  # the search alone
+    tried: list[float] = []
+    g_max = capacity.max_g_level(None, None, known={10.0: True}, progress=tried.append)
+    assert 13.0 * 0.99 <= g_max <= 13.0
+    assert tried[:7] == [1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0] and 10.0 not in tried
+    assert all(10.0 < g < 16.0 for g in tried[8:]) and len(tried) == len(set(tried))
+
+
+@pytest.mark.parametrize("model", ["rigid", "laminar"])
+def test_the_amplitude_search_reuses_the_affine_force_with_the_direct_searchs_answer(model, monkeypatch):
+    """Issue 27: the force of the registered models is affine in the amplitude, so the bisection computes it three
+    times, not at every step; its answer is the one of computing it at every step (to the search's own 1e-4)."""
+    from shaketable import capacity
+
+    ref = reference(ramped_sine(2e-3, 30.0), 40.0)
+    calls = []
+    force = capacity._force
+    monkeypatch.setattr(capacity, "_force", lambda *args: calls.append(1) or force(*args))
+    fast = check_capacity(default_parameters(), ref, controllers={}, search_g_level=False, model=model)
+    reused = len(calls)
+    monkeypatch.setattr(capacity, "AFFINE_RTOL", -1.0)  # no force is ever close enough: computed at every step
+    direct = check_capacity(default_parameters(), ref, controllers={}, search_g_level=False, model=model)
+    assert 0.0 < fast.max_amplitude_scale == pytest.approx(direct.max_amplitude_scale, rel=1e-4)
+    assert len(calls) - reused > reused + 10  # the direct search computed it at every step

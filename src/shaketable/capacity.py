@@ -489,15 +489,21 @@ class _Histories:
     current_a: np.ndarray
 
 
-def _histories(params: ShakerParameters, motion: Motion, model: str = "rigid") -> _Histories:
-    """Force, flow, spool opening and current the motion needs at every sample (module docstring); the force by
-    the plant model's inverse dynamics (:meth:`~shaketable.plants.base.PlantModel.actuator_force`)."""
-    from scipy import signal
-    a, v = params.actuator, params.valve
+def _force(params: ShakerParameters, motion: Motion, model: str) -> np.ndarray:
+    """The piston force (N) the motion takes, by the plant model's inverse dynamics
+    (:meth:`~shaketable.plants.base.PlantModel.actuator_force`)."""
     plant = build_plant(params, model)
-    c = plant.coeffs
+    return plant.actuator_force(motion.displacement_m, motion.velocity_m_s, motion.acceleration_m_s2, motion.dt_s)
+
+
+def _histories(params: ShakerParameters, motion: Motion, model: str = "rigid", force_n: np.ndarray | None = None
+               ) -> _Histories:
+    """Force, flow, spool opening and current the motion needs at every sample (module docstring); the force by
+    :func:`_force` unless given (``force_n``, N)."""
+    a, v = params.actuator, params.valve
+    c = build_plant(params, model).coeffs
     dt_s = motion.dt_s
-    force = plant.actuator_force(motion.displacement_m, motion.velocity_m_s, motion.acceleration_m_s2, dt_s)
+    force = _force(params, motion, model) if force_n is None else force_n
     p_l = force / a.piston_area
     flow = (a.piston_area * motion.velocity_m_s + a.chamber_volume / (2.0 * a.bulk_modulus) * np.gradient(p_l, dt_s)
             + a.leakage_coefficient * p_l)
@@ -509,6 +515,8 @@ def _histories(params: ShakerParameters, motion: Motion, model: str = "rigid") -
         current = v.rated_current * (spool + 2.0 * v.damping_ratio / wn * rate + np.gradient(rate, dt_s) / wn**2)
         nyquist = 0.5 / dt_s
         if v.natural_frequency < nyquist and current.size > 15:
+            from scipy import signal
+
             # a copy of the kept design: scipy's filters take writable sections only
             current = signal.sosfiltfilt(_valve_filter(v.natural_frequency / nyquist).copy(), current)
     else:
@@ -532,10 +540,11 @@ def _peak(x: np.ndarray) -> float:
     return float(np.max(np.abs(x)))
 
 
-def _amplitude_utilisation(params: ShakerParameters, cap: Capacity, motion: Motion
-                           ) -> tuple[dict[str, float], _Histories]:
-    """Utilisation of each amplitude-dependent limit by ``motion``, and the histories behind it."""
-    h = _histories(params, motion, cap.plant_model)
+def _amplitude_utilisation(params: ShakerParameters, cap: Capacity, motion: Motion,
+                           force_n: np.ndarray | None = None) -> tuple[dict[str, float], _Histories]:
+    """Utilisation of each amplitude-dependent limit by ``motion``, and the histories behind it (the force
+    ``force_n`` when known)."""
+    h = _histories(params, motion, cap.plant_model, force_n)
     util = {
         "stroke": motion.peak_displacement_m / cap.half_stroke_m,
         "velocity": motion.peak_velocity_m_s / cap.no_load_velocity_m_s,
@@ -597,29 +606,47 @@ def _stuck_fraction(current_a: np.ndarray, breakaway_a: float, acceleration_m_s2
     return float(1.0 - np.mean(moved)) if moved.size else 1.0
 
 
+#: Relative agreement of the force at the top of the amplitude bracket with its affine prediction from the forces
+#: at 0 and 1 (:func:`max_amplitude_scale`): round-off of the inverse dynamics is ~1e-15.
+AFFINE_RTOL = 1e-9
+
+
 def max_amplitude_scale(params: ShakerParameters, cap: Capacity, motion: Motion, rtol: float = 1e-4) -> float:
     """Largest factor on ``motion`` at which every amplitude-dependent utilisation is ≤ 1 (bisection).
 
     Bisected within ``[0, half stroke / peak displacement]``: no larger factor
     keeps the stroke. 0 when even a vanishing motion does not fit (the static
-    load alone beyond the stall force).
+    load alone beyond the stall force). The inverse dynamics of the registered
+    models are affine in the motion (the static load plus a linear response):
+    the force at each step is then ``F(0) + s (F(1) − F(0))``, checked against
+    the force computed at the bracket's top (:data:`AFFINE_RTOL`); a model
+    whose force is not so is computed at every step.
 
     Raises
     ------
     CapacityError
         For a motion without any displacement.
     """
-    def worst(scale: float) -> float:
-        util, _ = _amplitude_utilisation(params, cap, motion.scaled(scale))
+    def worst(scale: float, force_n: np.ndarray | None = None) -> float:
+        if force_n is None and affine is not None:
+            force_n = affine[0] + scale * affine[1]
+        util, _ = _amplitude_utilisation(params, cap, motion.scaled(scale), force_n)
         return max(util.values())
 
     peak = motion.peak_displacement_m
     if not peak > 0.0:
         raise CapacityError("the reference has no displacement: nothing to check")
-    if worst(0.0) >= 1.0:
+    model = cap.plant_model
+    f0, f1 = _force(params, motion.scaled(0.0), model), _force(params, motion, model)
+    affine: tuple[np.ndarray, np.ndarray] | None = None
+    if worst(0.0, f0) >= 1.0:
         return 0.0
     lo, hi = 0.0, cap.half_stroke_m / peak
-    if worst(hi) <= 1.0:
+    top = _force(params, motion.scaled(hi), model)
+    slope = f1 - f0
+    if np.allclose(f0 + hi * slope, top, rtol=AFFINE_RTOL, atol=AFFINE_RTOL * _peak(top)):
+        affine = (f0, slope)
+    if worst(hi, top) <= 1.0:
         return hi
     while hi - lo > rtol * hi:
         mid = 0.5 * (lo + hi)
@@ -792,7 +819,8 @@ def _fits_at(params: ShakerParameters, reference_at: ReferenceAt, g_level: float
 
 def max_g_level(params: ShakerParameters, reference_at: ReferenceAt, controllers: Controllers | None = None,
                 g_max: float = G_LEVEL_MAX, rtol: float = 0.01, *, tracking: str | None = None,
-                known: Mapping[float, bool] | None = None, model: str = "rigid") -> float | None:
+                known: Mapping[float, bool] | None = None, model: str = "rigid",
+                progress: Callable[[float], None] | None = None) -> float | None:
     """Largest g-level N ≤ ``g_max`` (or a known one beyond it) at which the case is feasible by the check of
     :func:`check_capacity`.
 
@@ -803,23 +831,30 @@ def max_g_level(params: ShakerParameters, reference_at: ReferenceAt, controllers
     ``known`` (g-level -> feasible, already checked) are tried (the force by
     the inverse dynamics of ``model``), then the step
     from the highest feasible one to the next is bisected to ``rtol``: no
-    g-level known to fit is above the answer. None if none fits.
+    g-level known to fit is above the answer. None if none fits. ``progress(g)``, when given, is called before
+    each g-level is checked (the command line's progress).
     """
     known = dict(known or {})
+
+    def fits(g: float) -> bool:
+        if progress is not None:
+            progress(g)
+        return _fits_at(params, reference_at, g, controllers, tracking, model)
+
     grid = [1.0]
     while grid[-1] < g_max:
         grid.append(min(2.0 * grid[-1], g_max))
     grid = sorted(set(grid) | set(known))  # an asked g-level beyond g_max included
-    fits = [known[g] if g in known else _fits_at(params, reference_at, g, controllers, tracking, model) for g in grid]
-    if not any(fits):
+    fitting = [known[g] if g in known else fits(g) for g in grid]
+    if not any(fitting):
         return None
-    k = max(i for i, ok in enumerate(fits) if ok)
+    k = max(i for i, ok in enumerate(fitting) if ok)
     if k == len(grid) - 1 or grid[k] < 1.0:  # no g-level between 0 (no centrifuge) and 1
         return grid[k]
     lo, hi = grid[k], grid[k + 1]
     while hi - lo > rtol * lo:
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if _fits_at(params, reference_at, mid, controllers, tracking, model) else (lo, mid)
+        lo, hi = (mid, hi) if fits(mid) else (lo, mid)
     return lo
 
 

@@ -15,7 +15,7 @@ from ..errors import CapacityError
 from ..motion import prepare_reference, process
 from ..output import claim_folder
 from ..plants import PLANT_MODELS
-from .options import no_cache_option
+from .options import no_cache_option, progress_bar
 from .options import (RegistryChoice, echo_json, g_levels_option, json_option, param_file_option, parameters,
                       record_argument, record_options, reference_scales, scaling_options)
 
@@ -67,14 +67,24 @@ def command(record, g_levels, time_scale, length_scale, peak_mm, amplitude_scale
     controllers = {name: _delay_free(design) for name, design in designs.items()
                    if controller is None or name == controller}
     reports = []
-    for g in g_levels:
-        p = params.at_g(g)  # refuses g < 0 with the parameter's name
-        ref = reference_at(g)
-        reports.append((ref, check_capacity(p, ref, controllers=controllers, search_g_level=False,
-                                            tracking=controller, model=model)))
-    # One search for every --g, by the very check made at each (the asked g-levels and their verdicts included).
-    g_max = max_g_level(params, reference_at, controllers, tracking=controller, model=model,
-                        known={r.g_level: r.feasible for _, r in reports})
+    with progress_bar("capacity: g-levels checked", "g-level") as progress:
+        for g in g_levels:
+            p = params.at_g(g)  # refuses g < 0 with the parameter's name
+            ref = reference_at(g)
+            reports.append((ref, check_capacity(p, ref, controllers=controllers, search_g_level=False,
+                                                tracking=controller, model=model)))
+            if progress is not None:
+                progress(len(reports), None)
+        # One search for every --g, by the very check made at each (the asked g-levels and their verdicts included).
+        tried = [len(reports)]
+
+        def searched(g: float) -> None:
+            tried[0] += 1
+            if progress is not None:
+                progress(tried[0], None)
+
+        g_max = max_g_level(params, reference_at, controllers, tracking=controller, model=model,
+                            known={r.g_level: r.feasible for _, r in reports}, progress=searched)
     reports = [(ref, dataclasses.replace(r, max_g_level=g_max, g_level_searched=True)) for ref, r in reports]
     files = []
     if out_dir is not None:
