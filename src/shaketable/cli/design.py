@@ -16,7 +16,7 @@ from ..controllers.registry import CONTROLLERS, design
 from ..settings import setting_fields
 from ..controllers.robustness import check_robustness
 from ..serialization import dumps
-from .options import g_option, json_option, param_file_option, parameters
+from .options import g_option, json_option, no_cache_option, param_file_option, parameters
 
 
 def _fmt(v) -> str:
@@ -98,6 +98,7 @@ def _design_command(entry) -> click.Command:
     @click.option("--export", "export_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
                   help="Also export the design as C (double, the auto dither) to this folder, as `shaketable export "
                        "DESIGN.json --to c --out DIR` does (that command for the other choices).")
+    @no_cache_option
     @click.option("--robustness", "with_robustness", is_flag=True,
                   help="Also report the worst margins over bulk modulus x [0.5, 2], moving mass x [0.7, 1.5] "
                        "with one sample of computation delay (JSON key 'robustness').")

@@ -35,12 +35,13 @@ the first frequency where ``|T_ry|`` falls 3 dB below its value at DC.
 
 from __future__ import annotations
 
+import hashlib
 import math
+from collections import OrderedDict
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
-from scipy.optimize import brentq
 
 from ..errors import DesignError
 from ..params import ShakerParameters
@@ -48,6 +49,9 @@ from ..serialization import plain
 from .base import DiscreteController, preview_channel
 from .interop import as_controller
 from .design_plant import design_plant
+
+if TYPE_CHECKING:  # python-control loads matplotlib: imported where a design or an analysis needs it
+    import control
 
 #: Lowest frequency of every margin/bandwidth search, rad/s.
 W_LOW_RAD_S = 1e-2
@@ -120,6 +124,7 @@ def loop_margins(loop, w: np.ndarray) -> Margins:
     w : ndarray
         Increasing grid to search on (see :func:`frequency_grid`).
     """
+    from scipy.optimize import brentq
     h = loop(w)
     logmag = np.log(np.abs(h))
     wc, pm = [], []
@@ -147,6 +152,7 @@ def bandwidth_rad_s(response, w: np.ndarray) -> float:
 
     Returns the top of the grid when it never does.
     """
+    from scipy.optimize import brentq
     h = np.abs(response(w))
     try:
         with np.errstate(all="ignore"):
@@ -163,14 +169,41 @@ def bandwidth_rad_s(response, w: np.ndarray) -> float:
     return brentq(lambda v: float(np.abs(response(np.array([v]))[0]) - level), w[j - 1], w[j])
 
 
-def frequency_response_matrix(sys: control.StateSpace, w: np.ndarray) -> np.ndarray:
-    """Frequency response of a MIMO state-space system, shape ``(len(w), outputs, inputs)``.
+#: Frequency responses of :func:`frequency_response_matrix` on grids of at least :data:`MEMO_MIN_POINTS`
+#: frequencies, by the digest of the system and the grid (the last :data:`MEMO_SIZE`): an analysis evaluates the
+#: controller's and the plant's responses on one grid for L, S, T, KS and T_ry, and a robustness check or a robust gain
+#: search the same controller on several plants and the same plants for several controllers.
+_RESPONSES: OrderedDict[bytes, np.ndarray] = OrderedDict()
+MEMO_MIN_POINTS, MEMO_SIZE = 64, 64
 
-    The batched solve of :func:`frequency_response` for every input and output.
+
+def frequency_response_matrix(sys: control.StateSpace, w: np.ndarray) -> np.ndarray:
+    """Frequency response of a MIMO state-space system, shape ``(len(w), outputs, inputs)`` (read-only).
+
+    The batched solve of :func:`frequency_response` for every input and output, computed once per system and grid
+    of :data:`MEMO_MIN_POINTS` frequencies or more (the same numbers: the memo is keyed by the bytes of both).
     """
     w = np.atleast_1d(np.asarray(w, dtype=float))
-    z = np.exp(1j * w * sys.dt) if sys.isdtime(strict=True) else 1j * w
-    a, b, c, d = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+    dt = sys.dt if sys.isdtime(strict=True) else None
+    a, b, c, d = (np.ascontiguousarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+    if w.size < MEMO_MIN_POINTS:
+        return _response_matrix(a, b, c, d, dt, w)
+    h = hashlib.blake2b(repr((dt, a.shape, b.shape, c.shape)).encode(), digest_size=20)
+    for m in (a, b, c, d, w):
+        h.update(m.tobytes())
+    key = h.digest()
+    out = _RESPONSES.get(key)
+    if out is None:
+        out = _response_matrix(a, b, c, d, dt, w)
+        out.setflags(write=False)
+        _RESPONSES[key] = out
+        while len(_RESPONSES) > MEMO_SIZE:
+            _RESPONSES.popitem(last=False)
+    return out
+
+
+def _response_matrix(a, b, c, d, dt: float | None, w: np.ndarray) -> np.ndarray:
+    z = np.exp(1j * w * dt) if dt is not None else 1j * w
     n = a.shape[0]
     if n == 0:
         return np.broadcast_to(d.astype(complex), (w.size, *d.shape)).copy()
@@ -265,6 +298,7 @@ class LoopSystems:
 
 def loop_systems(controller: DiscreteController, params: ShakerParameters, delay_samples: int = 0) -> LoopSystems:
     """The ZOH plant at the controller's sample time and the controller's reference and measured channels."""
+    import control
     dp = design_plant(params)
     c = controller
     p = len(c.references)
@@ -291,6 +325,7 @@ def closed_loop(controller: DiscreteController, params: ShakerParameters, delay_
     (scaled), controller, then the ``delay_samples`` samples of current
     waiting for the valve (``z⁻ᵈ``).
     """
+    import control
     d_k = check_delay(delay_samples)
     dp = design_plant(params)
     plant = dp.discrete(controller.Ts_s)
