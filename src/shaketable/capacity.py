@@ -620,6 +620,14 @@ def _stuck_fraction(current_a: np.ndarray, breakaway_a: float, acceleration_m_s2
 AFFINE_RTOL = 1e-9
 
 
+def round_down(x: float, digits: int = 3) -> float:
+    """``x`` rounded down to ``digits`` significant digits (a scale that fits stays one that fits)."""
+    if x <= 0.0:
+        return 0.0
+    unit = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
+    return math.floor(x / unit) * unit
+
+
 def max_amplitude_scale(params: ShakerParameters, cap: Capacity, motion: Motion, rtol: float = 1e-4) -> float:
     """Largest factor on ``motion`` at which every amplitude-dependent utilisation is ≤ 1 (bisection).
 

@@ -14,7 +14,8 @@ from ..controllers import CONTROLLERS, Dither, design_controller, friction_dithe
 from ..controllers.dither import BREAKAWAY_MARGIN
 from ..controllers.saved import analysed, load_for_run
 from ..drive import DRIVES, play
-from ..drive.iteration import iteration_warnings, round_down
+from ..capacity import round_down
+from ..drive.iteration import iteration_warnings
 from ..errors import SimulationError
 from ..export import FORMATS, drive_columns, write_columns
 from ..metrics import (metric_names, metrics_band, psa_outside_band, reference_target, score_run,

@@ -379,8 +379,7 @@ def within_limits(params, drive_m: np.ndarray, dt_s: float, model: str = "rigid"
     SimulationError
         When even a vanishing drive goes beyond a limit (e.g. the static load beyond the stall force), naming it.
     """
-    from ..capacity import max_amplitude_scale, utilisation
-    from .iteration import round_down
+    from ..capacity import max_amplitude_scale, round_down, utilisation
 
     motion = Motion.from_displacement(drive_m, dt_s)
     before = utilisation(params, motion, model=model)

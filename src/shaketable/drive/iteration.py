@@ -77,7 +77,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..capacity import check_capacity, utilisation
+from ..capacity import check_capacity, round_down, utilisation
 from ..controllers.base import DiscreteController
 from ..errors import SimulationError
 from ..fftfilter import fft_filter, fft_length
@@ -531,14 +531,6 @@ def iteration_warnings(report: dict | None, suggest=None) -> list[str]:
         text += (f"; the record itself fits the machine (largest amplitude scale {scale:.3g}) but the corrected "
                  "drive does not: a lower amplitude leaves the corrections room")
     return [text]
-
-
-def round_down(x: float, digits: int = 3) -> float:
-    """``x`` rounded down to ``digits`` significant digits (a scale that fits stays one that fits)."""
-    if x <= 0.0:
-        return 0.0
-    unit = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
-    return math.floor(x / unit) * unit
 
 
 @dataclass(frozen=True)
