@@ -62,7 +62,10 @@ def test_interrupted_half_way_then_resumed_finishes_only_the_rest_with_the_same_
     spec = tmp_path / "small.toml"
     spec.write_text(text)
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "shaketable", "campaign", str(spec), "--out", str(out), "--workers", "1"]
+    # --no-cache: each run designs its controller, so the 16 runs take long enough to be interrupted half way (with
+    # the designs cached by the tests before, they finish within the poll that sees the first chunk)
+    command = [sys.executable, "-m", "shaketable", "campaign", str(spec), "--out", str(out), "--workers", "1",
+               "--no-cache"]
     # its own process group, which Ctrl-C at a terminal signals whole (the command and its cluster's workers)
     first = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              start_new_session=True)
