@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -88,3 +89,29 @@ def test_params_machine_lists_the_presets_with_published_against_model():
     velocity = next(r for r in listed["zju400-class"]["envelope"] if r["quantity"] == "velocity")
     assert velocity["at_hz"] == 30.0 and velocity["published"] == pytest.approx(1.88)
     assert velocity["model"] == pytest.approx(1.88, rel=0.10)
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_the_auto_dither_does_not_ring_the_table_of_a_preset(name):
+    """The default dither (controllers.dither) is off the table's own oil-column resonance: at rest at 20 g under
+    three-variable control, the table's acceleration at the dither frequency is under half of what the spool's
+    measured opening would give without the oil column's spring (flow / area × ω). The 2.5 × valve-frequency rule
+    alone put ifsttar-class's dither (750 Hz) on its 796 Hz table resonance: 3.3 times that, 506 m/s²."""
+    from shaketable.controllers import design_controller, friction_dither
+    from shaketable.linearize import no_load_flow
+    from shaketable.plants import build_plant
+    from shaketable.simulate import simulate
+
+    p, dt, n = machine_presets()[name].parameters().at_g(20.0), 2e-4, 1000
+    dither = friction_dither(p, dt)
+    res = simulate(build_plant(p, model="laminar", friction=True), design_controller("three-variable", p),
+                   np.zeros(n), sample_time_s=dt, dither=dither)
+    w = 2.0 * np.pi * dither.frequency_hz
+    phasor = np.exp(-1j * w * dt * np.arange(n // 2, n))
+
+    def amplitude(x):  # at the dither frequency, over the last half (the start's transient left out)
+        x = np.asarray(x)[n // 2:]
+        return 2.0 * abs(np.mean((x - x.mean()) * phasor))
+
+    quasi_static = w * no_load_flow(p) / p.actuator.piston_area * amplitude(res.spool)
+    assert amplitude(res.acceleration_m_s2) < 0.5 * quasi_static

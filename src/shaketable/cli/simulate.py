@@ -50,7 +50,8 @@ DEFAULT_CORRECTIONS = 3
 @click.option("--dither-frequency-hz", "dither_frequency", cls=RenamedOption, former=("--dither-frequency",),
               type=float, default=None,
               help=f"Dither frequency, Hz (default {Dither.frequency_hz:g} Hz; with --dither-ma auto, 2.5 times the "
-                   "valve's natural frequency, or a square wave at Nyquist when that does not fit).")
+                   "valve's natural frequency and at least 1.8 times the table's own oil-column resonance, or a square "
+                   "wave at Nyquist when that does not fit).")
 @click.option("--dither-waveform", type=click.Choice(["sine", "square", "triangle"]), default="sine", show_default=True,
               help="Shape of the dither current (cosine phase: its peak at t = 0).")
 @click.option("--controller-file", type=click.Path(dir_okay=False, exists=True, path_type=Path), default=None,

@@ -29,9 +29,23 @@ Frequency
     fight it (|S| ≈ 1 there), and above the oil-column resonance (62 Hz) so
     that the table hardly moves with it: the default 200 Hz = 2.5 f_n of the
     valve moves the spool at 16 % of the quasi-static amplitude and the table
-    by 1.1 µm at 10 g (1.5 × break-away, linear model; 2.2 µm at the default 3 ×). It must be below
-    the Nyquist frequency of the samples it is evaluated at
-    (:meth:`Dither.check_sampling`).
+    by 1.1 µm at 10 g (1.5 × break-away, linear model; 2.2 µm at the default 3 ×).
+    The resonance that matters is the table's own
+    (:func:`table_resonance_hz`): far above the soil column's frequency the
+    box's rings and sand no longer follow the table, and the oil column
+    springs the table's mass alone, √(M / m_table) times higher (108 Hz on the
+    paper's machine, 796 Hz on ``--machine ifsttar-class``). A dither near it
+    shakes the table: the ifsttar-class preset's 300 Hz valve put 2.5 f_n =
+    750 Hz on its 796 Hz resonance, 202 m/s² of table acceleration at 750 Hz
+    from a 12.4 mA dither (spool 3.1 % open) at 20 g, a PGA ratio of 5.23 on
+    Northridge H12180 (iterate 5, realistic bench). The default is therefore
+    at least :data:`FREQUENCY_PER_TABLE_RESONANCE` times that resonance, where
+    a lightly damped second order passes under half its quasi-static response
+    (1 / (1.8² − 1) = 0.45; the paper's 200 Hz is 1.85 times its 108 Hz, so
+    its default is unchanged): 1433 Hz on the ifsttar-class preset, PGA ratio
+    1.30 there. It must be below the Nyquist frequency of the samples it is
+    evaluated at (:meth:`Dither.check_sampling`); beyond it a square wave at
+    Nyquist.
 
 The simulator evaluates :meth:`Dither.current` at every sample of its grid
 (the valve amplifier's, not only the controller's) and adds it to the
@@ -50,6 +64,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ..errors import DesignError
+from ..linearize import hydraulic_natural_frequency_hz
 from ..params import ShakerParameters
 from ..settings import Settings, setting
 from ..similitude import centrifugal_acceleration
@@ -77,8 +92,10 @@ class ValveCurrent(Protocol):
 
 #: Default dither amplitude over the break-away current (module docstring).
 BREAKAWAY_MARGIN = 3.0
-#: Default dither frequency as a multiple of the valve's natural frequency.
+#: Default dither frequency as a multiple of the valve's natural frequency...
 FREQUENCY_PER_VALVE_FREQUENCY = 2.5
+#: ... and at least this multiple of the table's own oil-column resonance (module docstring).
+FREQUENCY_PER_TABLE_RESONANCE = 1.8
 
 
 @dataclass(frozen=True)
@@ -139,6 +156,20 @@ def breakaway_current_a(params: ShakerParameters) -> float:
     return v.rated_current * beta * (1.0 + v.stribeck_ratio)
 
 
+def table_resonance_hz(params: ShakerParameters) -> float:
+    """The oil-column resonance of the table alone, Hz: the rigid payload's
+    (:func:`~shaketable.linearize.hydraulic_natural_frequency_hz`) times √(M / m_table), the box's mass left out
+    (module docstring)."""
+    return hydraulic_natural_frequency_hz(params) * math.sqrt(params.moving_mass / params.table.table_mass)
+
+
+def default_frequency_hz(params: ShakerParameters) -> float:
+    """The default dither frequency, Hz: :data:`FREQUENCY_PER_VALVE_FREQUENCY` times the valve's natural frequency,
+    at least :data:`FREQUENCY_PER_TABLE_RESONANCE` times :func:`table_resonance_hz` (module docstring)."""
+    return max(FREQUENCY_PER_VALVE_FREQUENCY * params.valve.natural_frequency,
+               FREQUENCY_PER_TABLE_RESONANCE * table_resonance_hz(params))
+
+
 def friction_dither(
     params: ShakerParameters,
     sample_time_s: float,
@@ -160,13 +191,13 @@ def friction_dither(
         Shape, default ``"sine"``. When the default frequency does not fit below
         Nyquist a square wave at Nyquist (alternating ± each sample) is used.
     frequency_hz : float, optional
-        Default ``2.5 × valve natural frequency`` (200 Hz for the default valve).
+        Default :func:`default_frequency_hz` (200 Hz on the paper's machine).
     """
     if not (math.isfinite(margin) and margin >= 0.0):
         raise DesignError(f"dither margin: must be >= 0, got {margin!r}")
     nyquist = 0.5 / sample_time_s
     if frequency_hz is None:
-        frequency_hz = FREQUENCY_PER_VALVE_FREQUENCY * params.valve.natural_frequency
+        frequency_hz = default_frequency_hz(params)
         if frequency_hz >= nyquist:
             frequency_hz, waveform = nyquist, "square"
     dither = Dither(waveform, margin * breakaway_current_a(params), frequency_hz)
