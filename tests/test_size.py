@@ -17,8 +17,8 @@ from shaketable.capacity import check_capacity, utilisation
 from shaketable.cli import main
 from shaketable.motion import process, synthetic_record
 from shaketable.params import default_parameters, load_parameters
-from shaketable.sizing import (first_refusal, load_catalogue, size_machine, sized_parameters, sizing_case,
-                               with_payload)
+from shaketable.sizing import (first_refusal, installed_power_w, load_catalogue, size_machine, sized_parameters,
+                               sizing_case, with_payload)
 
 G_LEVELS = (10.0, 20.0)
 
@@ -143,3 +143,21 @@ def test_the_sized_machine_plays_mexico_and_a_record_never_tuned_on_at_20_and_50
             assert run.returncode == 0, run.stderr
             scores[Path(record).name, g] = json.loads(run.stdout)["metrics"]["psa_within_10pct"]
     assert min(scores.values()) >= 0.9, (data["choice"], scores)
+
+
+def test_sized_on_a_bench_every_limit_is_the_bench_machine_s(sized):
+    """--bench: each choice checked on the machine the bench makes of it (realistic: oil x 0.8, masses x 1.2, valve
+    flow x 0.9), as simulate --bench runs it; the choice sized on its design model is then more utilised there."""
+    from shaketable.machine import BENCHES
+
+    nominal, cases = sized
+    bench = BENCHES["realistic"]
+    result = size_machine(default_parameters(), cases, controller=None, bench=bench)
+    assert result.as_dict()["bench"] == "realistic" and "on the realistic bench" in result.toml()
+    for case, report in zip(cases, result.reports):
+        machine = bench.machine(result.params.at_g(case.g_level))
+        assert report.feasible and max(utilisation(machine, case.reference).values()) <= 1.0
+        at_design = utilisation(nominal.params.at_g(case.g_level), case.reference)
+        on_bench = utilisation(bench.machine(nominal.params.at_g(case.g_level)), case.reference)
+        assert on_bench["flow"] > at_design["flow"] * 1.05
+    assert installed_power_w(result.params) >= installed_power_w(nominal.params)

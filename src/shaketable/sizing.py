@@ -30,6 +30,14 @@ Fits (:func:`fits`)
     (``three-variable``) designed on the machine at the case's g-level; the
     force by the inverse dynamics of ``model`` (default the rigid payload,
     capacity's default; ``laminar`` the box's modes, ten times slower).
+    With a ``bench`` (:class:`~shaketable.machine.Bench`, ``--bench``) every
+    limit is checked on the machine the bench makes of the choice (its
+    softer oil, heavier payload, weaker valve), and the bandwidth is the
+    loop's as ``simulate --bench`` runs it: the controller designed on the
+    choice, analysed on that machine at the bench's computation delay. On the
+    realistic bench the machine sized on its design model for Mexico City and
+    Northridge H12180 at 20 and 50 g keeps 376 Hz of the 743 Hz closed-loop
+    bandwidth its design has, against the 531 Hz H12180 spans at 50 g.
 The smallest (:func:`size_machine`)
     The shortest stroke that holds the margin, then the combinations in order
     of the hydraulic power they install (supply pressure times the valve's
@@ -55,9 +63,11 @@ import numpy as np
 
 from .capacity import CapacityReport, check_capacity, closed_loop_bandwidths, utilisation
 from .controllers import DiscreteController, design_controller
+from .controllers.saved import analysed
 from .errors import CapacityError, ParameterError
 from .fftfilter import fft_filter
 from .linearize import no_load_flow
+from .machine import Bench
 from .motion import ProcessedMotion, Reference, prepare_reference
 from .params import ShakerParameters, parameters_toml, replace_parameters
 
@@ -215,42 +225,56 @@ def _design(name: str, params: ShakerParameters) -> DiscreteController:
     return design_controller(name, params)
 
 
-def _controllers(controller: str | None) -> dict[str, Callable[[ShakerParameters], DiscreteController]]:
-    """The controller a machine is sized for, by name (none: no bandwidth check)."""
-    return {} if controller is None else {controller: functools.partial(_design, controller)}
+def _machine(params: ShakerParameters, g_level: float, bench: Bench | None) -> ShakerParameters:
+    """The machine a case at ``g_level`` is checked on: ``params`` there, or what ``bench`` makes of it."""
+    p = params.at_g(g_level)
+    return p if bench is None else bench.machine(p)
+
+
+def _controllers(controller: str | None, params: ShakerParameters, g_level: float, bench: Bench | None
+                 ) -> dict[str, Callable[[ShakerParameters], DiscreteController]]:
+    """The controller a machine is sized for, by name (none: no bandwidth check): designed on ``params`` at
+    ``g_level``, analysed on the bench's machine at its computation delay (no bench: the design's own analysis)."""
+    if controller is None:
+        return {}
+    design = _design(controller, params.at_g(g_level))
+    if bench is None:
+        return {controller: lambda _: design}
+    return {controller: lambda machine: analysed(design, machine, bench.sensors.delay_samples)}
 
 
 def first_refusal(params: ShakerParameters, cases: Sequence[Case], model: str = "rigid",
-                  controller: str | None = CONTROLLER) -> tuple[Case, str, float] | None:
+                  controller: str | None = CONTROLLER, bench: Bench | None = None) -> tuple[Case, str, float] | None:
     """The first case ``params`` does not play within every limit (module docstring), its binding limit and that
     limit's utilisation; None when it plays them all. The amplitude limits of every case first (no design), then
-    the bandwidth of ``controller`` (None: not checked) at each g-level, the widest band first."""
+    the bandwidth of ``controller`` (None: not checked) at each g-level, the widest band first; each on the machine
+    ``bench`` makes of ``params`` (None: ``params`` itself)."""
     for case in cases:
-        u = utilisation(params.at_g(case.g_level), case.reference, model=model)
+        u = utilisation(_machine(params, case.g_level, bench), case.reference, model=model)
         worst = max(u, key=lambda k: math.inf if math.isnan(u[k]) else u[k])
         if not u[worst] <= 1.0:
             return case, worst, u[worst]
     for case in sorted(cases, key=lambda c: -c.g_level) if controller is not None else ():
-        p = params.at_g(case.g_level)
-        u = utilisation(p, case.reference, bandwidths_hz=closed_loop_bandwidths(p, _controllers(controller)),
-                        model=model)
+        machine = _machine(params, case.g_level, bench)
+        bandwidths = closed_loop_bandwidths(machine, _controllers(controller, params, case.g_level, bench))
+        u = utilisation(machine, case.reference, bandwidths_hz=bandwidths, model=model)
         if not u["bandwidth"] <= 1.0:
             return case, "bandwidth", u["bandwidth"]
     return None
 
 
 def fits(params: ShakerParameters, cases: Sequence[Case], model: str = "rigid",
-         controller: str | None = CONTROLLER) -> bool:
+         controller: str | None = CONTROLLER, bench: Bench | None = None) -> bool:
     """Whether ``params`` plays every case within every limit (:func:`first_refusal`)."""
-    return first_refusal(params, cases, model, controller) is None
+    return first_refusal(params, cases, model, controller, bench) is None
 
 
 def check_cases(params: ShakerParameters, cases: Sequence[Case], model: str = "rigid",
-                controller: str | None = CONTROLLER) -> list[CapacityReport]:
-    """Capacity's report (:func:`~shaketable.capacity.check_capacity`) of every case on ``params``, with the
-    bandwidth of ``controller`` (None: none): the verdict and binding limit of each."""
-    return [check_capacity(params.at_g(c.g_level), c.reference, controllers=_controllers(controller),
-                           search_g_level=False,
+                controller: str | None = CONTROLLER, bench: Bench | None = None) -> list[CapacityReport]:
+    """Capacity's report (:func:`~shaketable.capacity.check_capacity`) of every case on ``params`` (on the machine
+    ``bench`` makes of it), with the bandwidth of ``controller`` (None: none): the verdict and binding limit of each."""
+    return [check_capacity(_machine(params, c.g_level, bench), c.reference,
+                           controllers=_controllers(controller, params, c.g_level, bench), search_g_level=False,
                            search_amplitude=False, model=model) for c in cases]
 
 
@@ -289,13 +313,15 @@ class SizedMachine:
     catalogue: Catalogue
     base_origin: str
     controller: str | None = CONTROLLER
+    bench: Bench | None = None
 
     def toml(self) -> str:
         """The parameter file of the sized machine, ready for ``--file``: every sized entry's source says what was
         chosen, from which catalogue, and for which programme."""
         programme = ", ".join(sorted({c.record for c in self.cases})) + " at " + ", ".join(
             f"{g:g}" for g in sorted({c.g_level for c in self.cases})) + " g"
-        why = f"sized by shaketable size for {programme} with margin {self.margin:g}"
+        bench = "" if self.bench is None else f" on the {self.bench.name} bench"
+        why = f"sized by shaketable size for {programme} with margin {self.margin:g}{bench}"
         labels, src = self.choice.labels(), self.catalogue.sources
         sources = {
             "actuator.stroke": f"{why}: stroke {labels['stroke']} ({src['stroke']})",
@@ -316,6 +342,7 @@ class SizedMachine:
         """JSON-ready: the choice, the power it installs, each case's verdict and binding limit, each refusal."""
         return {
             "choice": self.choice.labels(), "margin": self.margin, "controller": self.controller,
+            "bench": None if self.bench is None else self.bench.name,
             "piston_area_m2": self.choice.actuator.area_m2, "stroke_m": self.choice.stroke_m,
             "valve_rated_flow_m3_s": self.choice.valve.flow_m3_s,
             "valve_natural_frequency_hz": self.choice.valve.natural_frequency_hz,
@@ -334,7 +361,7 @@ def installed_power_w(params: ShakerParameters) -> float:
 
 def size_machine(base: ShakerParameters, cases: Sequence[Case], catalogue: Catalogue | None = None, *,
                  margin: float = 1.2, model: str = "rigid", controller: str | None = CONTROLLER,
-                 base_origin: str = "the base machine") -> SizedMachine:
+                 base_origin: str = "the base machine", bench: Bench | None = None) -> SizedMachine:
     """The smallest machine of ``catalogue`` (default the shipped one) that plays every case (module docstring).
 
     Parameters
@@ -350,6 +377,8 @@ def size_machine(base: ShakerParameters, cases: Sequence[Case], catalogue: Catal
     controller : str or None
         The controller whose closed-loop bandwidth must hold each case's band (default the one ``simulate``
         runs); None: the amplitude limits only (no design).
+    bench : Bench or None
+        Check each choice on the machine this bench makes of it (module docstring); None: on the choice itself.
 
     Raises
     ------
@@ -370,15 +399,15 @@ def size_machine(base: ShakerParameters, cases: Sequence[Case], catalogue: Catal
     for actuator, valve, supply in combos:
         choice = Choice(stroke, actuator, valve, supply)
         params = _sized(base, choice, cat)
-        if params is not None and fits(params, cases, model, controller):
+        if params is not None and fits(params, cases, model, controller, bench):
             break
     else:
         raise CapacityError("no machine of the catalogue plays every record at every g-level within capacity with "
                             f"margin {margin:g}: the largest is refused (`shaketable capacity` on it says why)")
-    smaller = {name: _refusal(base, name, candidate, cases, cat, model, controller)
+    smaller = {name: _refusal(base, name, candidate, cases, cat, model, controller, bench)
                for name, candidate in _one_size_smaller(choice, cat).items()}
-    return SizedMachine(choice, params, tuple(cases), tuple(check_cases(params, cases, model, controller)), smaller,
-                        margin, cat, base_origin, controller)
+    return SizedMachine(choice, params, tuple(cases), tuple(check_cases(params, cases, model, controller, bench)),
+                        smaller, margin, cat, base_origin, controller, bench)
 
 
 def _power(valve: ValveSize, supply_pa: float, base: ShakerParameters, cat: Catalogue) -> float:
@@ -411,7 +440,7 @@ def _one_size_smaller(choice: Choice, cat: Catalogue) -> dict[str, Choice | None
 
 
 def _refusal(base: ShakerParameters, component: str, candidate: Choice | None, cases: Sequence[Case],
-             cat: Catalogue, model: str, controller: str | None) -> Refusal | None:
+             cat: Catalogue, model: str, controller: str | None, bench: Bench | None) -> Refusal | None:
     """How the one-size-smaller ``candidate`` is refused (:func:`first_refusal`).
 
     Raises
@@ -425,7 +454,7 @@ def _refusal(base: ShakerParameters, component: str, candidate: Choice | None, c
     params = _sized(base, candidate, cat)
     if params is None:
         return Refusal(component, smaller, "-", math.nan, "no machine (its parameters are refused)", None)
-    refused = first_refusal(params, cases, model, controller)
+    refused = first_refusal(params, cases, model, controller, bench)
     if refused is None:
         raise CapacityError(f"the {component} one size smaller ({smaller}) also plays every case: the search is "
                             "broken")

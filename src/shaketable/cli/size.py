@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from ..machine import BENCHES
 from ..output import write_text
 from ..plants import PLANT_MODELS
 from .options import (RegistryChoice, echo_json, g_levels_option, json_option, param_file_option, parameters,
@@ -25,6 +26,10 @@ from .options import (RegistryChoice, echo_json, g_levels_option, json_option, p
 @click.option("--bandwidth/--no-bandwidth", "bandwidth", default=True, show_default=True,
               help="Check the closed-loop bandwidth of the controller simulate runs (three-variable, designed on each "
                    "machine tried: seconds each); --no-bandwidth: the amplitude limits only.")
+@click.option("--bench", "bench_name", type=RegistryChoice(BENCHES), default=None,
+              help="Check each choice on the machine this bench makes of it (realistic: softer oil, heavier payload, "
+                   "weaker valve), its controller analysed there at the bench's delay, as `simulate --bench` runs "
+                   "it (default: on the choice itself).")
 @click.option("--model", type=RegistryChoice(PLANT_MODELS), default="rigid", show_default=True,
               help="Plant model whose inverse dynamics give the force (laminar: the box's modes, slower).")
 @record_options
@@ -33,8 +38,8 @@ from .options import (RegistryChoice, echo_json, g_levels_option, json_option, p
               help="Write the sized machine's parameter file here (ready for --file), and beside it the "
                    "performance-curve figure (NAME_performance.png) with the records' demand over it.")
 @json_option
-def command(records, g_levels, band_hz, margin, payload_kg, bandwidth, model, component, units, dt_s, seed, param_file, out_file,
-            as_json):
+def command(records, g_levels, band_hz, margin, payload_kg, bandwidth, bench_name, model, component, units, dt_s, seed,
+            param_file, out_file, as_json):
     """Size the shaker for RECORDs (files, paper earthquake names or 'synthetic') at every --g.
 
     The smallest stroke, ISO 3320 actuator, Moog 771-773 valve set and supply
@@ -59,7 +64,8 @@ def command(records, g_levels, band_hz, margin, payload_kg, bandwidth, model, co
         cases += [sizing_case(name, motion, g, margin, band_hz) for g in g_levels]
     controller = CONTROLLER if bandwidth else None
     sized = size_machine(base, cases, margin=margin, model=model, controller=controller,
-                         base_origin="the shipped set" if param_file is None else str(param_file))
+                         base_origin="the shipped set" if param_file is None else str(param_file),
+                         bench=None if bench_name is None else BENCHES[bench_name])
     files = []
     if out_file is not None:
         from ..figures.sizing import draw_sizing_curve
@@ -72,7 +78,8 @@ def command(records, g_levels, band_hz, margin, payload_kg, bandwidth, model, co
         return
     levels = ", ".join(f"{g:g}" for g in g_levels)
     click.echo(f"sized for {', '.join(sorted({c.record for c in cases}))} at {levels} g (margin {margin:g}, "
-               + (f"the bandwidth of {controller}" if controller else "no bandwidth check") + f", {model} payload):")
+               + (f"the bandwidth of {controller}" if controller else "no bandwidth check") + f", {model} payload"
+               + ("" if bench_name is None else f", on the {bench_name} bench") + "):")
     for component, label in sized.choice.labels().items():
         click.echo(f"  {component:9s} {label}")
     click.echo(f"  installed hydraulic power {sized.as_dict()['hydraulic_power_w'] / 1e3:.3g} kW")
