@@ -121,19 +121,23 @@ def test_size_errors_are_one_line(args, words):
 
 @pytest.mark.skipif(not os.environ.get("SHAKETABLE_SLOW"), reason="sizes and plays 4 cases (minutes): set "
                     "SHAKETABLE_SLOW=1")
-@pytest.mark.xfail(strict=False, reason="measured (issue 28): the machine sized for Mexico City and Northridge "
-                   "H12180 at 20 and 50 g reaches psa_within_10pct 0.57, 0.43, 0.87, 0.30 after 5 iterations on the "
-                   "realistic bench: the valve friction of eq. 2 grows with g and its dither (2.5 x the valve's "
-                   "natural frequency) shakes a table whose oil column the larger piston lifts to that frequency")
+@pytest.mark.xfail(strict=False, reason="measured (issue 28): the machine sized on the realistic bench for Mexico "
+                   "City and Northridge H12180 at 20 and 50 g (30 mm, 98.1 cm^2, eight Moog 773, 10.5 MPa) reaches "
+                   "psa_within_10pct 0.53, 0.33, 0.83, 0.67 after 5 iterations there: the valve friction of eq. 2 "
+                   "(break-away 10 and 26 % of rated current at 20 and 50 g) against a 52 Hz spool that cannot carry a "
+                   "dither above the table's 712 Hz resonance, and at 50 g, friction off, 0.77 and 0.70: the loop "
+                   "does not track the scored band's top (500 Hz) on that bench")
 def test_the_sized_machine_plays_mexico_and_a_record_never_tuned_on_at_20_and_50_g(tmp_path):
     from records_helper import real_record_path
 
     records = {"mexico": "mexico", "H12180.AT2": str(real_record_path("H12180.AT2"))}
     out = tmp_path / "machine.toml"
-    sized = CliRunner().invoke(main, ["size", *records.values(), "--g", "20,50", "--out", str(out), "--json"])
+    sized = CliRunner().invoke(main, ["size", *records.values(), "--g", "20,50", "--bench", "realistic", "--out",
+                                      str(out), "--json"])
     assert sized.exit_code == 0, sized.stderr
     data = json.loads(sized.stdout)
-    assert all(r is not None and r["binding"] for r in data["smaller"].values())  # each smaller choice refused
+    refused = {k: r for k, r in data["smaller"].items() if r is not None}  # None: none smaller in the catalogue
+    assert {"stroke", "actuator", "valve"} <= set(refused) and all(r["binding"] for r in refused.values())
     scores = {}
     for record in records.values():
         for g in ("20", "50"):
