@@ -13,6 +13,10 @@ from shaketable.labdata import read_lab_file
 G = "40"
 #: A drive at rest at its ends: within this fraction of its peak displacement.
 REST = 1e-3
+#: The displacement transducer's noise RMS of the rehearsals (--noise-um 2), m.
+NOISE_M = 2e-6
+#: The quiet start of the target, s (its pads: 0.75 s and more on the records at 10-40 g).
+QUIET_S = 0.25
 
 
 def _run(*args):
@@ -48,7 +52,9 @@ def test_an_identification_run_by_files_on_a_machine_that_is_not_the_model_conve
     """Without --file the project identifies on the machine itself: rehearsed on the realistic bench (not the
     design model; its friction dithered by play's default, as `simulate` dithers it), the displacement NRMSE falls
     step by step far below the design model's inverse's (measured: 0.136, 0.0149, 0.0121 against 0.136, 0.125,
-    0.121: issue 25), and every drive starts and ends at rest (within 1e-3 of its peak)."""
+    0.121: issue 25), every drive starts and ends at rest (within 1e-3 of its peak), and the table is at rest when
+    the drive starts (play settles the dither first: switched on with the drive, its onset kicked the table 0.23 mm,
+    0.19 mm still at the end of the first 0.4 s: most of the error of Bagnoli Irpino at 20 g, issue 25)."""
     project = tmp_path / "p"
     machine = ("--g", "20", "--bench", "realistic")
     init = _run("drive", "init", "synthetic", "--g", "20", "--noise-um", "2", "--accel-noise-m-s2", "0.05", "--out",
@@ -62,6 +68,10 @@ def test_an_identification_run_by_files_on_a_machine_that_is_not_the_model_conve
     for k in range(3):
         played = _run("play", step["drive"], *machine, "--out", tmp_path / f"r{k}.csv", "--json")
         assert played["dither"]["default_remedy"], played["dither"]  # friction-limited: dithered by default
+        response = read_lab_file(played["response"])
+        start = slice(0, int(round(QUIET_S / response.dt_s)))  # the target's quiet pad: the table follows at rest
+        kick = np.max(np.abs(response.channel("displacement_m")[start] - response.channel("reference_m")[start]))
+        assert kick <= 6 * NOISE_M, (k, kick)  # the dither settled before the drive (its onset: a 0.23 mm kick)
         step = _run("drive", "next", project, "--response", played["response"], "--json")
         nrmse.append(step["scores"]["nrmse"])
         assert not any("rest" in w for w in step["warnings"]), step["warnings"]

@@ -12,6 +12,9 @@ from ..machine import BENCHES
 from .options import (RegistryChoice, echo_json, g_option, json_option, param_file_option, parameters,
                       sensor_options)
 
+#: Time (s) a dithered machine runs at rest before the drive plays (``--settle-s``' default).
+SETTLE_S = 3.0
+
 
 @click.command("play")
 @click.argument("drive", type=click.Path(dir_okay=False, path_type=Path))
@@ -32,13 +35,18 @@ from .options import (RegistryChoice, echo_json, g_option, json_option, param_fi
 @click.option("--dither-frequency-hz", "dither_frequency", type=click.FloatRange(0.0, min_open=True), default=None,
               help="Dither frequency, Hz (as `simulate --dither-frequency-hz`; default with 'auto' 2.5 times the "
                    "valve's natural frequency, 200 Hz for the paper's valve).")
+@click.option("--settle-s", "settle_s", type=click.FloatRange(0.0), default=SETTLE_S, show_default=True,
+              help="Time the machine runs at rest, its dither on, before the drive plays, s; not recorded. A table's "
+                   "dither runs before the drive starts: switched on with the drive (0), its onset kicks the "
+                   "realistic bench's table 0.23 mm at 20 g (57 um at 10 g), back within 11 um only 2 s later. "
+                   "Without dither there is nothing to settle: none.")
 @sensor_options
 @param_file_option
 @click.option("--out", "out_file", type=click.Path(dir_okay=False, path_type=Path), default=Path("response.csv"),
               show_default=True, help="The response file to write (.csv, .npz, .mat, .txt or .dat).")
 @json_option
-def command(drive, g_level, controller, bench_name, plant_file, friction, dither_amplitude, dither_frequency, noise_um,
-            accel_noise_m_s2, pressure_noise_pa, delay_samples, noise_seed, param_file, out_file, as_json):
+def command(drive, g_level, controller, bench_name, plant_file, friction, dither_amplitude, dither_frequency, settle_s,
+            noise_um, accel_noise_m_s2, pressure_noise_pa, delay_samples, noise_seed, param_file, out_file, as_json):
     """Play the DRIVE file through a simulated machine and write what its transducers record.
 
     DRIVE is a drive file (t_s and drive_displacement_m, as `drive init` and
@@ -46,7 +54,9 @@ def command(drive, g_level, controller, bench_name, plant_file, friction, dither
     period then the drive in m). The response holds t_s, reference_m (the
     drive as the controller received it), displacement_m and
     acceleration_m_s2 (with the bench's sensor noise) and current_a: the
-    file `drive next` reads.
+    file `drive next` reads. A dithered machine first runs --settle-s at rest,
+    its dither on, as a table does before its drive starts; the recording
+    starts with the drive (the JSON's saturated_fraction covers the whole run).
     """
     from ..controllers import design_controller
     from ..drive.identification import measured_channels
@@ -55,6 +65,8 @@ def command(drive, g_level, controller, bench_name, plant_file, friction, dither
     from ..simulate import simulate
     from ..capacity import STUCK_FRACTION_LIMITED, stuck_fraction
     from ..motion import Motion
+    import numpy as np
+
     from .simulate import _bench, default_dither, dither_entry
 
     params = parameters(param_file, g_level)
@@ -71,13 +83,15 @@ def command(drive, g_level, controller, bench_name, plant_file, friction, dither
     limited = (friction and dither_amplitude is None
                and stuck_fraction(machine, Motion.from_displacement(x, run.dt_s), bench.model) >= STUCK_FRACTION_LIMITED)
     dither, remedy = default_dither(dither_amplitude, "sine", dither_frequency, machine, run.dt_s, limited)
-    result = simulate(plant, ctrl, x, sample_time_s=run.dt_s, sensors=bench.sensors, dither=dither)
-    measured = measured_channels(result, bench.sensors)
+    lead = 0 if dither is None else int(round(settle_s / run.dt_s))  # at rest, the dither settling
+    result = simulate(plant, ctrl, np.concatenate([np.zeros(lead), x]), sample_time_s=run.dt_s, sensors=bench.sensors,
+                      dither=dither)
+    measured = {c: history[lead:] for c, history in measured_channels(result, bench.sensors).items()}
     path = write_lab_file(out_file, LabRun(f"{drive} played", run.dt_s, {
-        "reference_m": x, **measured, "current_a": result.current_a}, t0_s=run.t0_s), digits=17)
+        "reference_m": x, **measured, "current_a": result.current_a[lead:]}, t0_s=run.t0_s), digits=17)
     summary = {"response": str(path), "drive": str(drive), "bench": bench.as_dict(), "controller": controller,
                "g_level": params.centrifuge.g_level, "samples": run.npts, "sample_time_s": run.dt_s,
-               "dither": dither_entry(dither, dither_amplitude, remedy),
+               "dither": dither_entry(dither, dither_amplitude, remedy), "settle_s": lead * run.dt_s,
                "saturated_fraction": result.saturated_fraction, "stroke_exceeded": result.stroke_exceeded}
     if as_json:
         echo_json(summary)
