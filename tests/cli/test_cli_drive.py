@@ -51,7 +51,7 @@ def test_init_play_next_status_and_undo(tmp_path):
 def test_an_identification_run_by_files_on_a_machine_that_is_not_the_model_converges(tmp_path):
     """Without --file the project identifies on the machine itself: rehearsed on the realistic bench (not the
     design model; its friction dithered by play's default, as `simulate` dithers it), the displacement NRMSE falls
-    step by step far below the design model's inverse's (measured: 0.136, 0.0149, 0.0121 against 0.136, 0.125,
+    step by step far below the design model's inverse's (measured: 0.104, 0.0175, 0.0121 against 0.136, 0.125,
     0.121: issue 25), every drive starts and ends at rest (within 1e-3 of its peak), and the table is at rest when
     the drive starts (play settles the dither first: switched on with the drive, its onset kicked the table 0.23 mm,
     0.19 mm still at the end of the first 0.4 s: most of the error of Bagnoli Irpino at 20 g, issue 25)."""
