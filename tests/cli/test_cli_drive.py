@@ -60,25 +60,39 @@ def test_an_identification_run_by_files_on_a_machine_that_is_not_the_model_conve
     init = _run("drive", "init", "synthetic", "--g", "20", "--noise-um", "2", "--accel-noise-m-s2", "0.05", "--out",
                 project, "--json")
     assert init["identification"] and init["drive"] == str(project / "ident_drive.csv")
+    dither = init["dither"]  # the test day's one setting, decided on the target: friction-limited, dithered
+    assert dither["friction_limited"] and dither["stuck_fraction"] >= dither["friction_limited_from"], dither
+    assert dither["amplitude_ma"] > 0 and dither["play_options"] == [
+        "--dither-ma", repr(dither["amplitude_ma"]), "--dither-frequency-hz", repr(dither["frequency_hz"])]
     assert not (project / "drive_00.csv").exists() and max(init["utilisation"].values()) <= 1.0
     played = _run("play", init["drive"], *machine, "--out", tmp_path / "ident.csv", "--json")
+    _played_with(played, dither, project)
     step = _run("drive", "next", project, "--response", played["response"], "--json")
     assert step["iteration"] == "identification" and step["drive"] == str(project / "drive_00.csv")
+    assert step["dither"] == dither
     nrmse = []
     for k in range(3):
         played = _run("play", step["drive"], *machine, "--out", tmp_path / f"r{k}.csv", "--json")
-        assert played["dither"]["default_remedy"], played["dither"]  # friction-limited: dithered by default
+        _played_with(played, dither, project)  # the project's dither on every drive, not judged drive by drive
         response = read_lab_file(played["response"])
         start = slice(0, int(round(QUIET_S / response.dt_s)))  # the target's quiet pad: the table follows at rest
         kick = np.max(np.abs(response.channel("displacement_m")[start] - response.channel("reference_m")[start]))
         assert kick <= 6 * NOISE_M, (k, kick)  # the dither settled before the drive (its onset: a 0.23 mm kick)
         step = _run("drive", "next", project, "--response", played["response"], "--json")
         nrmse.append(step["scores"]["nrmse"])
+        assert step["dither"] == dither
         assert not any("rest" in w for w in step["warnings"]), step["warnings"]
     assert nrmse[0] > nrmse[1] > nrmse[2] and nrmse[2] <= 0.05, nrmse
     for k in range(4):
         drive = read_lab_file(project / f"drive_{k:02d}.csv").channel("drive_displacement_m")
         assert max(abs(drive[0]), abs(drive[-1])) <= REST * np.max(np.abs(drive)), (k, drive[[0, -1]])
+
+
+def _played_with(played, dither, project):
+    """``play`` played the drive with its project's dither (``drive init``'s), saying so."""
+    assert played["dither_from_project"] == str(project), played
+    assert (played["dither"]["amplitude_a"], played["dither"]["frequency_hz"]) == (
+        dither["amplitude_a"], dither["frequency_hz"]), (played["dither"], dither)
 
 
 def test_an_identification_drive_beyond_a_limit_is_told_and_status_waits_for_its_response(tmp_path):

@@ -41,7 +41,8 @@ def command() -> None:
                    "the no-load velocity (default 0.5); a drive that would go beyond a limit of the machine (e.g. its "
                    "current at 40 g) is lowered until it fits, and init says by how much.")
 @click.option("--friction/--no-friction", default=True, show_default=True,
-              help="Valve friction in the identification on the given machine.")
+              help="Valve friction of the machine: in the identification on the given machine, and in the test day's "
+                   "dither (without friction none; with it 'auto' where the target is friction-limited).")
 @click.option("--dither-ma", "dither_amplitude", default=None, metavar="MA|auto",
               help="Dither on the valve current during the identification, mA or 'auto' (default none).")
 @sensor_options
@@ -105,7 +106,9 @@ def init(target, g_level, time_scale, length_scale, peak_mm, amplitude_scale, co
     project = DriveProject.create(out_dir, recipe, toml, None if identify else identified, controller=controller,
                                   sensors=bench.sensors, gain=gain, first_level=first_level, model=bench.model,
                                   record_path=Path(target) if source == "file" else None, identification=overrides,
-                                  band_hz=psa_band_hz)
+                                  band_hz=psa_band_hz,
+                                  dither=lambda reference, machine: _test_day_dither(reference, machine, bench.model,
+                                                                                     friction))
     ident = project.manifest["identification"]
     if identify:
         util, warnings = ident["utilisation"], ident["warnings"]
@@ -115,10 +118,11 @@ def init(target, g_level, time_scale, length_scale, peak_mm, amplitude_scale, co
                "target": str(project.folder / "target.csv"), "identification": identify,
                "identification_level": None if ident is None else ident["level"],
                "project": str(project.folder), "sample_time_s": project.dt_s, "psa_band_hz": list(project.band_hz),
-               "utilisation": util,
+               "utilisation": util, "dither": dither_summary(project.manifest["dither"]),
                "warnings": warnings}
     what = "the identification drive" if identify else "the first drive"
-    _say(summary, as_json, f"drive project {project.folder}: play {what} {summary['drive']}")
+    _say(summary, as_json, f"drive project {project.folder}: play {what} {summary['drive']}\n"
+                           f"{_dither_text(summary['dither'])}")
 
 
 @command.command("next")
@@ -160,18 +164,19 @@ def next_(project, response, gain, undo, as_json):
         shift = drive_project.manifest["identification"]["alignment_shift_s"]
         summary = {"iteration": IDENTIFICATION, "scores": None, "alignment_shift_s": shift,
                    "drive": str(drive_project.folder / first.drive), "utilisation": first.utilisation,
-                   "warnings": first.warnings}
+                   "dither": dither_summary(drive_project.manifest.get("dither")), "warnings": first.warnings}
         _say(summary, as_json, f"identification read: inverse model {drive_project.folder / 'model.npz'}\n"
-                               f"first drive: {summary['drive']}")
+                               f"first drive: {summary['drive']}\n{_dither_text(summary['dither'])}")
         return
     k = drive_project.last.index
     entry = drive_project.next(response, gain)
     read = drive_project.iterations[k]
     summary = {"iteration": k, "scores": read.scores, "alignment_shift_s": read.alignment_shift_s,
                "drive": str(drive_project.folder / entry.drive), "utilisation": entry.utilisation,
-               "warnings": entry.warnings}
+               "dither": dither_summary(drive_project.manifest.get("dither")), "warnings": entry.warnings}
     scores = " ".join(f"{key} {value:.4g}" for key, value in read.scores.items())
-    _say(summary, as_json, f"iteration {k}: {scores}\nnext drive: {summary['drive']}")
+    _say(summary, as_json, f"iteration {k}: {scores}\nnext drive: {summary['drive']}\n"
+                           f"{_dither_text(summary['dither'])}")
 
 
 @command.command("status")
@@ -220,6 +225,57 @@ def status(project, as_json):
         click.echo(f"{row['iteration']:9d}  " + "  ".join(
             f"{row[k]:16.4g}" if k in row else f"{'-':>16s}" for k in keys))
     click.echo(str(report))
+
+
+def _test_day_dither(reference, params, model: str, friction: bool) -> dict:
+    """The test day's one dither setting, decided on the target (``reference``) on the project's machine
+    (``params``): ``simulate``'s and ``play``'s rule (:func:`~shaketable.cli.simulate.default_dither`), 'auto' where
+    the machine has valve friction (``friction``, --friction) and the target is friction-limited (its
+    :func:`~shaketable.capacity.stuck_fraction` at least :data:`~shaketable.capacity.STUCK_FRACTION_LIMITED`), none
+    elsewhere; the manifest's ``dither``."""
+    from ..capacity import STUCK_FRACTION_LIMITED, stuck_fraction
+    from .simulate import default_dither
+
+    stuck = stuck_fraction(params, reference, model)
+    limited = bool(stuck >= STUCK_FRACTION_LIMITED)
+    dither, _ = default_dither(None, "sine", None, params, reference.dt_s, friction and limited)
+    return {"waveform": None if dither is None else dither.waveform,
+            "amplitude_a": 0.0 if dither is None else dither.amplitude_a,
+            "frequency_hz": None if dither is None else dither.frequency_hz,
+            "stuck_fraction": stuck, "friction_limited_from": STUCK_FRACTION_LIMITED, "friction_limited": limited,
+            "friction": friction,
+            "rule": "with valve friction (friction), the target's stuck fraction (the share of its strong motion the "
+                    "valve friction holds the spool, undithered) at least friction_limited_from: 'auto', sized "
+                    "against the break-away current; none elsewhere"}
+
+
+def dither_summary(entry: dict | None) -> dict | None:
+    """The JSON of a project's dither (the manifest's, :func:`_test_day_dither`): with the amplitude in mA and the
+    ``play`` options that play it (``play`` on a project's drive plays it by default); None for a project made
+    before the project decided its dither."""
+    if entry is None:
+        return None
+    amplitude_ma = entry["amplitude_a"] * 1e3
+    options = ["--dither-ma", repr(amplitude_ma)]
+    if entry["frequency_hz"] is not None:
+        options += ["--dither-frequency-hz", repr(entry["frequency_hz"])]
+    return {**entry, "amplitude_ma": amplitude_ma, "play_options": options}
+
+
+def _dither_text(summary: dict | None) -> str:
+    """What the text output says of the project's dither."""
+    if summary is None:
+        return "dither: not decided by this project (made by an older shaketable): give play --dither-ma"
+    stuck = summary["stuck_fraction"]
+    why = ("the target's stuck fraction undefined: its current demand is infinite somewhere" if stuck is None else
+           f"the target's stuck fraction {stuck:.3g} {'>=' if summary['friction_limited'] else '<'} "
+           f"{summary['friction_limited_from']:g}")
+    if not summary["friction"]:
+        why = "the machine without valve friction (--no-friction)"
+    if summary["amplitude_a"] == 0.0:
+        return f"dither: none on every drive ({why}; play's default on this project's drives)"
+    return (f"dither: {summary['amplitude_ma']:.4g} mA at {summary['frequency_hz']:g} Hz on every drive ({why}: "
+            f"friction-limited; play's default on this project's drives, or {' '.join(summary['play_options'])})")
 
 
 def _say(summary: dict, as_json: bool, text: str) -> None:

@@ -29,9 +29,11 @@ SETTLE_S = 3.0
                    "apply on top of it.")
 @click.option("--friction/--no-friction", default=True, show_default=True, help="Valve friction of eq. 2.")
 @click.option("--dither-ma", "dither_amplitude", default=None, metavar="MA|auto",
-              help="Dither amplitude on the valve current, mA (0: no dither), or 'auto'. Default as `simulate`'s: "
-                   "'auto' where the capacity check finds the drive friction-limited (the spool held for most of its "
-                   "strong motion), none elsewhere.")
+              help="Dither amplitude on the valve current, mA (0: no dither), or 'auto'. Default, on a drive of a "
+                   "drive project (its folder holds the project's manifest): the project's one dither, decided on "
+                   "its target at `drive init`, the same on every drive; elsewhere as `simulate`'s: 'auto' where "
+                   "the capacity check finds the drive friction-limited (the spool held for most of its strong "
+                   "motion), none elsewhere.")
 @click.option("--dither-frequency-hz", "dither_frequency", type=click.FloatRange(0.0, min_open=True), default=None,
               help="Dither frequency, Hz (as `simulate --dither-frequency-hz`; default with 'auto' 2.5 times the "
                    "valve's natural frequency, 200 Hz for the paper's valve).")
@@ -67,6 +69,7 @@ def command(drive, g_level, controller, bench_name, plant_file, friction, dither
     from ..motion import Motion
     import numpy as np
 
+    from ..drive.project import DriveProject
     from .simulate import _bench, default_dither, dither_entry
 
     params = parameters(param_file, g_level)
@@ -80,9 +83,14 @@ def command(drive, g_level, controller, bench_name, plant_file, friction, dither
     machine = bench.machine(params)
     plant = bench.plant(params, friction=friction)
     x = run.channel("drive_displacement_m")
-    limited = (friction and dither_amplitude is None
-               and stuck_fraction(machine, Motion.from_displacement(x, run.dt_s), bench.model) >= STUCK_FRACTION_LIMITED)
-    dither, remedy = default_dither(dither_amplitude, "sine", dither_frequency, machine, run.dt_s, limited)
+    project = None if dither_amplitude is not None else DriveProject.of_drive(drive)
+    decided = None if project is None else project.manifest.get("dither")
+    if decided is not None:  # the test day's one setting, decided on the target at `drive init`
+        dither, remedy = _project_dither(decided, dither_frequency), False
+    else:
+        limited = (friction and dither_amplitude is None and stuck_fraction(
+            machine, Motion.from_displacement(x, run.dt_s), bench.model) >= STUCK_FRACTION_LIMITED)
+        dither, remedy = default_dither(dither_amplitude, "sine", dither_frequency, machine, run.dt_s, limited)
     lead = 0 if dither is None else int(round(settle_s / run.dt_s))  # at rest, the dither settling
     result = simulate(plant, ctrl, np.concatenate([np.zeros(lead), x]), sample_time_s=run.dt_s, sensors=bench.sensors,
                       dither=dither)
@@ -91,10 +99,26 @@ def command(drive, g_level, controller, bench_name, plant_file, friction, dither
         "reference_m": x, **measured, "current_a": result.current_a[lead:]}, t0_s=run.t0_s), digits=17)
     summary = {"response": str(path), "drive": str(drive), "bench": bench.as_dict(), "controller": controller,
                "g_level": params.centrifuge.g_level, "samples": run.npts, "sample_time_s": run.dt_s,
-               "dither": dither_entry(dither, dither_amplitude, remedy), "settle_s": lead * run.dt_s,
+               "dither": dither_entry(dither, dither_amplitude, remedy),
+               "dither_from_project": None if decided is None else str(project.folder), "settle_s": lead * run.dt_s,
                "saturated_fraction": result.saturated_fraction, "stroke_exceeded": result.stroke_exceeded}
     if as_json:
         echo_json(summary)
         return
     click.echo(f"{drive} played on the {bench.name} bench at {params.centrifuge.g_level:g} g: {path}")
+    if decided is not None:
+        click.echo(f"dithered as its project {project.folder} decided at drive init: " + (
+            "none" if dither is None else f"{dither.amplitude_a * 1e3:.4g} mA at {dither.frequency_hz:g} Hz")
+            + " (--dither-ma plays another)")
 
+
+
+def _project_dither(decided: dict, frequency_hz: float | None):
+    """The dither a drive project decided at ``drive init`` (its manifest's ``dither``), at ``frequency_hz`` where
+    given (--dither-frequency-hz); None where it decided none."""
+    from ..controllers.dither import Dither
+
+    if decided["amplitude_a"] == 0.0:
+        return None
+    return Dither(decided["waveform"], decided["amplitude_a"],
+                  decided["frequency_hz"] if frequency_hz is None else frequency_hz)

@@ -230,7 +230,8 @@ class DriveProject:
                identified: Callable[[Reference], FrequencyResponse] | None, *,
                controller: str, sensors: Sensors = Sensors(), gain: float = 1.0, first_level: float = 1.0,
                model: str = "rigid", record_path: Path | None = None, band_hz: tuple[float, float] | None = None,
-               settings: dict | None = None, identification: dict | None = None) -> DriveProject:
+               settings: dict | None = None, identification: dict | None = None,
+               dither: Callable[[Reference, ShakerParameters], dict[str, Any]] | None = None) -> DriveProject:
         """A new project in ``folder`` (empty or new): the target, the inverse model (``identified(reference)``,
         the closed loop's response) and the first drive (``first_level`` times the target), checked against the
         limits of the machine ``machine_toml`` (a parameter file's text).
@@ -240,7 +241,10 @@ class DriveProject:
         <shaketable.drive.identification.identify_for_reference>` plays, shaped like the target, at its safe
         level, :func:`~shaketable.drive.identification.reference_identification`'s settings, which
         ``identification`` overrides) and waits for its response; :meth:`next` reads it, estimates the response
-        as the in-process identification does and writes the inverse model and the first drive."""
+        as the in-process identification does and writes the inverse model and the first drive.
+
+        ``dither(reference, params)`` is the test day's one dither setting, decided on the target and recorded as
+        the manifest's ``dither`` (``play`` plays every drive of the project with it, :meth:`of_drive`)."""
         folder = Path(folder)
         if (folder / MANIFEST).exists():
             raise OutputError(f"{folder}: already a drive project (remove it, or give another --out)")
@@ -267,7 +271,8 @@ class DriveProject:
             digits=DIGITS))
         manifest = {"format": FORMAT, "version": VERSION, "recipe": plain(recipe.__dict__), "controller": controller,
                     "sensors": sensors.as_dict(), "band_hz": list(band), "gain": gain, "first_level": first_level,
-                    "model": model, "settings": plain(settings or {}), "identification": None}
+                    "model": model, "settings": plain(settings or {}), "identification": None,
+                    "dither": None if dither is None else plain(dither(reference, params))}
         if frf is None:
             ident = plain(reference_identification(recipe.dt_s, reference, **(identification or {})))
             drive, level, before = identification_drive(params, shape_m=reference.displacement_m, model=model,
@@ -284,6 +289,17 @@ class DriveProject:
             manifest.update(frf=_frf_entry(frf), iterations=[plain(first.__dict__)])
         write_text(folder / MANIFEST, json.dumps({**manifest, "files": files}, indent=1, sort_keys=True) + "\n")
         return cls(folder)
+
+    @classmethod
+    def of_drive(cls, path: str | Path) -> DriveProject | None:
+        """The project ``path`` is a drive of (its folder holds the project's manifest, which lists the file), or
+        None."""
+        path = Path(path)
+        manifest = path.parent / MANIFEST
+        if not manifest.is_file():
+            return None
+        project = cls(path.parent)
+        return project if path.name in project.manifest["files"] else None
 
     # ----------------------------------------------------------------- reading
 
