@@ -58,14 +58,12 @@ def test_a_bad_spec_is_one_line_on_stderr(tmp_path):
 def test_interrupted_half_way_then_resumed_finishes_only_the_rest_with_the_same_results(tmp_path):
     from test_campaign_run import SPEC, _run
 
-    text = SPEC.replace("samples = 6", "samples = 16")
+    # 16 runs of 10 s: long enough, on a loaded machine too, for Ctrl-C to land between the first chunk and the last
+    text = SPEC.replace("samples = 6", "samples = 16").replace("synthetic_duration_s = 3.0", "synthetic_duration_s = 10.0")
     spec = tmp_path / "small.toml"
     spec.write_text(text)
     out = tmp_path / "out"
-    # --no-cache: each run designs its controller, so the 16 runs take long enough to be interrupted half way (with
-    # the designs cached by the tests before, they finish within the poll that sees the first chunk)
-    command = [sys.executable, "-m", "shaketable", "campaign", str(spec), "--out", str(out), "--workers", "1",
-               "--no-cache"]
+    command = [sys.executable, "-m", "shaketable", "campaign", str(spec), "--out", str(out), "--workers", "1"]
     # its own process group, which Ctrl-C at a terminal signals whole (the command and its cluster's workers)
     first = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              start_new_session=True)
