@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
 from shaketable.controllers import analyze, design_controller
-from shaketable.controllers.analysis import loop_systems
+from shaketable.controllers.analysis import loop_systems, tracking_response
 from shaketable.controllers.three_variable import ThreeVariableSettings, design_three_variable
 from shaketable.errors import SettingsError
 from shaketable.linearize import hydraulic_natural_frequency_hz, velocity_gain
@@ -93,3 +96,24 @@ def test_notch_cuts_the_command_at_its_frequency(default):
     loops = loop_systems(ctrl, default)
     w = np.array([2 * math.pi * 150.0])
     assert abs(loops.L(w)[0]) < 1e-2 * abs(loop_systems(design_controller("three-variable", default), default).L(w)[0])
+
+
+def test_tracking_response_is_the_loops_without_python_control(tvc, tmp_path):
+    """The Schur-form solve of the nearly defective closed loop (its eigenvectors conditioned beyond 1e9) gives
+    the loop's ``T_ry`` (its open-loop pieces) to 1e-9 of the peak, on a record's FFT bins, and loads neither
+    python-control nor matplotlib (issue 27: 1.5-3 s of a simulate's capacity check)."""
+    p, ctrl = tvc
+    f = np.geomspace(0.05, 0.49 / ctrl.Ts_s, 2000)
+    want = loop_systems(ctrl, p, 0).T_ry(2 * np.pi * f)
+    np.testing.assert_allclose(tracking_response(ctrl, p, f), want, rtol=0, atol=1e-9 * np.max(np.abs(want)))
+    saved = tmp_path / "ctrl.json"
+    saved.write_text(ctrl.to_json(), encoding="utf-8")
+    code = ("import sys, numpy as np; from shaketable.params import default_parameters; "
+            "from shaketable.controllers.base import DiscreteController; "
+            "from shaketable.controllers.analysis import tracking_response; "
+            f"c = DiscreteController.from_json(open({str(saved)!r}).read()); "
+            "t = tracking_response(c, default_parameters(), np.fft.rfftfreq(4096, c.Ts_s)); "
+            "print(np.isfinite(t).all(), 'control' in sys.modules, 'matplotlib' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                          env={**os.environ, "SHAKETABLE_INTERPRETED": "1"})
+    assert done.stdout.split() == ["True", "False", "False"]

@@ -212,6 +212,10 @@ def _response_matrix(a, b, c, d, dt: float | None, w: np.ndarray) -> np.ndarray:
     return c[None, :, :] @ x + d[None, :, :]
 
 
+#: The derivative of the displacement reference each reference channel is.
+DERIVATIVE_ORDER = {"displacement_m": 0, "velocity_m_s": 1, "acceleration_m_s2": 2}
+
+
 def reference_weights(references: tuple[str, ...], sample_time_s: float, w: np.ndarray) -> np.ndarray:
     """Each reference channel per metre of displacement reference at ``w`` (rad/s), shape ``(len(w), p)``.
 
@@ -220,11 +224,10 @@ def reference_weights(references: tuple[str, ...], sample_time_s: float, w: np.n
     ``z^k = e^{jωkT_s}``.
     """
     w = np.atleast_1d(np.asarray(w, dtype=float))
-    order = {"displacement_m": 0, "velocity_m_s": 1, "acceleration_m_s2": 2}
     cols = []
     for name in references:
         base, ahead = preview_channel(name)
-        cols.append((1j * w) ** order[base] * np.exp(1j * w * ahead * sample_time_s))
+        cols.append((1j * w) ** DERIVATIVE_ORDER[base] * np.exp(1j * w * ahead * sample_time_s))
     return np.column_stack(cols) if cols else np.zeros((w.size, 0), dtype=complex)
 
 
@@ -323,14 +326,19 @@ def closed_loop(controller: DiscreteController, params: ShakerParameters, delay_
     dead-band-like disturbance); outputs ``[y (m), u (A)]``, ``u`` the
     controller's current (without ``d``, before the delay). States: plant
     (scaled), controller, then the ``delay_samples`` samples of current
-    waiting for the valve (``z⁻ᵈ``).
+    waiting for the valve (``z⁻ᵈ``). The matrices are :func:`closed_loop_matrices`.
     """
     import control
+    return control.ss(*closed_loop_matrices(controller, params, delay_samples), controller.Ts_s)
+
+
+def closed_loop_matrices(controller: DiscreteController, params: ShakerParameters, delay_samples: int = 0
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``A, B, C, D`` of :func:`closed_loop` as arrays, without python-control (which loads matplotlib)."""
     d_k = check_delay(delay_samples)
     dp = design_plant(params)
-    plant = dp.discrete(controller.Ts_s)
-    ap, bp, cp = plant.A, plant.B, plant.C
-    cm = dp.discrete(controller.Ts_s, controller.measurements).C
+    ap, bp, cp = dp.discrete_matrices(controller.Ts_s)
+    cm = dp.discrete_matrices(controller.Ts_s, controller.measurements)[2]
     c = controller
     p = len(c.references)
     dr, dm, br, bm = c.D[:, :p], c.D[:, p:], c.B[:, :p], c.B[:, p:]
@@ -357,7 +365,11 @@ def closed_loop(controller: DiscreteController, params: ShakerParameters, delay_
         [np.hstack([u_x, np.zeros((1, d_k))])],
     ])
     dd = np.block([[np.zeros((1, p + 1))], [dr, np.zeros((1, 1))]])
-    return control.ss(a, b, cc, dd, c.Ts_s)
+    return a, b, cc, dd
+
+
+#: Frequencies of one block of :func:`tracking_response`'s triangular solve (bounds its memory: states x block).
+TRACKING_BLOCK = 1 << 15
 
 
 def tracking_response(controller: DiscreteController, params: ShakerParameters, f_hz: np.ndarray) -> np.ndarray:
@@ -367,28 +379,61 @@ def tracking_response(controller: DiscreteController, params: ShakerParameters, 
     no delay) from its reference channels, summed with the channels' weights
     per metre of displacement reference (:func:`reference_weights`: 1, jω,
     −ω², z^k): :meth:`LoopSystems.T_ry`, at any frequencies such as the
-    10⁵-10⁶ bins of a record's FFT (:mod:`shaketable.fftfilter`). Evaluated by
-    modal decomposition of the closed loop's state matrix,
-    ``T_j(z) = c V diag(1/(z − λ)) V⁻¹ b_j + d_j``, O(n) a frequency, or, for
-    a nearly defective matrix (eigenvectors conditioned beyond 10⁸), by
-    python-control's ``C (zI − A)⁻¹ B + D`` (:func:`frequency_response_matrix`).
-    0 above the controller's Nyquist frequency ``0.5/T_s``: a loop sampled at
-    ``T_s`` does not track content it cannot sample.
+    10⁵-10⁶ bins of a record's FFT (:mod:`shaketable.fftfilter`). Evaluated in
+    the complex Schur form ``A = U R Uᴴ`` of the closed loop's state matrix
+    (computed once; backward stable, so a nearly defective loop such as the
+    three-variable controller's loses no digits), by one triangular solve a
+    frequency, ``T_j(z) = (c U) (zI − R)⁻¹ (Uᴴ b_j) + d_j``, vectorised over
+    the frequencies (O(n²) each) and without python-control. 0 above the
+    controller's Nyquist frequency ``0.5/T_s``: a loop sampled at ``T_s``
+    does not track content it cannot sample.
     """
-    sys = closed_loop(controller, params)
+    from scipy.linalg import matrix_balance, schur
+    a, b, c, d = closed_loop_matrices(controller, params)
     p = len(controller.references)
-    f = np.asarray(f_hz, dtype=float)
-    w = 2.0 * np.pi * f.ravel()
-    lam, vec = np.linalg.eig(sys.A)
-    if np.linalg.cond(vec) > 1e8:  # nearly defective: the modal sum would lose the digits the solve keeps
-        per_channel = np.concatenate([frequency_response_matrix(sys[0, :p], part)[:, 0, :]
-                                      for part in np.array_split(w, w.size // 4096 + 1)])
-    else:
-        left, right = sys.C[0, :] @ vec, np.linalg.solve(vec, sys.B[:, :p])
-        z = np.exp(1j * w * controller.Ts_s)
-        per_channel = ((left[:, None] * right).T @ (1.0 / (z[None, :] - lam[:, None]))).T + sys.D[0, :p]
-    t = np.sum(per_channel * reference_weights(controller.references, controller.Ts_s, w), axis=1)
-    return np.where(np.abs(f.ravel()) <= 0.5 / controller.Ts_s, t, 0.0).reshape(f.shape)
+    f = np.asarray(f_hz, dtype=float).ravel()
+    w = 2.0 * np.pi * f
+    balanced, scale = matrix_balance(a, permute=False, separate=True)
+    r, u = schur(balanced, output="complex")
+    left, right = (c[0, :] * scale[0]) @ u, u.conj().T @ (b[:, :p] / scale[0][:, None])
+    t = np.empty(w.size, dtype=complex)
+    for start in range(0, w.size, TRACKING_BLOCK):
+        part = slice(start, start + TRACKING_BLOCK)
+        z = np.exp(1j * w[part] * controller.Ts_s)
+        per_channel = np.einsum("kj,kn->jn", right, _left_solve(r, left, z)) + d[0, :p, None]  # no BLAS threads
+        t[part] = _weighted_sum(per_channel, controller.references, z, 1j * w[part])
+    return np.where(np.abs(f) <= 0.5 / controller.Ts_s, t, 0.0).reshape(np.shape(f_hz))
+
+
+def _weighted_sum(per_channel: np.ndarray, references: tuple[str, ...], z: np.ndarray, jw: np.ndarray) -> np.ndarray:
+    """``Σ_j T_j h_j`` of the channels' responses ``per_channel`` (shape ``(p, len(z))``) with the weights of
+    :func:`reference_weights`, ``h_j = (jω)^order z^k``: by Horner's rule in ``z`` for each derivative, one pass
+    over the frequencies per channel and no exponential per channel."""
+    rows: dict[str, dict[int, list[int]]] = {}
+    for j, name in enumerate(references):
+        base, ahead = preview_channel(name)
+        rows.setdefault(base, {}).setdefault(ahead, []).append(j)
+    total = np.zeros(z.size, dtype=complex)
+    for base, by_ahead in rows.items():
+        poly = np.zeros(z.size, dtype=complex)
+        for k in range(max(by_ahead), -1, -1):
+            poly *= z
+            for j in by_ahead.get(k, ()):
+                poly += per_channel[j]
+        total += jw ** DERIVATIVE_ORDER[base] * poly
+    return total
+
+
+def _left_solve(r: np.ndarray, left: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """``y(z) = left (zI − r)⁻¹`` for upper-triangular ``r`` at every ``z``, shape ``(n, len(z))``: forward
+    substitution on ``(zI − r)ᵀ y = left``, ``y_i = (left_i + Σ_{k<i} r_ki y_k) / (z − r_ii)``."""
+    y = np.empty((r.shape[0], z.size), dtype=complex)
+    for i in range(r.shape[0]):
+        acc = np.full(z.size, left[i])
+        for k in range(i):  # elementwise, not a BLAS product: a few states, and no thread start per row
+            acc += r[k, i] * y[k]
+        y[i] = acc / (z - r[i, i])
+    return y
 
 
 @dataclass(frozen=True)

@@ -101,20 +101,31 @@ class DesignPlant:
         sample time) serves every choice of ``outputs``.
         """
         import control
+        return control.ss(*self.discrete_matrices(sample_time_s, outputs), 0.0, sample_time_s)
+
+    def discrete_matrices(self, sample_time_s: float,
+                          outputs: tuple[str, ...] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``A_d, B_d, C`` of :meth:`discrete` as arrays, without python-control (which loads matplotlib)."""
         t = self.state_scale
         ad, bd = _zoh(np.ascontiguousarray(self.A * t[None, :] / t[:, None]).tobytes(),
                       np.ascontiguousarray(self.B / t[:, None]).tobytes(), float(sample_time_s))
         c = self.C if outputs is None else self.output_rows(outputs)
-        return control.ss(ad, bd, c * t[None, :], 0.0, sample_time_s)
+        return ad, bd, c * t[None, :]
 
 
 @functools.lru_cache(maxsize=256)
 def _zoh(a: bytes, b: bytes, sample_time_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """``A_d, B_d`` of the 5-state plant ``(A, B)`` (their bytes) held over ``sample_time_s`` (read-only arrays)."""
-    import control
-    cont = control.ss(np.frombuffer(a).reshape(5, 5), np.frombuffer(b).reshape(5, 1), np.zeros((1, 5)), 0.0)
-    disc = control.c2d(cont, sample_time_s, "zoh")
-    ad, bd = np.array(disc.A), np.array(disc.B)
+    """``A_d, B_d`` of the 5-state plant ``(A, B)`` (their bytes) held over ``sample_time_s`` (read-only arrays).
+
+    The exponential of the augmented matrix ``[[A, B], [0, 0]] T_s``: the computation of python-control's
+    ``c2d(..., "zoh")`` (``scipy.signal.cont2discrete``), without importing either.
+    """
+    from scipy.linalg import expm
+    em = np.zeros((6, 6))
+    em[:5, :5] = np.frombuffer(a).reshape(5, 5)
+    em[:5, 5:] = np.frombuffer(b).reshape(5, 1)
+    ms = expm(sample_time_s * em)
+    ad, bd = ms[:5, :5].copy(), ms[:5, 5:].copy()
     ad.setflags(write=False)
     bd.setflags(write=False)
     return ad, bd
