@@ -99,3 +99,20 @@ def test_params_and_linearize_run_interpreted_with_the_compiled_output():
         compiled, state = _cli(args, SHAKETABLE_INTERPRETED="0")
         assert state == ["True", "0", "False"]
         assert interpreted == compiled
+
+
+HELP = ("import contextlib, io, sys\nfrom shaketable.cli import COMMANDS, main\n"
+        "for name in COMMANDS:\n"
+        "    with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):\n"
+        "        main([name, '--help'], standalone_mode=False)\n"
+        "print(len(COMMANDS), 'numba' in sys.modules)\n")
+
+
+def test_no_command_s_help_loads_numba():
+    """Issue 27: every ``--help`` within 0.5 s: the kernels are compiled on first use, so no command's module (all
+    loaded in one process here, compiled: ``params`` and ``linearize`` would otherwise load the kernels
+    interpreted) imports numba."""
+    environ = os.environ | {"SHAKETABLE_INTERPRETED": "0"}
+    run = subprocess.run([sys.executable, "-c", HELP], env=environ, capture_output=True, text=True, check=True)
+    count, loaded = run.stdout.split()
+    assert int(count) > 10 and loaded == "False"

@@ -27,8 +27,12 @@ evaluates the model only a few times, where loading numba and its compiled
 code costs more than interpreting. ``shaketable params`` runs so
 (:mod:`shaketable.cli`): its rest state and Jacobian are a few dozen calls.
 :func:`python` gives a decorated function's plain Python version either way.
+
+Compiled, a decorated function is compiled on first use (:class:`_Lazy`), and numba is imported then, not with the
+package: a command's ``--help``, or a design, does not load it (issue 27).
 """
 
+import functools
 import hashlib
 import os
 import sys
@@ -106,6 +110,67 @@ def _purge_stale_cache(root: Path = Path(__file__).parent) -> None:
         pass
 
 
+class _Lazy:
+    """A function numba compiles on first use (module docstring): importing numba costs a third of a second
+    and its checks of the caches more, which a command's ``--help`` or a design alone need not pay.
+
+    The first call, or the first read of a numba dispatcher's attribute (``overloads``, ``compile``, ...), imports
+    numba and makes the dispatcher; numba itself sees a lazy function (a global, closure variable or argument of
+    another compiled function) as that dispatcher (:func:`_register`). ``py_func`` is the plain function."""
+
+    def __init__(self, fn, options: dict):
+        functools.update_wrapper(self, fn)
+        self.py_func = fn
+        self._options = options
+        self._dispatcher = None
+
+    def dispatcher(self):
+        """The numba dispatcher of the function, made on first use."""
+        if self._dispatcher is None:
+            self._dispatcher = _numba_jit(**self._options)(self.py_func)
+        return self._dispatcher
+
+    def __call__(self, *args, **kwargs):
+        return self.dispatcher()(*args, **kwargs)
+
+    def __getattr__(self, name: str):
+        if name.startswith("__") or name in ("py_func", "_options", "_dispatcher"):  # copy, pickle, half-built
+            raise AttributeError(name)
+        return getattr(self.dispatcher(), name)
+
+    def __reduce__(self):  # a module-level function: by reference, as numba's own dispatchers of such functions
+        return self.__qualname__
+
+
+_NJIT: list = []  # numba's njit once numba is loaded, the caches checked and lazy functions typed (_numba_jit)
+_CACHE = False  # whether compiled code is cached: known once numba is loaded (_cache_enabled)
+
+
+def _numba_jit(**options):
+    """numba's ``njit(cache=..., error_model="numpy", **options)``, loading numba on first use: the package's stale
+    caches purged (:func:`_purge_stale_cache`), the cache folder chosen (:func:`_cache_enabled`) and lazy functions
+    typed as their dispatchers (:func:`_register`)."""
+    global _CACHE
+    if not _NJIT:
+        from numba import njit
+
+        _purge_stale_cache()
+        _CACHE = _cache_enabled()
+        _register()
+        _NJIT.append(njit)
+    return _NJIT[0](cache=_CACHE, error_model="numpy", **options)
+
+
+def _register() -> None:
+    """Teach numba that a :class:`_Lazy` is its dispatcher, wherever numba meets one."""
+    from numba.core import types
+    from numba.extending import typeof_impl
+
+    @typeof_impl.register(_Lazy)
+    def _typeof_lazy(val, c):
+        return types.Dispatcher(val.dispatcher())
+
+
 if INTERPRETED:
     def jit(fn):
         """Interpreted (module docstring): ``fn`` as it is."""
@@ -113,12 +178,13 @@ if INTERPRETED:
 
     jit_inline = jit
 else:
-    from numba import njit
+    def jit(fn):
+        """Compiled on first use (:class:`_Lazy`), with the package's numba options (module docstring)."""
+        return _Lazy(fn, {})
 
-    _purge_stale_cache()
-    _CACHE = _cache_enabled()
-    jit = njit(cache=_CACHE, error_model="numpy")
-    jit_inline = njit(cache=_CACHE, error_model="numpy", inline="always")
+    def jit_inline(fn):
+        """As :func:`jit`, inlined into its compiled callers."""
+        return _Lazy(fn, {"inline": "always"})
 
 
 _NEVER_CALLED: list = []  # the function of native_step(0), made once and kept alive
