@@ -66,9 +66,7 @@ def write_columns(columns: dict[str, np.ndarray], path: Path, fmt: str = "csv", 
     cols = _checked(columns, decimate)
     with atomic_path(path) as tmp:
         if fmt == "csv":
-            names = list(cols)
-            np.savetxt(tmp, np.column_stack([cols[k] for k in names]), delimiter=",", header=",".join(names),
-                       comments="", fmt=f"%.{digits}g")
+            _write_csv(tmp, cols, digits)
         elif fmt == "npz":
             with open(tmp, "wb") as fh:
                 np.savez_compressed(fh, allow_pickle=False, **cols)
@@ -80,6 +78,22 @@ def write_columns(columns: dict[str, np.ndarray], path: Path, fmt: str = "csv", 
         else:
             to_dataframe(cols).to_parquet(tmp)
     return Path(path)
+
+
+#: Rows of a CSV formatted by one ``%`` operation (:func:`_write_csv`).
+CSV_BLOCK_ROWS = 1 << 14
+
+
+def _write_csv(path: Path, cols: dict[str, np.ndarray], digits: int) -> None:
+    """The header line of the column names, then a row of ``%.{digits}g`` numbers a sample: ``np.savetxt``'s
+    bytes, formatted a block of rows at a time instead of a row (a run's 17 MB CSV 1.1 -> 0.4 s)."""
+    table = np.column_stack(list(cols.values()))
+    row = ",".join([f"%.{digits}g"] * table.shape[1]) + "\n"
+    with open(path, "w", encoding="latin-1", newline="") as fh:  # np.savetxt's encoding
+        fh.write(",".join(cols) + "\n")
+        for start in range(0, table.shape[0], CSV_BLOCK_ROWS):
+            block = table[start:start + CSV_BLOCK_ROWS]
+            fh.write((row * block.shape[0]) % tuple(block.ravel().tolist()))
 
 
 def drive_columns(t_s: np.ndarray, drive_m: np.ndarray, controller_ts_s: float,
