@@ -86,7 +86,7 @@ CSV_BLOCK_ROWS = 1 << 14
 
 def _write_csv(path: Path, cols: dict[str, np.ndarray], digits: int) -> None:
     """The header line of the column names, then a row of ``%.{digits}g`` numbers a sample: ``np.savetxt``'s
-    bytes, formatted a block of rows at a time instead of a row (a run's 17 MB CSV 1.1 -> 0.4 s)."""
+    bytes, formatted a block of rows at a time instead of a row (200 000 rows of 5 columns: 1.2 -> 0.76 s)."""
     table = np.column_stack(list(cols.values()))
     row = ",".join([f"%.{digits}g"] * table.shape[1]) + "\n"
     with open(path, "w", encoding="latin-1", newline="") as fh:  # np.savetxt's encoding
