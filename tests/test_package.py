@@ -137,3 +137,13 @@ def test_the_package_raises_only_its_own_errors_for_bad_input():
                 if isinstance(exc, ast.Name) and exc.id in builtin:
                     found.append(f"{path.relative_to(SRC)}:{node.lineno} {exc.id}")
     assert found == []
+
+
+def test_no_module_of_the_package_loads_scipy_signal_when_imported():
+    """Issue 27: importing scipy.signal takes about a second; every module imports it in the functions that use it,
+    so a command loads it only when one of them runs (``simulate`` does: the record processing's detrend, taper and
+    Butterworth band-pass, :func:`shaketable.motion.process`)."""
+    names = sorted(_module_name(path) for path in SRC.rglob("*.py"))
+    imports = (f"import importlib, sys; [importlib.import_module(name) for name in {names!r}]; "
+               "print('scipy.signal' in sys.modules)")
+    assert _fresh(imports) == "False"

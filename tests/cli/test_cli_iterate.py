@@ -23,9 +23,12 @@ def test_iterate_scores_every_run_and_writes_the_drive(tmp_path):
     res = CliRunner().invoke(main, ["simulate", "synthetic", "--controller", "lqg-ltr", "--g", "20", "--iterate", "2",
                                     "--iterate-gain", "0.8", "--dither-ma", "10", "--out", str(tmp_path), "--json"])
     assert res.exit_code == 0, res.output
-    out = json.loads(res.stdout)
+    out = json.loads(res.stdout)  # the progress is on stderr only
     scores = out["iterations"]
     assert len(scores) == 3 and all(set(s) == KEYS for s in scores)
+    progress = [line for line in res.stderr.splitlines() if line.startswith("correction ")]
+    assert progress == [f"correction {k}/2: nrmse {s['nrmse']:.4g}, acc_nrmse {s['acc_nrmse']:.4g}"
+                        for k, s in enumerate(scores)]  # issue 27: a line per run as it ends, its scores
     assert scores[-1]["nrmse"] < 0.5 * scores[0]["nrmse"]
     with open(tmp_path / "drive.csv") as fh:
         rows = list(csv.reader(fh))

@@ -222,7 +222,11 @@ def test_identify_cli_writes_machine_and_json(controller, tmp_path):
                                        "--max-evaluations", "20", "--validate", files[0],
                                        "--controller-file", str(saved), "--delay-samples", "2"])
     assert result.exit_code == 0, result.output
-    summary = json.loads(result.output)
+    summary = json.loads(result.stdout)  # the progress is on stderr only
+    stages = [line for line in result.stderr.splitlines() if line.startswith("identify: ")]
+    assert [line.split(":")[1] for line in stages] == [" frequency responses and linear fits of 2 test(s)",
+                                                       " time-domain fit"]  # issue 27: a line per stage
+    assert f"{summary['evaluations']} evaluations" in stages[1]
     entry = summary["parameters"]["valve.natural_frequency"]
     assert entry["unit"] == "Hz" and entry["std"] > 0.0
     assert set(summary["derived"]) == {"oil_column_frequency_hz", "moving_mass_kg", "no_load_velocity_m_s",

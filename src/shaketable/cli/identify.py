@@ -83,7 +83,8 @@ def command(tests, g_level, model, validate, controller, controller_file, delay_
     delay, delay_from = _delay(ctrl if controller_file is not None else None, runs, held, base, dither, controller_file)
     budget = {} if max_evaluations is None else {"max_evaluations": max_evaluations}
     ident = identify_machine(runs, base, model=model, **budget,
-                             base_origin=f"{param_file}" if param_file else "the default parameter set")
+                             base_origin=f"{param_file}" if param_file else "the default parameter set",
+                             progress=lambda line: click.echo(f"identify: {line}", err=True))
     if ident.refused:
         raise SimulationError(f"identify: refused: {ident.refused}")
     machine_file = ident.write_toml(out_dir / "machine.toml")

@@ -165,7 +165,8 @@ def command(record, controller, controller_file, controller_c, g_level, time_sca
     psa_band, band_how = metrics_band(ref, psa_band_hz, "--psa-band-hz")
     # every run scored as the final one is (the PSA band of --psa-band-hz); the drive's limits are the machine's
     run = play(plant, ctrl, ref, drive_name, design=params, machine=machine, sensors=sensors, dither=dither,
-               iterations=iterations, gain=iterate_gain, band_hz=psa_band, native=native)
+               iterations=iterations, gain=iterate_gain, band_hz=psa_band, native=native,
+               progress=_correction_progress if iterations else None)
     drive, res = run.drives_m[-1], run.results[-1]
     metrics = score_run(reference_target(ref, psa_band), res)  # against the desired motion, whatever the drive
     outside = psa_outside_band(ref.acceleration_m_s2, res.acceleration_m_s2, dt, psa_band, ref.band_hz)
@@ -241,6 +242,11 @@ def command(record, controller, controller_file, controller_c, g_level, time_sca
         click.echo(f"  iteration {k}: " + " ".join(f"{key} {value:.4g}" for key, value in scores.items()))
     for f in files:
         click.echo(str(f))
+
+
+def _correction_progress(k: int, n: int, scores: dict[str, float]) -> None:
+    """The progress of --iterate on stderr: a line per run, its corrections made so far and its scores."""
+    click.echo(f"correction {k}/{n}: nrmse {scores['nrmse']:.4g}, acc_nrmse {scores['acc_nrmse']:.4g}", err=True)
 
 
 def _draws(as_json: bool) -> bool:

@@ -70,9 +70,9 @@ runs the loop.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -561,17 +561,22 @@ class IterationRun:
     reference: Reference
     band_hz: tuple[float, float]
 
-    @functools.cached_property
+    _scored: dict[int, dict[str, float]] = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    @property
     def scores(self) -> list[dict[str, float]]:
-        """Every run's :func:`iteration_scores` over :attr:`band_hz`, a first run at a reduced level
-        (``first_level``) against that level's target; computed when first asked for."""
-        desired = np.asarray(self.reference.displacement_m, dtype=float)
-        out = []
-        for k, result in enumerate(self.results):
+        """Every run's :meth:`score`; computed when first asked for."""
+        return [self.score(k) for k in range(len(self.results))]
+
+    def score(self, k: int) -> dict[str, float]:
+        """Run ``k``'s :func:`iteration_scores` over :attr:`band_hz`, a first run at a reduced level
+        (``first_level``) against that level's target; computed once."""
+        if k not in self._scored:
             level = getattr(self.shaper, "first_level", 1.0) if k == 0 else 1.0
-            out.append(iteration_scores(level * np.asarray(self.reference.acceleration_m_s2), level * desired, result,
-                                        self.band_hz))
-        return out
+            desired = np.asarray(self.reference.displacement_m, dtype=float)
+            self._scored[k] = iteration_scores(level * np.asarray(self.reference.acceleration_m_s2), level * desired,
+                                               self.results[k], self.band_hz)
+        return self._scored[k]
 
     def limit_report(self) -> dict | None:
         """What the machine's limits did to the shaper's corrections (:meth:`IterativeDrive.limit_report`), None for
@@ -582,7 +587,8 @@ class IterationRun:
 
 def iterate(plant: PlantModel, controller: DiscreteController, reference: Reference, shaper: DriveShaper,
             n_iterations: int, *, sensors: Sensors = Sensors(), dither=None, band_hz: tuple[float, float] | None = None,
-            f_max_hz: float | None = None, native=None) -> IterationRun:
+            f_max_hz: float | None = None, native=None,
+            progress: Callable[[int, int, dict[str, float]], None] | None = None) -> IterationRun:
     """Play ``reference`` ``n_iterations + 1`` times, the drive from ``shaper`` each time, each run scored over
     :func:`scoring_band` (:attr:`IterationRun.scores`).
 
@@ -591,22 +597,26 @@ def iterate(plant: PlantModel, controller: DiscreteController, reference: Refere
     (:meth:`~shaketable.motion.Reference.channels`), as every unshaped run is; any other drive as a displacement.
     ``dither`` is a valve-current add-on (:class:`~shaketable.controllers.dither.ValveCurrent`) or a function of
     the drive returning one (for a friction feedforward that follows the drive), or None. ``native`` as
-    :func:`~shaketable.simulate.simulate`'s (the controller's C export, built).
+    :func:`~shaketable.simulate.simulate`'s (the controller's C export, built). ``progress(k, n_iterations,
+    scores)``, when given, is called after run ``k`` (0: the first drive, k: its k-th correction) with its
+    :meth:`IterationRun.score` (the command line's progress).
     """
     if n_iterations < 0:
         raise SimulationError(f"iterations: must be >= 0, got {n_iterations!r}")
     desired = np.asarray(reference.displacement_m, dtype=float)
     band = scoring_band(reference, band_hz, f_max_hz)
-    drives, results, times = [], [], []
+    run = IterationRun([], [], [], shaper, reference, band)
     drive, result = None, None
-    for _ in range(n_iterations + 1):
+    for k in range(n_iterations + 1):
         start = time.perf_counter()
         drive = shaper.next_drive(desired, drive, result)
-        times.append(time.perf_counter() - start)
+        run.correction_time_s.append(time.perf_counter() - start)
         extra = dither(drive) if callable(dither) else dither
         result = simulate(plant, controller, reference.channels() if drive is desired else drive,
                           sample_time_s=reference.dt_s, sensors=sensors, dither=extra, native=native)
-        drives.append(drive)
-        results.append(result)
-    return IterationRun(drives, results, times, shaper, reference, band)
+        run.drives_m.append(drive)
+        run.results.append(result)
+        if progress is not None:
+            progress(k, n_iterations, run.score(k))
+    return run
 

@@ -156,7 +156,8 @@ def drive_type(name: str) -> DriveType:
 def play(plant: PlantModel, controller: DiscreteController, reference: Reference, drive: str = "none", *,
          design: ShakerParameters | None = None, machine: ShakerParameters | None = None,
          sensors: Sensors = Sensors(), dither=None, iterations: int = 0, gain: float = 1.0, settings=None,
-         band_hz: tuple[float, float] | None = None, f_max_hz: float | None = None, native=None) -> IterationRun:
+         band_hz: tuple[float, float] | None = None, f_max_hz: float | None = None, native=None,
+         progress: Callable[[int, int, dict[str, float]], None] | None = None) -> IterationRun:
     """Play ``reference`` on ``plant`` through ``controller``, the drive shaped by the registered shaper ``drive``.
 
     Parameters
@@ -179,6 +180,8 @@ def play(plant: PlantModel, controller: DiscreteController, reference: Reference
         The band the runs are scored over (:func:`~shaketable.drive.iteration.scoring_band`).
     native : shaketable.codegen.NativeController, optional
         The controller's C export, built: it computes the command in the loop (:func:`shaketable.simulate.simulate`).
+    progress : callable, optional
+        ``progress(k, iterations, scores)`` after every run (:func:`~shaketable.drive.iteration.iterate`).
 
     Returns
     -------
@@ -196,7 +199,7 @@ def play(plant: PlantModel, controller: DiscreteController, reference: Reference
     setup = DriveSetup(plant, controller, reference, plant.params if design is None else design,
                        plant.params if machine is None else machine, sensors, dither, gain, settings)
     return iterate(plant, controller, reference, entry.build(setup), iterations, sensors=sensors, dither=dither,
-                   band_hz=band_hz, f_max_hz=f_max_hz, native=native)
+                   band_hz=band_hz, f_max_hz=f_max_hz, native=native, progress=progress)
 
 
 def iterate_record(plant: PlantModel, controller: DiscreteController, params: ShakerParameters, reference: Reference,

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -68,7 +69,8 @@ class _Window:
 
 def identify_machine(runs, base: ShakerParameters | None = None, *, g_level: float | None = None,
                      model: str = "rigid", friction: bool = True, window_s: float = FIT_WINDOW_S,
-                     max_evaluations: int = MAX_EVALUATIONS, base_origin: str = "the default parameter set") -> Identification:
+                     max_evaluations: int = MAX_EVALUATIONS, base_origin: str = "the default parameter set",
+                     progress: Callable[[str], None] | None = None) -> Identification:
     """Identify the machine that recorded ``runs`` (module docstring).
 
     Parameters
@@ -87,6 +89,9 @@ def identify_machine(runs, base: ShakerParameters | None = None, *, g_level: flo
         Length of each test the time-domain fit runs on, s.
     max_evaluations : int
         Most evaluations of the time-domain fit's residual.
+    progress : callable, optional
+        ``progress(line)`` when each stage of the fit (steps 1 and 2 of the module docstring) ends, ``line`` saying
+        what it found and its wall time (the command line's progress).
     """
     start = time.perf_counter()
     base = default_parameters() if base is None else base
@@ -102,8 +107,14 @@ def identify_machine(runs, base: ShakerParameters | None = None, *, g_level: flo
     space = ParameterSpace.around(base, model, friction)
     frfs = [measure_frf(run) for run in runs]
     theta0, misfit = min((fit_frf([frf], space) for frf in frfs), key=lambda fit: fit[1])
+    if progress is not None:
+        progress(f"frequency responses and linear fits of {len(runs)} test(s): best misfit {misfit:.3g} in "
+                 f"relative gain and phase ({time.perf_counter() - start:.1f} s)")
     windows = [_Window(run, min(run.channel("current_a").size, int(round(window_s / run.dt_s)))) for run in runs]
     fit = refine(windows, space, theta0, friction=friction, max_evaluations=max_evaluations)
+    if progress is not None:
+        progress(f"time-domain fit: {fit.evaluations} evaluations, {'converged' if fit.converged else 'not converged'}"
+                 f" ({time.perf_counter() - start:.1f} s in all)")
     entries = parameter_entries(space, fit.theta, fit.cov, fit.at_bound)
     kept = fit.theta.copy()
     for j, key in enumerate(space.keys):  # what the data cannot tell keeps its base value

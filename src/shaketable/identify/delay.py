@@ -40,7 +40,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 
 from ..controllers.adaptation import POWER_FLOOR_M2
 from ..controllers.base import DiscreteController
@@ -104,6 +103,8 @@ def controller_commands(controller: DiscreteController, run) -> np.ndarray:
     cmd = states @ controller.C[0] + v @ controller.D[0]
     ad = controller.feedforward_adaptation
     if ad is not None:
+        from scipy.signal import lfilter  # here: only an adaptive feedforward's replay needs scipy.signal
+
         lo, hi = ad.feedforward_inputs
         ref = v[:, ad.reference_input]
         phi = lfilter(ad.regressor[:3], (1.0, *ad.regressor[3:]), ref)
