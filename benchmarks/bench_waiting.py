@@ -20,7 +20,8 @@ Schur-form solve without python-control, numba loaded on first use and the block
 apart): simulate cached baseline + 5.25 -> + 2.94 s (baseline 0.50 / 0.65 s), ``--no-cache`` + 5.7 -> + 5.3-6.5 s
 (alternated runs 6.5-7.0 -> 5.3-6.3 s), capacity + 2.8 -> + 3.1 s (alternated 3.5-4.0 -> 3.6-3.7 s: unchanged),
 slowest ``--help`` 1.33 -> 1.01 s (``simulate --help`` 1.05 -> 0.68 s). What is left of simulate's: importing
-``scipy.signal`` (0.8-1.2 s, the motion's filters and resampling), loading the kernels' compiled code from numba's
+``scipy.signal`` (0.8-1.2 s; the run needs it: the record's processing and resampling, the capacity check's
+filters, the feedforward's bilinear transform; no module loads it when imported), loading the kernels' compiled code from numba's
 cache (about 0.7 s) and the capacity check's amplitude search (0.4 s); of ``--help``: the commands' modules import
 the package's registries (numpy, scipy.linalg, ...) for their choices.
 
