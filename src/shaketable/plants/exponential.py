@@ -18,7 +18,8 @@ over the substep, and treats only the forcing, the valve and the oil as RK4
 does: where the linear part is zero the scheme *is* classical RK4, so the
 valve, oil and friction rows keep their RK4 stages (t, t + h/2, t + h) and
 the exact friction step of :mod:`shaketable.plants.kernel`, and the substep
-is set by the explicit part alone (:func:`shaketable.simulate.substeps_for`).
+is set by the explicit part and the modes coupled to it through the oil
+(:func:`shaketable.simulate.substeps_for`).
 A mode much faster than the step follows its quasi-static response to the
 forcing (the φ-functions weight it), so the modes the step does not resolve
 cost no accuracy.
