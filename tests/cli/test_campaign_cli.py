@@ -58,8 +58,9 @@ def test_a_bad_spec_is_one_line_on_stderr(tmp_path):
 def test_interrupted_half_way_then_resumed_finishes_only_the_rest_with_the_same_results(tmp_path):
     from test_campaign_run import SPEC, _run
 
-    # 16 runs of 10 s: long enough, on a loaded machine too, for Ctrl-C to land between the first chunk and the last
-    text = SPEC.replace("samples = 6", "samples = 16").replace("synthetic_duration_s = 3.0", "synthetic_duration_s = 10.0")
+    # 48 runs in shrinking chunks (12, 9, 7, ...): after the first chunk, three quarters of the runs are left, so that
+    # Ctrl-C lands half way on a loaded machine too (with 16 runs the rest could finish before this poll saw the first)
+    text = SPEC.replace("samples = 6", "samples = 48")
     spec = tmp_path / "small.toml"
     spec.write_text(text)
     out = tmp_path / "out"
@@ -75,7 +76,7 @@ def test_interrupted_half_way_then_resumed_finishes_only_the_rest_with_the_same_
     os.killpg(first.pid, signal.SIGINT)  # Ctrl-C, half way (the spec keeps histories: while one is written)
     _, stderr = first.communicate(timeout=120)
     done = len(store.finished())
-    assert first.returncode == 130 and 1 <= done < 16 and not (out / "results.parquet").exists()
+    assert first.returncode == 130 and 1 <= done < 48 and not (out / "results.parquet").exists()
     # issue 22: one line, no traceback of the command nor of its workers
     assert stderr == (f"shaketable: interrupted: the runs finished are kept in {out}; finish them with "
                       f"'shaketable campaign {spec} --out {out} --resume'\n"), stderr
@@ -83,7 +84,7 @@ def test_interrupted_half_way_then_resumed_finishes_only_the_rest_with_the_same_
     resumed = subprocess.run([*command, "--resume", "--json"], capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr
     summary = json.loads(resumed.stdout)
-    assert (summary["runs"], summary["ran"], summary["reused"]) == (16, 16 - done, done)
+    assert (summary["runs"], summary["ran"], summary["reused"]) == (48, 48 - done, done)
     whole = _run(tmp_path, "whole", text, workers=2)
     pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"), whole.results)
 
