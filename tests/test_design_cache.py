@@ -279,10 +279,11 @@ def test_a_kept_capacity_report_with_no_cache_is_computed_every_time_and_stored_
 
 def test_a_repeated_simulate_loads_neither_scipy_signal_nor_python_control(cache, tmp_path, monkeypatch):
     """Issue 27: importing scipy.signal costs most of a second of a warm ``simulate``; a run that repeats another
-    reads the record's filtering and resampling and its capacity check from the cache, and its design."""
+    reads the record's filtering and resampling and its capacity check from the cache, and its design. Its FFTs are
+    numpy's (scipy.fft would load scipy.special and scipy's array-API layer: 0.1-0.2 s)."""
     from commands_helper import loaded_by
 
     args = ["simulate", "synthetic", "--g", "40", "--controller", "gpc-rst", "--json"]
     monkeypatch.chdir(tmp_path)
     assert CliRunner().invoke(main, args).exit_code == 0  # fills the cache
-    assert loaded_by(args, ("scipy.signal", "control"), tmp_path) == []
+    assert loaded_by(args, ("scipy.signal", "control", "scipy.fft", "scipy.special"), tmp_path) == []

@@ -7,6 +7,7 @@ import dataclasses
 import control
 import numpy as np
 import pytest
+import scipy.fft
 from scipy import signal
 
 from designs_helper import fast_lqg_ltr
@@ -14,7 +15,7 @@ from shaketable.capacity import tracked_motion
 from shaketable.controllers import closed_loop
 from shaketable.controllers.analysis import tracking_response
 from shaketable.errors import ParameterError
-from shaketable.fftfilter import fft_filter, fft_length
+from shaketable.fftfilter import fast_length, fft_filter, fft_length
 from shaketable.motion import ProcessingSettings, Record, prepare_reference
 from shaketable.params import default_parameters
 
@@ -65,6 +66,24 @@ def test_the_padded_length_is_fast_and_at_least_twice_the_record():
     for n in (1, 7, 1000, 45001, 2**17 + 1):
         m = fft_length(n)
         assert m >= 2 * n and m < 2.5 * n + 2
+
+
+def test_the_fast_length_is_scipys_next_fast_len():
+    lengths = [*range(0, 3000), 45001, 90001, 2**17 + 1, 10**6 + 1, 3**13 + 1, 2 * 3 * 5 * 7 * 11 * 13 + 1, 10**12 + 7]
+    assert [fast_length(n) for n in lengths] == [scipy.fft.next_fast_len(n, real=True) for n in lengths]
+    with pytest.raises(ParameterError, match=">= 0"):
+        fast_length(-1)
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 1000, 4096, 45001, 90002])
+def test_numpys_transforms_are_scipys_to_the_bit(n):
+    """The package's FFTs are numpy's (:mod:`shaketable.fftfilter`): the same numbers as scipy.fft's."""
+    x = np.random.default_rng(n).standard_normal((2, n))
+    m = fft_length(n)
+    assert np.array_equal(np.fft.rfft(x, m), scipy.fft.rfft(x, m))
+    spectrum = scipy.fft.rfft(x, m)
+    assert np.array_equal(np.fft.irfft(spectrum, m), scipy.fft.irfft(spectrum, m))
+    assert np.array_equal(np.fft.rfftfreq(m, DT), scipy.fft.rfftfreq(m, DT))
 
 
 @pytest.mark.parametrize("x, dt, word", [(np.zeros((2, 3)), DT, "1-D"), (np.zeros(0), DT, "non-empty"),

@@ -4,8 +4,8 @@ Every filter the package applies in the frequency domain (the closed loop's
 tracking of a reference, the inverse drive, the iteration's correction and
 prediction, the band limits of the scores and of the capacity's demand) is
 applied by :func:`fft_filter`, with one zero-padding rule: a history of ``n``
-samples is padded with zeros to :func:`fft_length` ``(n) = next_fast_len(2n)``
-samples (scipy's fastest real-FFT length of at least ``2n``), its real FFT
+samples is padded with zeros to :func:`fft_length` ``(n) = fast_length(2n)``
+samples (the fastest real-FFT length of at least ``2n``), its real FFT
 multiplied bin by bin by the response, transformed back and cut to its first
 ``n`` samples.
 
@@ -16,6 +16,10 @@ two-sided as the zero-phase filters of a drive prepared before the test)
 meets only the padding's zeros where the circular convolution wraps, so the
 first ``n`` samples are those of ``scipy.signal.lfilter`` (or ``np.convolve``)
 of the history with ``h``.
+
+The transforms are numpy's (``numpy.fft``: the same pocketfft as ``scipy.fft``, equal to the bit, tested) and the
+fast lengths :func:`fast_length`'s: importing ``scipy.fft`` loads ``scipy.special`` and scipy's array-API layer,
+0.1-0.2 s of every command that scores a run, for what numpy computes alike (issue 27).
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from scipy.fft import irfft, next_fast_len, rfft, rfftfreq
+from numpy.fft import irfft, rfft, rfftfreq
 
 from .errors import ParameterError
 
@@ -31,9 +35,31 @@ from .errors import ParameterError
 Response = Callable[[np.ndarray], np.ndarray]
 
 
+def fast_length(n: int) -> int:
+    """The smallest length of at least ``n`` (>= 0) whose only prime factors are 2, 3 and 5: pocketfft's fastest
+    real-FFT length, ``scipy.fft.next_fast_len(n, real=True)`` (equal, tested), without importing scipy.fft."""
+    n = int(n)
+    if n < 0:
+        raise ParameterError(f"fast_length: the length must be >= 0, got {n}")
+    if n <= 6:
+        return n
+    best = 1 << (n - 1).bit_length()  # the power of 2 at least n
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            m = p35
+            while m < n:
+                m *= 2
+            best = min(best, m)
+            p35 *= 3
+        p5 *= 5
+    return best
+
+
 def fft_length(n: int) -> int:
-    """The zero-padded FFT length for filtering ``n`` samples without wrap-around: ``next_fast_len(2n)``."""
-    return next_fast_len(2 * int(n), real=True)
+    """The zero-padded FFT length for filtering ``n`` samples without wrap-around: ``fast_length(2n)``."""
+    return fast_length(2 * int(n))
 
 
 def fft_filter(x: np.ndarray, dt_s: float, response: Response) -> np.ndarray:

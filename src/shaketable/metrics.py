@@ -46,10 +46,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.fft import irfft, next_fast_len, rfft
+from numpy.fft import irfft, rfft
 
 from .errors import ParameterError
-from .fftfilter import fft_filter
+from .fftfilter import fast_length, fft_filter
 from .motion.motion import acceleration_from_displacement
 from .motion.spectra import fourier_amplitude, response_spectrum, spectral_band
 from .registry import Registry
@@ -363,7 +363,7 @@ class _DelayReference:
 
     @classmethod
     def of(cls, w: np.ndarray, dt_s: float, max_delay_s: float | None) -> _DelayReference:
-        n_fft = next_fast_len(2 * w.size - 1, real=True)  # as scipy.signal.correlate(..., method="fft")
+        n_fft = fast_length(2 * w.size - 1)  # as scipy.signal.correlate(..., method="fft")
         max_lag = int(round((0.1 * w.size * dt_s if max_delay_s is None else max_delay_s) / dt_s))
         return cls(dt_s, n_fft, rfft((w - w.mean())[::-1], n_fft), max_lag)
 
@@ -695,7 +695,7 @@ def prepare_target(t_s: np.ndarray, w_m: np.ndarray, *, band_hz: tuple[float, fl
     acc_w = acceleration_from_displacement(w, dt)
     band = _band(spectral_band(acc_w, dt) if band_hz is None else band_hz, dt, w.size)
     horizon = band[1] if f_max_hz is None else float(f_max_hz)
-    n_fast = next_fast_len(w.size, real=True)  # zero padding to a fast length
+    n_fast = fast_length(w.size)  # zero padding to a fast length
     f, amp_w = fourier_amplitude(acc_w, dt, n_fast)
     in_band = (f >= band[0]) & (f <= band[1])
     periods = _periods(band, n_periods)

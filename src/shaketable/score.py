@@ -41,10 +41,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.fft import irfft, next_fast_len, rfft
+from numpy.fft import irfft, rfft
 
 from .errors import LabDataError, ParameterError
-from .fftfilter import fft_filter
+from .fftfilter import fast_length, fft_filter
 from .labdata import LabRun
 from .metrics import (METRICS, acceleration_from_displacement, control_effort, metrics_band, prepare_target,
                       psa_outside_band, reference_target, score_warnings, time_delay)
@@ -196,7 +196,7 @@ def correlation_lag(w: np.ndarray, y: np.ndarray, dt_s: float) -> float:
     """
     w = np.asarray(w, dtype=float)
     y = np.asarray(y, dtype=float)
-    n = next_fast_len(w.size + y.size - 1, real=True)
+    n = fast_length(w.size + y.size - 1)
     c = irfft(np.conj(rfft(w - w.mean(), n)) * rfft(y - y.mean(), n), n)
     lags = np.concatenate([np.arange(y.size), np.arange(-(w.size - 1), 0)])
     c = np.concatenate([c[: y.size], c[n - (w.size - 1):]])

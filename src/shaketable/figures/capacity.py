@@ -19,11 +19,11 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
-from scipy.fft import next_fast_len
 
 from ..capacity import (CURVE_FREQUENCIES_HZ, G_LEVEL_MAX, CapacityReport, controller_analyses, equivalent_sine_m_s2,
                         reference_bands_hz, sine_capacity_m_s2)
 from ..errors import RecordError
+from ..fftfilter import fast_length
 from ..metrics import acceleration_from_displacement
 from ..motion import Reference
 from ..params import ShakerParameters
@@ -191,7 +191,7 @@ def study_envelope_figure(params: ShakerParameters, rows: Sequence[Mapping],
             dt = float(h["t_s"][1] - h["t_s"][0])
             acc = acceleration_from_displacement(h["reference_m"], dt)
             # Zeros after the end to a fast FFT length: the same demand, 20-30 times sooner on a long record.
-            acc = np.pad(acc, (0, next_fast_len(acc.size, real=True) - acc.size))
+            acc = np.pad(acc, (0, fast_length(acc.size) - acc.size))
             fc, demand = equivalent_sine_m_s2(acc, dt)
             keep = (demand > 0) & (fc >= f[0]) & (fc <= f[-1])
             ax.loglog(fc[keep], demand[keep], color=f"C{j}", marker="o", ms=3, lw=0.8,

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ParameterError
+from ..fftfilter import fast_length
 
 #: Default periods of a response spectrum, s: 0.01 to 10 s, 100 log-spaced values.
 DEFAULT_PERIODS_S = np.logspace(-2, 1, 100)
@@ -95,9 +96,7 @@ def spectral_band(x: np.ndarray, dt_s: float, fraction: float = 0.99) -> tuple[f
     ``(1 + fraction) / 2`` of the one-sided spectral energy. Applied to an
     acceleration this is the "bandwidth of the earthquake".
     """
-    from scipy.fft import next_fast_len  # here: importing shaketable.motion loads no scipy (0.3 s of a command)
-
-    f, amp = fourier_amplitude(x, dt_s, next_fast_len(np.size(x), real=True))
+    f, amp = fourier_amplitude(x, dt_s, fast_length(np.size(x)))
     energy = np.cumsum(amp**2)
     if energy[-1] <= 0.0:
         return 0.0, float(f[-1])
