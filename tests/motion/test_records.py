@@ -156,6 +156,32 @@ def test_at2_bad_tokens(tmp_path):
         load_record(path)
 
 
+def test_the_one_pass_reading_of_the_numbers_is_the_token_by_token_one():
+    """The data lines are read in one conversion where every character is one of a decimal's (records._numbers): of
+    those strings, Python's float() must read exactly the ones the token-by-token check (records._DECIMAL) accepts."""
+    from shaketable.motion.records import _DECIMAL
+
+    rng = np.random.default_rng(17)
+    alphabet = np.array(list("0123456789+-.eE"))
+    tokens = ["".join(rng.choice(alphabet, size=rng.integers(1, 7))) for _ in range(20000)]
+    tokens += ["1e999", "-1E+999", ".5", "5.", "+.5e-3", "1.e5", "e5", ".", "1e", "1e+", "--1", "1+2"]
+    for token in tokens:
+        try:
+            read = float(token)
+        except ValueError:
+            read = None
+        assert (read is not None) == (_DECIMAL.fullmatch(token) is not None), token
+
+
+def test_a_bad_token_among_good_ones_is_named_with_its_line(tmp_path):
+    good = "\n".join(f"{0.01 * k:.2f} {0.001 * k:.4e}" for k in range(200))
+    for bad, word in (("1.5e999", "is not a finite number"), ("1_0", "is not a number"), ("0x10", "is not a number")):
+        path = tmp_path / "c.txt"
+        path.write_text(good + f"\n2.00 {bad}\n" + good.replace("0.00 ", "2.01 ", 1) + "\n")
+        with pytest.raises(RecordError, match=rf"c\.txt, line 201: '{bad}' {word}"):
+            load_record(path, units="g")
+
+
 def test_at2_velocity_series_refused(tmp_path):
     path = _at2(tmp_path, "NPTS=      7, DT=   .0050 SEC,")
     path.write_text(path.read_text().replace("ACCELERATION TIME SERIES IN UNITS OF G",

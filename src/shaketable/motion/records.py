@@ -30,6 +30,7 @@ Accelerations are returned in m/s² (:func:`shaketable.units.to_si`).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import re
 from dataclasses import dataclass, field
@@ -281,22 +282,22 @@ def _read_at2(
     event, station, comp = _at2_metadata(header)
     _check_single_channel(path, component, comp)
 
-    values: list[float] = []
+    tokens: list[str] = []
     value_lines: list[int] = []
     for i in range(index + 1, len(lines)):
-        tokens = lines[i].split()
-        for tok in tokens:
-            values.append(_number(tok, path, i + 1))
-        value_lines.extend([i + 1] * len(tokens))
-        if len(values) > npts:
+        line_tokens = lines[i].split()
+        tokens.extend(line_tokens)
+        value_lines.extend([i + 1] * len(line_tokens))
+        if len(tokens) > npts:
             raise RecordError(
                 f"{path}, line {i + 1}: more values than NPTS = {npts} given on line {lineno}"
             )
+    values = _numbers(tokens, value_lines, path)
     if len(values) != npts:
         raise RecordError(
             f"{path}: {len(values)} values found but the header (line {lineno}) gives NPTS = {npts}"
         )
-    accel = _checked_accel(path, np.asarray(values), file_units, value_lines)
+    accel = _checked_accel(path, values, file_units, value_lines)
     return Record(
         dt_s=dt,
         acceleration_m_s2=accel,
@@ -327,6 +328,9 @@ def _at2_units(path: Path, header: list[str]) -> str | None:
 
 
 _DECIMAL = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+#: A character no :data:`_DECIMAL` holds, but the space between tokens (of those characters, Python's float() reads
+#: exactly the strings :data:`_DECIMAL` matches: tested).
+_NOT_DECIMAL = re.compile(r"[^0-9+\-.eE ]")
 _INTEGER = re.compile(r"\+?[0-9]+")
 
 
@@ -394,6 +398,18 @@ def _check_single_channel(path: Path, component: int | str | None, name: str) ->
         raise RecordError(f"{path}: the file holds component {name!r}, not {component!r}")
 
 
+def _numbers(tokens: list[str], lines: list[int], path: Path) -> np.ndarray:
+    """The data tokens as numbers, each checked as :func:`_number` checks it (``lines``: each token's line): one
+    match of them all and one conversion where every one is a plain finite decimal (a record's 33 000 numbers 0.07 ->
+    0.01 s, issue 27), else token by token, the first bad one named."""
+    if _NOT_DECIMAL.search(" ".join(tokens)) is None:  # then float() reads a token if and only if it is a _DECIMAL
+        with contextlib.suppress(ValueError):
+            values = np.array(list(map(float, tokens)), dtype=float)
+            if np.all(np.isfinite(values)):
+                return values
+    return np.array([_number(tok, path, line) for tok, line in zip(tokens, lines)], dtype=float)
+
+
 def _number(token: str, path: Path, lineno: int) -> float:
     plain = _DECIMAL.fullmatch(token) is not None
     if not plain and token.lstrip("+-").lower() not in ("nan", "inf", "infinity"):
@@ -415,28 +431,28 @@ def _read_columns(
     time_column: bool | None,
 ) -> Record:
     entry = catalog_entry(path)
-    rows: list[list[float]] = []
+    tokens: list[str] = []
     linenos: list[int] = []
-    width = None
+    tokens0: list[str] = []  # each data line's first token
+    width = 0
     for i, line in enumerate(lines):
         stripped = line.strip()
         if not stripped or stripped.startswith(_COMMENT_PREFIXES):
             continue
-        tokens = stripped.replace(",", " ").split()
-        if width is None:
-            width = len(tokens)
-        elif len(tokens) != width:
+        line_tokens = stripped.replace(",", " ").split()
+        if not linenos:
+            width = len(line_tokens)
+        elif len(line_tokens) != width:
             raise RecordError(
-                f"{path}, line {i + 1}: {len(tokens)} columns where the first data line "
+                f"{path}, line {i + 1}: {len(line_tokens)} columns where the first data line "
                 f"(line {linenos[0]}) has {width}"
             )
-        rows.append([_number(tok, path, i + 1) for tok in tokens])
+        tokens.extend(line_tokens)
+        tokens0.append(line_tokens[0])
         linenos.append(i + 1)
-    if not rows:
+    if not linenos:
         raise RecordError(f"{path}: the file holds no data lines")
-    width = len(rows[0])  # every data line has as many columns
-    data = np.asarray(rows)
-    tokens0 = [lines[n - 1].replace(",", " ").split()[0] for n in linenos]
+    data = _numbers(tokens, np.repeat(linenos, width).tolist(), path).reshape(len(linenos), width)
 
     if time_column is None:
         time_column = entry.time_column if entry is not None else width >= 2
