@@ -215,6 +215,10 @@ def test_default_chunks_shrink_towards_the_end_and_hold_every_run_once():
     sizes = [len(c) for c in chunks]
     assert [r for c in chunks for r in c] == runs
     assert sizes[0] == 50 and sizes == sorted(sizes, reverse=True) and sizes[-1] <= 4
+    # Each chunk costs the parent's CPU, taken from the workers' cores (issue 27): 200 runs on 2 workers in 14
+    # chunks (a quarter of the runs left per worker made 23), the last ones still short.
+    few = [len(c) for c in _chunks(runs[:200], None, 2)]
+    assert len(few) == 14 and sum(few) == 200 and max(few[-4:]) <= 4, few
     assert [len(c) for c in _chunks(runs[:10], 3, 2)] == [3, 3, 3, 1]
     assert [len(c) for c in _chunks(runs[:8], None, 8)] == [1] * 8  # a small campaign keeps every worker busy
     with pytest.raises(SpecError, match="chunk_size: must be at least 1"):
