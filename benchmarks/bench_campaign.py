@@ -103,24 +103,37 @@ def bench_spec(samples: int, metrics: list[str] | None):
     return parse_campaign_spec(text, "bench_campaign.py").with_samples(samples)
 
 
+class _Marked:
+    """A Dask client's executor that notes this process's CPU time and its workers' (s) as the first chunk of runs
+    is submitted and at :meth:`mark`: the run stage alone, not the designs (every chunk in the stage is counted)."""
+
+    def __init__(self, executor):
+        self._executor, self._client, self.marks = executor, executor._client, []
+
+    def mark(self) -> None:
+        self.marks.append((time.process_time(), sum(self._client.run(time.process_time).values())))
+
+    def submit(self, fn, *args):
+        if fn.__name__ == "run_chunk" and not self.marks:
+            self.mark()
+        return self._executor.submit(fn, *args)
+
+
 def measure(label: str, spec, out: Path, workers: int, scheduler: str | None = None) -> dict:
-    """Run the campaign on one cluster; the wall time, the per-run split, and the CPU per run of the workers and of
-    this process between its first and its last chunk (the client, the saving of the chunks and, on a local cluster,
-    the scheduler and the nannies)."""
+    """Run the campaign on one cluster; the wall time, the per-run split, a run's CPU in its worker (its thread's),
+    and the CPU per run of the worker processes and of this process in the run stage (:class:`_Marked`; this
+    process: the client, the saving of the chunks and, on a local cluster, the scheduler and the nannies)."""
     start = time.perf_counter()
-    saved: list[tuple[int, float]] = []  # (runs done, this process's CPU s) as each chunk is saved
     with dask_executor(scheduler, workers) as executor:
         ready = time.perf_counter()
-        client = getattr(executor, "_client", None)  # the Dask client behind the executor
-        assert client is not None
-        workers_cpu = sum(client.run(time.process_time).values())
-        result = run_campaign(spec, out, executor=executor, workers=workers,
-                              progress=lambda done, _total: saved.append((done, time.process_time())))
-        workers_cpu = sum(client.run(time.process_time).values()) - workers_cpu
+        marked = _Marked(executor)
+        result = run_campaign(spec, out, executor=marked, workers=workers,
+                              progress=lambda done, total: marked.mark() if done == total else None)
     wall = time.perf_counter() - start
     t = result.timing
     runs = len(t)
     per_run = result.stages_s["runs"] * workers / runs  # worker-seconds per run in the run stage
+    (parent0, workers0), (parent1, workers1) = marked.marks
     kernel, metrics, whole = float(t["kernel_s"].mean()), float(t["metrics_s"].mean()), float(t["run_s"].mean())
     row = {"cluster": label, "runs": runs, "workers": workers, "wall_s": wall, "cluster_start_s": ready - start,
            "design_stage_s": result.stages_s["designs"], "run_stage_s": result.stages_s["runs"],
@@ -129,8 +142,8 @@ def measure(label: str, spec, out: Path, workers: int, scheduler: str | None = N
            "rest_in_run_ms": 1e3 * (whole - kernel - metrics), "rest_between_runs_ms": 1e3 * (per_run - whole),
            "overhead_over_kernel": (per_run - kernel) / kernel,
            "overhead_but_metrics_over_kernel": (per_run - kernel - metrics) / kernel,
-           "worker_cpu_ms": 1e3 * workers_cpu / runs,
-           "parent_cpu_ms": 1e3 * (saved[-1][1] - saved[0][1]) / max(saved[-1][0] - saved[0][0], 1),
+           "run_cpu_ms": 1e3 * float(t["cpu_s"].mean()), "kernel_cpu_ms": 1e3 * float(t["kernel_cpu_s"].mean()),
+           "worker_cpu_ms": 1e3 * (workers1 - workers0) / runs, "parent_cpu_ms": 1e3 * (parent1 - parent0) / runs,
            "status": result.results["status"].value_counts().to_dict()}
     return row, result.results
 
@@ -192,11 +205,17 @@ def main() -> None:
           f"{' '.join(f'{x:.2f}' for x in load_before)}, after the two {' '.join(f'{x:.2f}' for x in load_after)} "
           f"on {os.cpu_count()} cores")
     # Where the cores are this campaign's alone: one worker has a core to itself (this process on another), and
-    # n workers on n cores share them with this process.
-    worker, parent = local["worker_cpu_ms"], local["parent_cpu_ms"]
-    print(f"  on {args.workers} idle cores by the CPU per run (worker {worker:.3g} ms, this process {parent:.3g} ms): "
-          f"{args.workers} * {worker:.3g} / ({worker:.3g} + {parent:.3g}) = {args.workers * worker / (worker + parent):.2f}x")
-
+    # n workers on n cores share them with this process. The first figure takes the workers' CPU per run of the n;
+    # the second one worker's, so that it also counts what the n lose to each other (the shared cache and memory)
+    # beside what this process takes.
+    worker, parent, alone = local["worker_cpu_ms"], local["parent_cpu_ms"], one["worker_cpu_ms"]
+    n = args.workers
+    print(f"  on {n} idle cores by the CPU per run (worker {worker:.3g} ms, this process {parent:.3g} ms): "
+          f"{n} * {worker:.3g} / ({worker:.3g} + {parent:.3g}) = {n * worker / (worker + parent):.2f}x; "
+          f"with one worker's {alone:.3g} ms: {n} * {alone:.3g} / ({worker:.3g} + {parent:.3g}) = "
+          f"{n * alone / (worker + parent):.2f}x")
+    print(f"  a run's CPU in its worker: {one['run_cpu_ms']:.3g} ms on 1 worker, {local['run_cpu_ms']:.3g} on {n} "
+          f"(its compiled loop {one['kernel_cpu_ms']:.3g} -> {local['kernel_cpu_ms']:.3g} ms)")
 
 if __name__ == "__main__":
     main()

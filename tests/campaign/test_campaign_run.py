@@ -78,6 +78,10 @@ def test_one_row_per_run_with_case_keys_drawn_values_and_metrics(reference_run):
     assert reference_run.ran == 6 and reference_run.reused == 0 and reference_run.designs == 1
     timing = reference_run.timing
     assert np.all(timing["run_s"] >= timing["kernel_s"] + timing["metrics_s"]) and np.all(timing["kernel_s"] > 0)
+    # CPU times of the worker's thread (issue 27: what sharing the cores costs a run, apart from waiting): the
+    # compiled loop's within the run's, the run's no more than its wall time (a millisecond of clock granularity)
+    assert np.all(timing["kernel_cpu_s"] > 0) and np.all(timing["cpu_s"] >= timing["kernel_cpu_s"])
+    assert np.all(timing["cpu_s"] <= timing["run_s"] + 1e-3)
 
 
 def test_files_results_histories_and_tables(reference_run):
@@ -199,8 +203,8 @@ def test_a_saved_chunk_reads_back_as_its_rows_failures_and_timings_included(tmp_
              "param.actuator.bulk_modulus": 6.9e8},
             {"run_id": "b", "sample": 1, "g_level": 20.0, "status": "error", "message": "design of lqg-ltr: singular",
              "nrmse": np.nan, "param.actuator.bulk_modulus": 4.1e8}]
-    timings = [{"kernel_s": 0.01, "metrics_s": 0.002, "run_s": 0.02}, {"kernel_s": 0.0, "metrics_s": 0.0,
-                                                                        "run_s": 0.001}]
+    timings = [{"kernel_s": 0.01, "metrics_s": 0.002, "run_s": 0.02, "kernel_cpu_s": 0.009, "cpu_s": 0.018},
+               {"kernel_s": 0.0, "metrics_s": 0.0, "run_s": 0.001, "kernel_cpu_s": 0.0, "cpu_s": 0.001}]
     store = Store(tmp_path)
     store.write_chunk([{"row": r, "histories": None, **t} for r, t in zip(rows, timings)])
     expected = pd.DataFrame([{**r, **t} for r, t in zip(rows, timings)])

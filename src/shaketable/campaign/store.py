@@ -12,7 +12,8 @@ Layout of ``DIR``:
     timings: an interrupted campaign resumed gives the same file's data as
     an uninterrupted one.
 ``timing.parquet``
-    Wall times per run, s: the compiled loop, the scoring, the whole run (they differ from run to run).
+    Wall times per run, s: the compiled loop, the scoring, the whole run, and the CPU times of the compiled loop and
+    of the whole run in the worker's thread (they differ from run to run).
 ``tables/<name>.csv``
     The robustness tables (:mod:`shaketable.campaign.robustness`).
 """
@@ -29,7 +30,7 @@ from ..output import atomic_path
 CSV_MAX_RUNS = 20_000
 
 #: Columns of a chunk file that are not results.
-TIMING_COLUMNS = ("kernel_s", "metrics_s", "run_s")
+TIMING_COLUMNS = ("kernel_s", "metrics_s", "run_s", "kernel_cpu_s", "cpu_s")
 
 
 class Store:
@@ -87,8 +88,8 @@ class Store:
         frame["message"] = frame["message"].fillna("").astype(str)
         for column in ("sample",):
             frame[column] = frame[column].astype("int64")
-        timing = frame[["run_id", *TIMING_COLUMNS]]
-        return frame.drop(columns=list(TIMING_COLUMNS)), timing
+        timing = frame.reindex(columns=["run_id", *TIMING_COLUMNS])  # NaN where a chunk saved before did not time it
+        return frame.drop(columns=list(TIMING_COLUMNS), errors="ignore"), timing
 
     def write_results(self, results, timing, tables: dict) -> list[Path]:
         """Write the results, the timings and the robustness tables; returns the files written."""

@@ -34,8 +34,9 @@ from .spec import CampaignSpec, Distribution
 RUNAWAY_HALF_STROKES = 2.0
 
 #: What every row says of its run besides the metrics: the model time simulated (s, every run of an iterated
-#: drive) and the RK4 substeps per sample of the run scored. Its wall times are the timing's (``kernel_s``: the
-#: compiled loop's, ``run_s``: the whole run's), kept apart so that the results do not depend on the machine.
+#: drive) and the RK4 substeps per sample of the run scored. Its wall and CPU times are the timing's (``kernel_s``: the
+#: compiled loop's, ``run_s``: the whole run's, ``kernel_cpu_s`` and ``cpu_s`` the same in CPU time of the worker's
+#: thread), kept apart so that the results do not depend on the machine.
 RUN_COLUMNS = ("simulated_time_s", "substeps")
 
 
@@ -123,9 +124,11 @@ def run_chunk(work: tuple[Shared, int, int]) -> list[dict]:
 
 
 def run_one(shared: Shared, task: RunTask) -> dict:
-    """One run: ``{"row": case keys, drawn values and metrics, "histories": {...} or None, and its wall times
-    "kernel_s" (the compiled loop), "metrics_s" (the scoring), "run_s" (the whole run)}``."""
-    start = time.perf_counter()
+    """One run: ``{"row": case keys, drawn values and metrics, "histories": {...} or None, its wall times
+    "kernel_s" (the compiled loop), "metrics_s" (the scoring), "run_s" (the whole run), and its CPU times (of this
+    thread, s: what other processes on its core do not count, what sharing the cache does) "kernel_cpu_s", "cpu_s"}``.
+    """
+    start, start_cpu = time.perf_counter(), time.thread_time()
     spec = shared.spec
     values = dict(task.values)
     row: dict[str, Any] = {"run_id": task.run_id, "sample": task.sample, "controller": task.controller,
@@ -133,12 +136,12 @@ def run_one(shared: Shared, task: RunTask) -> dict:
                            "drive": spec.drive, "status": "ok", "message": "",
                            **{f"param.{k}": v for k, v in task.values}}
     metrics: dict[str, float] = {}
-    histories, kernel, scoring = None, 0.0, 0.0
+    histories, kernel, kernel_cpu, scoring = None, 0.0, 0.0, 0.0
     controller = shared.designs[task.design_key]
     try:
         if isinstance(controller, str):
             raise _Failed(controller)
-        metrics, histories, kernel, scoring, runaway = _play(shared, task, values, controller)
+        metrics, histories, (kernel, kernel_cpu), scoring, runaway = _play(shared, task, values, controller)
         if runaway:
             row.update(status="unstable", message=runaway)
     except DivergedError as exc:  # before ShaketableError, which it is
@@ -147,7 +150,7 @@ def run_one(shared: Shared, task: RunTask) -> dict:
         row.update(status="error", message=str(exc))
     row.update({m: float(metrics.get(m, np.nan)) for m in (*spec.metrics, *RUN_COLUMNS)})
     return {"row": row, "histories": histories, "kernel_s": kernel, "metrics_s": scoring,
-            "run_s": time.perf_counter() - start}
+            "run_s": time.perf_counter() - start, "kernel_cpu_s": kernel_cpu, "cpu_s": time.thread_time() - start_cpu}
 
 
 class _Failed(Exception):
@@ -205,7 +208,8 @@ def _play(shared: Shared, task: RunTask, values: dict[str, float], controller):
         cols = {**res.columns(), "desired_m": ref.displacement_m, "desired_acceleration_m_s2": ref.acceleration_m_s2}
         histories = {h: np.asarray(cols[h]) for h in spec.histories}
     metrics.update(simulated_time_s=sum(r.simulated_time_s for r in results), substeps=float(res.info["substeps"]))
-    return metrics, histories, sum(r.wall_time_s for r in results), scoring, runaway
+    kernel = (sum(r.wall_time_s for r in results), sum(r.info["kernel_cpu_time_s"] for r in results))
+    return metrics, histories, kernel, scoring, runaway
 
 
 def _sensors(base: Sensors, values: dict[str, float], seed: int) -> Sensors:
