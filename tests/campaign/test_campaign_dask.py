@@ -49,10 +49,11 @@ def test_an_in_process_local_cluster_gives_the_same_results_each_chunk_sending_w
         res = run_campaign(spec, tmp_path / "dask", executor=sent, chunk_size=3)
     pd.testing.assert_frame_equal(res.results, plain.results)
     chunks = [args[0] for name, args in sent.sent if name == "run_chunk"]
-    assert len(chunks) == 2  # the runs, the spec, the designs and the references went once, scattered
+    assert len(chunks) == 2  # the runs, the spec and the references went once, scattered (while designing)
     for work in chunks:
         assert isinstance(work[0], Future)
-        assert len(pickle.dumps(work[1:])) < 64, work[1:]  # two numbers, not its three RunTasks (579 bytes)
+        assert len(work[1]) == 1 and not isinstance(next(iter(work[1].values())), str)  # the design its runs use
+        assert len(pickle.dumps(work[2:])) < 64, work[2:]  # two numbers, not its three RunTasks (579 bytes)
 
 
 def test_an_unreachable_scheduler_is_a_one_line_error():

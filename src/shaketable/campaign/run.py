@@ -27,7 +27,7 @@ import math
 import os
 import time
 from collections.abc import Callable
-from concurrent.futures import Executor
+from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -278,24 +278,33 @@ def _execute(spec, base, refs, targets, the_plan: Plan, todo: list[RunTask], nee
              executor: Executor, workers: int | None, chunk_size: int | None, progress) -> tuple[dict, dict]:
     """Stage 1, the designs; stage 2, the runs in chunks, each saved as it completes.
 
-    Returns the stages' wall times and the designs by key.
+    What every chunk reads but the designs is placed on the workers (:func:`~shaketable.campaign.executors.share`)
+    during stage 1, while they design, and each chunk carries the designs its runs use: on 2 local Dask workers the
+    placing took 30-70 ms of stage 2 (Dask's broadcast: to one worker, then copied to the other), every worker
+    waiting. Returns the stages' wall times and the designs by key.
     """
     start = time.perf_counter()
-    made = run_all(design, [the_plan.designs[k] for k in needed], executor=executor)
+    chunks = _chunks(todo, chunk_size, workers or _workers(executor))
+    whole = Shared(spec, base, refs, targets, {}, tuple(todo))
+    with ThreadPoolExecutor(1) as background:  # what every chunk reads goes to the workers while they design
+        shipped = background.submit(share, executor, whole)
+        made = run_all(design, [the_plan.designs[k] for k in needed], executor=executor)
+        shared = shipped.result()
     designed = time.perf_counter()
     designs = dict(zip(needed, made))
-    chunks = _chunks(todo, chunk_size, workers or _workers(executor))
-    whole = Shared(spec, base, refs, targets, designs, tuple(todo))
-    shared = share(executor, whole)
+
+    def used(chunk: list[RunTask]) -> dict:
+        return {r.design_key: designs[r.design_key] for r in chunk}
+
     if shared is whole:  # not scattered: send each chunk only what it reads
-        def reads(chunk: list[RunTask]) -> tuple[Shared, int, int]:
+        def reads(chunk: list[RunTask]) -> tuple[Shared, dict, int, int]:
             cases = {(r.record, r.g_level) for r in chunk}
-            return (Shared(spec, base, {k: refs[k] for k in cases}, {k: targets[k] for k in cases},
-                           {r.design_key: designs[r.design_key] for r in chunk}, tuple(chunk)), 0, len(chunk))
+            return (Shared(spec, base, {k: refs[k] for k in cases}, {k: targets[k] for k in cases}, {}, tuple(chunk)),
+                    used(chunk), 0, len(chunk))
 
         items = [reads(todo[c.start:c.stop]) for c in chunks]
-    else:  # every worker holds every run: a chunk is where its runs start and stop
-        items = [(shared, c.start, c.stop) for c in chunks]
+    else:  # every worker holds every run: a chunk is where its runs start and stop, and the designs they use
+        items = [(shared, used(todo[c.start:c.stop]), c.start, c.stop) for c in chunks]
     count = [0]
 
     def save(index: int, outputs: list[dict]) -> None:

@@ -70,7 +70,7 @@ class RunTask:
 class Shared:
     """What every run of a chunk reads: the spec, the base parameter set, the references, their scoring targets
     (:func:`shaketable.metrics.reference_target`, by the same keys), the designs, and the runs to make (a chunk
-    names a slice of them, so that what is sent with each chunk is two numbers)."""
+    names a slice of them, so that what is sent with each chunk is two numbers and the designs its runs use)."""
 
     spec: CampaignSpec
     base: ShakerParameters
@@ -116,10 +116,12 @@ def design(task: DesignTask):
         return f"design of {task.controller} at {params.centrifuge.g_level:g} g: {exc}"
 
 
-def run_chunk(work: tuple[Shared, int, int]) -> list[dict]:
-    """Play each run of a chunk, ``shared.runs[start:stop]`` for ``work = (shared, start, stop)`` (:func:`run_one`)."""
-    shared, start, stop = work
+def run_chunk(work: tuple[Shared, dict, int, int]) -> list[dict]:
+    """Play each run of a chunk, ``shared.runs[start:stop]`` for ``work = (shared, designs, start, stop)``, with the
+    designs it uses by key (:func:`run_one`)."""
+    shared, designs, start, stop = work
     _prepare()
+    shared = dataclasses.replace(shared, designs=designs)
     return [run_one(shared, task) for task in shared.runs[start:stop]]
 
 
