@@ -4,15 +4,17 @@ a ``dask scheduler`` with two ``dask worker`` processes on localhost.
 The campaign: rigid plant (the ideal bench, its bulk modulus, moving mass, valve friction and displacement noise
 drawn), one synthetic 20 s motion at Table 1 similitude, LQG-LTR and GPC-RST at 10 and 20 g, ``--samples`` draws
 (default 250: 2 x 2 x 250 = 1,000 runs), keeping the metrics a lab accepts a shake on (:data:`ACCEPTANCE_METRICS`),
-then the same keeping every metric. Prints, per run, the kernel's time (the compiled closed loop), the
-scoring's (the metrics), and the rest (scheduling, transfers, parameter checks, plant set-up, writing; split into
-what a run's own wall time holds besides its kernel and scoring, and what lies between runs), each as a
-ratio to the kernel's (worker-seconds of the run stage per run), the run stage's throughput, the design stage's
-and the cluster start's times, and whether the two clusters gave identical results. Then the scaling: the run
-stage's throughput on ``--workers`` local workers against one worker's, the same spec in the same run (issue 27:
-two workers at least 1.8 times one's), with the load average of the machine before and after (other jobs on its
-cores lower the ratio: the cores are shared), and what it would be on idle cores from the CPU per run of the
-workers and of this process (the client, the saving of the chunks, the local cluster's scheduler and nannies).
+then the same keeping every metric. Prints, per run, the kernel's time (the compiled closed loop), the scoring's (the
+metrics), and the rest (scheduling, transfers, parameter checks, plant set-up, writing; split into what a run's own
+wall time holds besides its kernel and scoring, and what lies between runs), each as a ratio to the kernel's
+(worker-seconds of the run stage per run), a run's CPU and its kernel's in the worker's thread, the run stage's
+throughput, the design stage's and the cluster start's times, and whether the two clusters gave identical results.
+Then the scaling: the run stage's throughput on ``--workers`` local workers against one worker's, the same spec in the
+same run (issue 27: two workers at least 1.8 times one's), with the load average of the machine before and after
+(other jobs on its cores lower the ratio: the cores are shared), and what it would be on idle cores from the CPU per
+run of the workers and of this process in the run stage (the client, the saving of the chunks, the local cluster's
+scheduler and nannies), with the workers' CPU per run of the two or of the one worker (what the two lose to each
+other).
 
 Measured (2 cores, ``--samples 50 --skip-scheduler --skip-all-metrics``, load average 6.3-8.1 from other jobs): 16.7
 runs/s on one worker, 17.7 on two (1.06x: the cores were taken); a worker's CPU 19.4 ms a run, this process's 1.8 ms
@@ -29,6 +31,27 @@ same session, alternating, two rounds each (load 6.3-7.8 from other jobs, so the
 the load), this process's CPU on two workers 1.52 and 1.65 ms a run on main, 1.05 and 1.34 here (1.1 and 1.47 ->
 0.71 and 0.91 on one worker), the workers' 17.6-19.4 ms on both: by the CPU per run 1.83-1.84x on main, 1.87-1.89x
 here; the results identical to main's (results.parquet, .csv and every table byte for byte).
+Then (issue 27, the 1.8x target) each hypothesis measured, by a run's CPU in its worker's thread (the timing's
+``cpu_s``, ``kernel_cpu_s``) and the processes' CPU over the run stage alone: (a) the memory a run touches is 9
+channels x 26,516 samples at 10 g (1.9 MB, not 11), and its compiled loop's CPU on two workers 0-16 % more than on one
+(7.9 -> 7.9, 8.2 -> 9.6, 8.0 -> 8.4 ms), the whole run's 1-14 % (15.4 -> 16.1, 16.4 -> 18.6, 15.1 -> 17.2 ms): what
+the two lose to each other and to the other jobs, which one worker leaves to the free core and two cannot; (b) of a
+run's 15 ms, numba's typing of the loop's arguments twice (shaketable._jit.ready 0.6 ms, the call 0.9 ms) is the
+largest part that does not compute, not the campaign's to remove; (c) this process's CPU was ~7 ms a chunk (the
+scheduler's round trip, the result, the saving) (6 % of a run's at 50 samples): chunks by factoring (half, not a
+quarter, of the remaining runs per worker) make 14 chunks of 200 runs instead of 23, this process 0.96-1.09 ->
+0.76-0.89 ms a run at 50 samples (at 200 samples the chunks are 50 runs either way: 0.39-0.49 ms on both); work
+stealing off changed nothing (0.64-0.78 ms on, 0.74-0.81 off), the monitors are at 1-2 s already; (d) the last chunks
+are of 4 runs or fewer, the workers ending within 6-55 ms of each other (once 1.4 s, a worker held off its core by the
+other jobs); (e) Dask's broadcast of what every chunk reads (to one worker, then copied to the other) took 30-70 ms of
+the run stage with both workers waiting, now done while they design. Against main, alternating, three rounds each
+(other jobs on the machine, load 1.6-2.6 at 50 samples, 2.4-3.3 at 200; the wall ratios are the load's): at
+``--samples 50`` main 1.73, 1.71, 1.01x, here 1.76, 1.51, 0.89x (2.09x once at load 2.5, the chunks changed alone), by
+the CPU per run on idle cores 1.89-1.90x on main and 1.90-1.92x here, and with one worker's CPU per run 1.75-1.82x on
+main, 1.65-1.82x here; at ``--samples 200`` main 1.34, 1.15, 1.93x, here 1.06, 1.18, 1.66x, by the CPU per run
+1.94-1.95x on both (one worker's: 1.93-2.01x on main, 1.80-2.30x here); the results identical to main's byte for byte
+(results.parquet, .csv, the tables). The target is met when the other jobs leave the cores (1.93x, 2.09x) and missed
+when they do not.
 
 Usage: ``python benchmarks/bench_campaign.py [--samples 250] [--workers 2] [--out DIR] [--skip-scheduler]
 [--skip-all-metrics]``
