@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from shaketable.errors import ParameterError
+from shaketable import textformat
 from shaketable.textformat import MAX_DIGITS, format_rows
 
 RNG = np.random.default_rng(27)
@@ -47,6 +48,17 @@ def test_a_run_s_histories_are_formatted_by_the_compiled_loop():
     _, _, kind = _decimals(table.ravel(), 9)
     assert np.count_nonzero(kind == _PYTHON) == 0
     assert format_rows(table, 9) == python_rows(table, 9)
+
+
+def test_a_table_in_parts_is_the_table_s_text(monkeypatch):
+    """A big table is formatted in parts of rows, a thread each (textformat.THREAD_NUMBERS): the same bytes, in order,
+    whatever the parts' boundaries (a Python-formatted number and an uneven split included)."""
+    monkeypatch.setattr(textformat.os, "cpu_count", lambda: 3)
+    values = np.concatenate([VALUES["bits"][:3000], VALUES["decades"][:3001], VALUES["edges"]])
+    table = values[: values.size - values.size % 7].reshape(-1, 7)
+    for numbers in (table.size // 2, table.size // 3, table.size // 3 + 5):
+        monkeypatch.setattr(textformat, "THREAD_NUMBERS", numbers)
+        assert format_rows(table, 9) == python_rows(table, 9)
 
 
 def test_shapes_and_bad_digits():

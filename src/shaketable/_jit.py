@@ -186,7 +186,7 @@ if INTERPRETED:
         """Interpreted (module docstring): ``fn`` as it is."""
         return fn
 
-    jit_inline = jit_llvm_inline = jit
+    jit_inline = jit_llvm_inline = jit_nogil = jit
 else:
     def jit(fn):
         """Compiled on first use (:class:`_Lazy`), with the package's numba options (module docstring)."""
@@ -199,6 +199,10 @@ else:
     def jit_llvm_inline(fn):
         """As :func:`jit`, compiled once and inlined by LLVM into its compiled callers (module docstring)."""
         return _Lazy(fn, {"forceinline": True})
+
+    def jit_nogil(fn):
+        """As :func:`jit`, releasing Python's global lock while it runs: threads run it side by side."""
+        return _Lazy(fn, {"nogil": True})
 
 
 def ready(kernel, args: tuple, what: str) -> None:

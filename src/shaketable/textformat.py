@@ -14,6 +14,9 @@ formatted by Python's ``%`` instead: the text is the same either way, the compil
 is an exact integer up to :data:`MAX_DIGITS` digits; beyond them (``17``: every float read back as it was) all the
 rows are Python's ``%`` at once.
 
+A table of more than :data:`THREAD_NUMBERS` numbers is formatted in parts of consecutive rows, one a thread, up to
+one a core (the compiled loops release Python's lock): the same bytes, joined in order.
+
 Then the text follows C's ``%g`` (C11 7.21.6.1): with ``X`` the exponent of the rounded value, the fixed notation
 with ``digits - 1 - X`` decimals where ``-4 <= X < digits``, else ``d.ddde±XX`` (at least two exponent digits),
 trailing zeros and a trailing decimal point removed; ``-`` on a negative number, ``-0`` included.
@@ -22,10 +25,12 @@ trailing zeros and a trailing decimal point removed; ``-`` on a negative number,
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from ._jit import jit, jit_inline, jit_llvm_inline, ready
+from ._jit import jit_inline, jit_llvm_inline, jit_nogil, ready
 from .errors import ParameterError
 
 #: Most significant digits formatted by the compiled loop: ``10**15 < 2**53``, an exact integer once scaled.
@@ -40,6 +45,9 @@ _MARGIN = TIE_MARGIN * 2.0 ** -52
 
 #: The exact powers of ten of a float64: 1e0 ... 1e22.
 _POW10 = np.array([10.0 ** k for k in range(23)])
+
+#: Numbers a thread formats at the least (:func:`format_rows`): a smaller table is one part, formatted by the caller.
+THREAD_NUMBERS = 250_000
 
 #: Kinds of a number (:func:`_decimals`): digits found, zero, left to Python.
 _DIGITS, _ZERO, _PYTHON = 0, 1, 2
@@ -62,7 +70,7 @@ def _scaled(a: float, k: int) -> float:
     return -1.0
 
 
-@jit
+@jit_nogil
 def _decimals(values, digits):
     """Each value's ``digits`` significant digits as an integer, its decimal exponent and its kind
     (:data:`_DIGITS`, :data:`_ZERO` or :data:`_PYTHON`: the module docstring)."""
@@ -120,7 +128,7 @@ def _put(out, pos, m, count, point_after):
     return pos + length
 
 
-@jit
+@jit_nogil
 def _text(values, mantissa, exponent, kind, digits, columns, python_text, python_ends):
     """The bytes of the rows: each value's text (:func:`_decimals`'s digits, or the next of ``python_text``,
     ending at ``python_ends``), ``,`` between the ``columns`` values of a row and a newline after each."""
@@ -202,14 +210,27 @@ def format_rows(table: np.ndarray, digits: int) -> bytes:
         raise ParameterError(f"format_rows: digits must be a whole number >= 1, got {digits!r}")
     if table.size == 0:
         return b"\n" * table.shape[0]
-    values = table.ravel()
-    spec = f"%.{digits}g"
     if digits > MAX_DIGITS:  # every number Python's: one ``%`` of all the rows
-        return ((",".join([spec] * table.shape[1]) + "\n") * table.shape[0] % tuple(values.tolist())).encode("ascii")
-    ready(_decimals, (values, digits), "the text writer")  # the notice of _text too, compiled next on a first run
+        spec = f"%.{digits}g"
+        return ((",".join([spec] * table.shape[1]) + "\n") * table.shape[0] % tuple(table.ravel().tolist())).encode(
+            "ascii")
+    ready(_decimals, (table.ravel(), digits), "the text writer")  # the notice of _text too, compiled next on a first run
+    parts = max(1, min(os.cpu_count() or 1, table.size // THREAD_NUMBERS, table.shape[0]))
+    rows = np.linspace(0, table.shape[0], parts + 1).astype(int).tolist()
+    if parts == 1:
+        return _format_part(table, digits).tobytes()
+    with ThreadPoolExecutor(parts - 1) as pool:
+        rest = [pool.submit(_format_part, table[a:b], digits) for a, b in zip(rows[1:-1], rows[2:])]
+        first = _format_part(table[:rows[1]], digits)
+        return b"".join([first.data] + [part.result().data for part in rest])
+
+
+def _format_part(table: np.ndarray, digits: int) -> np.ndarray:
+    """The text of the rows of ``table`` (C-contiguous, ``digits`` <= :data:`MAX_DIGITS`): its bytes, uint8."""
+    values = table.ravel()
     mantissa, exponent, kind = _decimals(values, digits)
-    left = values[kind == _PYTHON].tolist()
-    texts = [spec % v for v in left]
-    python_ends = np.cumsum([len(t) for t in texts], dtype=np.int64)
-    python_text = np.frombuffer("".join(texts).encode("ascii"), np.uint8)
-    return _text(values, mantissa, exponent, kind, digits, table.shape[1], python_text, python_ends).tobytes()
+    spec = f"%.{digits}g"
+    left = [spec % v for v in values[kind == _PYTHON].tolist()]
+    python_ends = np.cumsum([len(t) for t in left], dtype=np.int64)
+    python_text = np.frombuffer("".join(left).encode("ascii"), np.uint8)
+    return _text(values, mantissa, exponent, kind, digits, table.shape[1], python_text, python_ends)
