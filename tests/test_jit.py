@@ -106,7 +106,7 @@ def test_params_and_linearize_run_interpreted_with_the_compiled_output():
         interpreted, state = _cli(args)
         assert state == ["False", "-", "False"]  # no numba here; nothing left for the children
         compiled, state = _cli(args, SHAKETABLE_INTERPRETED="0")
-        assert state == ["True", "0", "False"]
+        assert state == ["False", "0", "False"]  # compiled, numba is not loaded either: the calls run plain
         assert interpreted == compiled
 
 

@@ -36,7 +36,9 @@ functions as they are and numba is not imported: for a process that
 evaluates the model only a few times, where loading numba and its compiled
 code costs more than interpreting. ``shaketable params`` runs so
 (:mod:`shaketable.cli`): its rest state and Jacobian are a few dozen calls.
-:func:`python` gives a decorated function's plain Python version either way.
+:func:`python` gives a decorated function's plain Python version either way, :func:`plain` that version calling
+the plain Python of the compiled functions it calls too (the few calls a process makes from Python: a fresh process
+then compiles its closed loop alone).
 
 Compiled, a decorated function is compiled on first use (:class:`_Lazy`), and numba is imported then, not with the
 package: a command's ``--help``, or a design, does not load it (issue 27).
@@ -47,6 +49,7 @@ import hashlib
 import os
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 #: Whether the kernels run as plain Python (module docstring).
@@ -56,6 +59,39 @@ INTERPRETED = os.environ.get("SHAKETABLE_INTERPRETED", "") not in ("", "0")
 def python(fn):
     """The plain Python version of a function decorated by :data:`jit` or :data:`jit_inline`."""
     return getattr(fn, "py_func", fn)
+
+
+class _Plain(threading.local):
+    """How many calls of :func:`plain` functions this thread is inside: then every lazy function it calls is plain
+    Python too (:meth:`_Lazy.__call__`)."""
+
+    depth = 0
+
+
+_PLAIN = _Plain()
+
+
+@functools.cache
+def plain(fn):
+    """``fn`` (a :data:`jit` function) run as plain Python, and so every compiled function it calls (their
+    ``py_func``): for the few calls a process makes from Python (a plant's rest state, its Jacobian for a design,
+    the outputs a run is tared at), which cost less interpreted than numba's compiling of another entry point
+    (issue 27: a plant's right-hand side, Jacobian and outputs compiled apart from the closed loop, which holds its
+    own copies, were 2.5-2.8 s of a fresh process's compiling). Without ``fast-math`` numba computes what Python
+    does, operation by operation: the results are the same numbers (``tests/test_plants.py``)."""
+    py = python(fn)
+    if py is fn:
+        return fn
+
+    @functools.wraps(py)
+    def run(*args):
+        _PLAIN.depth += 1
+        try:
+            return py(*args)
+        finally:
+            _PLAIN.depth -= 1
+
+    return run
 
 
 def _probe() -> None:
@@ -126,7 +162,8 @@ class _Lazy:
 
     The first call, or the first read of a numba dispatcher's attribute (``overloads``, ``compile``, ...), imports
     numba and makes the dispatcher; numba itself sees a lazy function (a global, closure variable or argument of
-    another compiled function) as that dispatcher (:func:`_register`). ``py_func`` is the plain function."""
+    another compiled function) as that dispatcher (:func:`_register`). ``py_func`` is the plain function, which a call
+    runs within a :func:`plain` function."""
 
     def __init__(self, fn, options: dict):
         functools.update_wrapper(self, fn)
@@ -141,6 +178,8 @@ class _Lazy:
         return self._dispatcher
 
     def __call__(self, *args, **kwargs):
+        if _PLAIN.depth:  # called by the plain Python of another (:func:`plain`)
+            return self.py_func(*args, **kwargs)
         return self.dispatcher()(*args, **kwargs)
 
     def __getattr__(self, name: str):
@@ -237,6 +276,7 @@ def native_step(address: int = 0):
         address = int(ctypes.cast(_NEVER_CALLED[0], ctypes.c_void_p).value or 0)
     if INTERPRETED:
         return kind(address)
+    import numba.experimental.function_type  # noqa: F401  (numba's type of an _Address: loaded by its first compile)
     from numba import types
 
     signature = types.float64(types.uintp, types.uintp, types.uintp)

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._jit import plain
 from .errors import NumericalFailure, ParameterError
 from .hydraulics import load_flow_gains, signed_sqrt
 from .params import ShakerParameters
@@ -181,7 +182,7 @@ def hydraulic_natural_frequency_hz(params: ShakerParameters) -> float:
 def velocity_gain(params: ShakerParameters) -> float:
     """Ideal low-frequency velocity per valve current, (m/s)/A: ``K_q / (A i_max)`` at zero load."""
     c = build_plant(params).coeffs
-    k_q = c[C_KV] * signed_sqrt(c[C_DP], c[C_DT])
+    k_q = c[C_KV] * plain(signed_sqrt)(c[C_DP], c[C_DT])  # one call: plain Python, nothing compiled
     return k_q / (params.actuator.piston_area * params.valve.rated_current)
 
 
@@ -211,7 +212,7 @@ def open_loop_bandwidth_hz(params: ShakerParameters, model: str = "rigid") -> fl
     eye, b = np.eye(lin.A.shape[0]), lin.B[:, lin.inputs.index("i")]
     mag = np.abs([lin.C[0] @ np.linalg.solve(s * eye - lin.A, b) for s in 2j * np.pi * f])
     c = build_plant(params, model).coeffs
-    k_q, _ = load_flow_gains(lin.x0[3], lin.x0[2], c[C_KV], c[C_XLIM], c[C_DP], c[C_DT])
+    k_q, _ = plain(load_flow_gains)(lin.x0[3], lin.x0[2], c[C_KV], c[C_XLIM], c[C_DP], c[C_DT])
     level = k_q / (params.actuator.piston_area * params.valve.rated_current) / math.sqrt(2.0)
     above = np.flatnonzero(mag >= level)
     if above.size == 0:

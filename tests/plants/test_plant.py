@@ -319,3 +319,67 @@ def test_plates_on_a_held_table_have_the_modes_of_a_shear_chain(default):
     assert -lam.real / np.abs(lam) == pytest.approx(zeta, rel=1e-7)
     # the discrete column's first mode lies close to the continuous one, V_s / (4 H)
     assert omega[0] == pytest.approx(omega_1, rel=0.1)
+
+
+# --- what runs compiled ----------------------------------------------------------------------------
+
+#: A fresh process builds each model's plant with friction, takes its rest state, its Jacobian with the regularised
+#: friction, its substeps and the outputs a run is tared at, and says whether numba was loaded.
+PYTHON_LEVEL = ("import sys\nfrom shaketable.params import default_parameters\nfrom shaketable.plants import build_plant\n"
+                "from shaketable.simulate import substeps_for\n"
+                "for kind in ('rigid', 'laminar'):\n"
+                "    plant = build_plant(default_parameters().at_g(10), kind)\n"
+                "    x0, i0 = plant.equilibrium()\n"
+                "    plant.jacobian(x0, plant.inputs(i0))\n"
+                "    plant.outputs(x0, plant.inputs(i0))\n"
+                "    substeps_for(plant, 2e-4)\n"
+                "print('numba' in sys.modules)\n")
+
+
+def test_a_plant_s_python_level_calls_compile_nothing():
+    """Issue 27: the rest state, a design's linearisation and a run's tare are a few calls each, run as plain Python
+    (:func:`shaketable._jit.plain`): a fresh process compiles only its closed loop, not the right-hand sides,
+    Jacobians and output maps beside it (2.5-2.8 s of each closed loop's first run)."""
+    import os
+    import subprocess
+    import sys
+
+    env = os.environ | {"SHAKETABLE_INTERPRETED": "0"}
+    run = subprocess.run([sys.executable, "-c", PYTHON_LEVEL], env=env, capture_output=True, text=True, check=True)
+    assert run.stdout.split() == ["False"]
+
+
+@pytest.mark.parametrize("kind", ["rigid", "laminar"])
+def test_plain_python_computes_the_compiled_numbers(default, kind):
+    """The plain Python of the plant's functions (:meth:`~shaketable.plants.base.PlantModel.jacobian`,
+    :meth:`~shaketable.plants.base.PlantModel.outputs`, the rest state's right-hand side) gives the numbers of their
+    compiled versions, the closed loop's, bit for bit: numba without fast-math computes as Python does."""
+    from shaketable._jit import INTERPRETED, plain
+    from shaketable.hydraulics import friction_regularized, friction_regularized_slope
+    from shaketable.plants.base import C_FRIC, C_STRIB, C_VS, C_WN2, friction_magnitude_scale
+
+    if INTERPRETED:
+        pytest.skip("the kernels run interpreted: nothing is compiled")
+    model = build_plant(default.at_g(30), kind)
+    d, c = model.definition, model.coeffs
+    rng = np.random.default_rng(7)
+    for v in (-0.02, 0.0, 4e-4):
+        x = rng.normal(size=model.n_states) * 1e-4
+        x[1], x[2], x[3], x[4] = 0.2, -6e6 * rng.uniform(), rng.uniform(-1.2, 1.2), v
+        u = model.inputs(rng.normal() * 0.01)
+        fast, slow = np.empty(model.n_states), np.empty(model.n_states)
+        d.rhs(x, u, c, fast)
+        plain(d.rhs)(x, u, c, slow)
+        assert np.array_equal(fast, slow)
+        assert np.array_equal(model.rhs(0.0, x, u), model._rhs(plain(d.rhs), plain(friction_regularized), x, u, 1e-3))
+        jac, jac_u = np.zeros((model.n_states, model.n_states)), np.zeros((model.n_states, 2))
+        d.jacobian(x, u, c, jac, jac_u)
+        f0 = friction_magnitude_scale(u, c)
+        jac[4, 4] -= friction_regularized_slope(x[4], f0, c[C_STRIB], c[C_VS], 1e-3)
+        jac_u[4, 1] -= c[C_FRIC] * c[C_WN2] * friction_regularized(x[4], 1.0, c[C_STRIB], c[C_VS], 1e-3)
+        got, got_u = model.jacobian(x, u)
+        assert np.array_equal(jac, got) and np.array_equal(jac_u, got_u)
+        y, y_plain = np.empty(5), np.empty(5)
+        d.outputs(x, fast, c, y)
+        plain(d.outputs)(x, fast, c, y_plain)
+        assert np.array_equal(y, y_plain)

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._jit import jit, jit_inline
+from .._jit import jit_inline, plain
 from ..errors import SimulationError
 from ..hydraulics import friction_regularized, friction_regularized_slope, load_flow, load_flow_gains
 from ..params import ShakerParameters
@@ -114,9 +114,9 @@ def table_outputs(x, dx, c, y):
     y[4] = x[3]
 
 
-@jit
 def friction_magnitude_scale(u, c):
-    """f0 = β w_n² of eq. 2 at centrifugal acceleration u_2 = u[1] (normalised spool/s²)."""
+    """f0 = β w_n² of eq. 2 at centrifugal acceleration u_2 = u[1] (normalised spool/s²); plain Python (no kernel
+    calls it)."""
     return c[C_FRIC] * u[1] * c[C_WN2]
 
 
@@ -265,6 +265,9 @@ class PlantModel:
     def rhs(self, t: float, x: np.ndarray, u: np.ndarray, v_reg: float = FRICTION_REGULARIZATION) -> np.ndarray:
         """dx/dt of the full model, with the friction of eq. 2 regularised by ``tanh(ẋ_v / v_reg)``.
 
+        Compiled (an ODE solver calls it at every step; the few calls of :meth:`outputs`, :meth:`jacobian` and
+        :meth:`equilibrium` run the same functions as plain Python, :func:`shaketable._jit.plain`).
+
         Parameters
         ----------
         t : float
@@ -276,17 +279,23 @@ class PlantModel:
         v_reg : float
             Spool velocity (normalised/s) over which sign() is smoothed.
         """
+        return self._rhs(self.definition.rhs, friction_regularized, x, u, v_reg)
+
+    def _rhs(self, smooth: Callable, friction: Callable, x: np.ndarray, u: np.ndarray, v_reg: float) -> np.ndarray:
+        """:meth:`rhs` by the smooth right-hand side ``smooth`` and the regularised friction law ``friction`` given
+        (compiled or plain)."""
         out = np.empty(self.n_states)
-        self.definition.rhs(x, u, self.coeffs, out)
+        smooth(x, u, self.coeffs, out)
         if self.friction:
             c = self.coeffs
-            out[4] -= friction_regularized(x[4], friction_magnitude_scale(u, c), c[C_STRIB], c[C_VS], v_reg)
+            out[4] -= friction(x[4], friction_magnitude_scale(u, c), c[C_STRIB], c[C_VS], v_reg)
         return out
 
     def outputs(self, x: np.ndarray, u: np.ndarray) -> dict[str, float]:
-        """The named outputs (:data:`OUTPUTS`) at state ``x`` and input ``u``."""
+        """The named outputs (:data:`OUTPUTS`) at state ``x`` and input ``u`` (plain Python: a run's tare)."""
         y = np.empty(len(OUTPUTS))
-        self.definition.outputs(x, self.rhs(0.0, x, u), self.coeffs, y)
+        dx = self._rhs(plain(self.definition.rhs), plain(friction_regularized), x, u, FRICTION_REGULARIZATION)
+        plain(self.definition.outputs)(x, dx, self.coeffs, y)
         return dict(zip(OUTPUTS, y.tolist()))
 
     def jacobian(self, x: np.ndarray, u: np.ndarray,
@@ -294,16 +303,16 @@ class PlantModel:
         """Analytic Jacobians (∂f/∂x, ∂f/∂u) of :meth:`rhs` at (x, u).
 
         With ``v_reg=None`` the friction is left out, as in the paper's eq. 9
-        (sign() has no derivative at zero spool velocity).
+        (sign() has no derivative at zero spool velocity). Plain Python (a design's few linearisations).
         """
         jac = np.zeros((self.n_states, self.n_states))
         jac_u = np.zeros((self.n_states, 2))
-        self.definition.jacobian(x, u, self.coeffs, jac, jac_u)
+        plain(self.definition.jacobian)(x, u, self.coeffs, jac, jac_u)
         if self.friction and v_reg is not None:
             c = self.coeffs
             f0 = friction_magnitude_scale(u, c)
-            jac[4, 4] -= friction_regularized_slope(x[4], f0, c[C_STRIB], c[C_VS], v_reg)
-            jac_u[4, 1] -= c[C_FRIC] * c[C_WN2] * friction_regularized(x[4], 1.0, c[C_STRIB], c[C_VS], v_reg)
+            jac[4, 4] -= plain(friction_regularized_slope)(x[4], f0, c[C_STRIB], c[C_VS], v_reg)
+            jac_u[4, 1] -= c[C_FRIC] * c[C_WN2] * plain(friction_regularized)(x[4], 1.0, c[C_STRIB], c[C_VS], v_reg)
         return jac, jac_u
 
     def equilibrium(self, y0: float = 0.0) -> tuple[np.ndarray, float]:
@@ -317,7 +326,7 @@ class PlantModel:
         Jacobian (friction left out: a spool at rest can stick anywhere in its
         friction band). The rows set to zero are those of every velocity state
         (``y_dot*``), of p_L and of ẋ_v; the unknowns are p_L, x_v, the payload
-        positions and the current.
+        positions and the current. Plain Python (a few Newton steps).
 
         Raises
         ------
@@ -333,8 +342,9 @@ class PlantModel:
         x[0] = y0
         u = self.inputs(0.0)
         out = np.empty(self.n_states)
+        smooth = plain(self.definition.rhs)
         for _ in range(20):
-            self.definition.rhs(x, u, self.coeffs, out)
+            smooth(x, u, self.coeffs, out)
             jac, jac_u = self.jacobian(x, u, v_reg=None)
             a = np.column_stack([jac[np.ix_(rows, unknown)], jac_u[rows, 0]])
             step = np.linalg.solve(a, -out[rows])
