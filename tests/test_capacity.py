@@ -457,3 +457,20 @@ def test_the_laminar_forces_of_one_check_design_the_plates_filters_once(monkeypa
     kept = capacity._force(p, ref, "laminar")
     laminar._chain_filters.cache_clear()
     assert np.array_equal(kept, capacity._force(p, ref, "laminar")) and len(designed) == 4 * modes
+
+
+def test_warming_compiles_the_loops_every_check_uses(default):
+    """Issue 27: the study's warm-ups compile the check's two loops once (:func:`shaketable.capacity.warm_kernels`,
+    :mod:`shaketable.study.paper`); a real check with friction then compiles nothing more (each of the study's
+    workers compiled both, 0.6 s each, before its first verdict)."""
+    from shaketable._jit import INTERPRETED
+    from shaketable.capacity import _play, _spool_opening, warm_kernels
+
+    if INTERPRETED:
+        pytest.skip("the kernels run interpreted: nothing is compiled")
+    warm_kernels()
+    compiled = {k: set(k.signatures) for k in (_spool_opening, _play)}
+    assert all(compiled.values())
+    p = default_parameters().at_g(10)
+    check_capacity(p, reference(offset_sine(1e-3, 20.0, 6), 10), controllers={}, search_g_level=False)
+    assert {k: set(k.signatures) for k in compiled} == compiled

@@ -516,6 +516,14 @@ def _play(u, half_width, out):
         out[k] = y
 
 
+def warm_kernels() -> None:
+    """Compile (or load from numba's cache) the check's two loops (:func:`_spool_opening`, :func:`_play`) on one
+    sample: a study's warm-ups (:mod:`shaketable.study.paper`), so that its workers do not each compile them."""
+    one = np.zeros(1)
+    _spool_opening(one, one, 1.0, 1.0, 1.0, np.empty(1))
+    _play(one, 1.0, np.empty(1))
+
+
 @dataclass(frozen=True)
 class _Histories:
     force_n: np.ndarray

@@ -48,7 +48,7 @@ import numpy as np
 
 from .. import design_cache
 from ..machine import BENCHES, Bench
-from ..capacity import CapacityReport, check_capacity
+from ..capacity import CapacityReport, check_capacity, warm_kernels
 from ..controllers import DiscreteController, Dither, friction_dither
 from ..controllers.registry import CONTROLLERS, controller_type, design, scaled_settings
 from ..controllers.saved import at_delay
@@ -412,7 +412,8 @@ def _make_inputs(cases: list[StudyCase], params: ShakerParameters, motions: dict
                  ) -> list[CaseInputs]:
     """Each cell's inputs, every distinct controller designed and every distinct reference prepared once, and the
     compiled code of the runs to come loaded: the closed loop of each plant model of ``models`` and, with any, the
-    scores' response spectrum and the CSV files' text writer, each by one worker, the longest first (a cold cache:
+    scores' response spectrum, the CSV files' text writer and the capacity check's loops (every verdict's), each by
+    one worker, the longest first (a cold cache:
     not by every worker at once, nor the workers idle while one compiles)."""
     to_design = {(c.g_level, c.controller, c.settings_factors): functools.partial(case_controller, c, params, settings)
                  for c in cases}
@@ -420,7 +421,7 @@ def _make_inputs(cases: list[StudyCase], params: ShakerParameters, motions: dict
                   for c in cases}
     warm: list[Callable[[], object]] = [functools.partial(warm_closed_loop, params, m)
                                         for m in sorted(models, key=lambda m: m == "rigid")]
-    warm += [warm_spectra, warm_text_writer] if models else []
+    warm += [warm_spectra, warm_text_writer, warm_kernels] if models else []
     made = iter(run_all(_call, [*warm, *to_design.values(), *to_prepare.values()], executor=executor,
                         jobs=jobs)[len(warm):])
     designs = {key: next(made) for key in to_design}
