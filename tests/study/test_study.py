@@ -106,6 +106,34 @@ def test_the_report_s_envelopes_are_computed_in_the_study_s_pool(synthetic_resul
     assert len([ax for ax in fig.axes if ax.get_visible()]) == len(result.envelopes)
 
 
+def test_the_report_s_spectra_are_computed_in_the_study_s_pool(synthetic_result, monkeypatch):
+    """The PSA of each kept cell and its reference's demand as equivalent sines come with the study's runs (issue
+    27: 2.3 s of the report's process after the study, 0.6 s of it loading the response spectrum's compiled code):
+    the report's figures read them, the numbers a computation after the study finds, and compute none."""
+    import shaketable.capacity as capacity
+    import shaketable.figures.capacity as figures
+    import shaketable.study.paper as paper
+
+    result = synthetic_result
+    assert result.spectra.keys() == result.histories.keys()
+    rows = {(t, r["column"], r["controller"]): r for t in PAPER_INDEX for r in result.summary[t]}
+    for key, h in result.histories.items():
+        again = paper.cell_spectra(rows[key], h)
+        assert again.keys() == result.spectra[key].keys() and "psa_target_m_s2" in again
+        assert all(np.array_equal(again[name], result.spectra[key][name]) for name in again)
+
+    def not_again(*_args, **_kwargs):
+        raise AssertionError("a spectrum was computed again")
+
+    for module, name in ((capacity, "equivalent_sine_m_s2"), (figures, "displacement_demand_m_s2"),
+                         (paper, "psa_pair")):
+        monkeypatch.setattr(module, name, not_again)
+    assert len(paper.psa_spectra(result)) == len(result.histories)
+    all_rows = [r for t in PAPER_INDEX for r in result.summary[t]]
+    figures.study_envelope_figure(default_parameters(), all_rows, result.histories, result.envelopes,
+                                  result.demands())
+
+
 def test_summary_has_every_cell(synthetic_study):
     out, summary, _ = synthetic_study
     on_disk = json.loads((out / "summary.json").read_text())

@@ -19,12 +19,10 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
-from scipy.fft import next_fast_len
 
-from ..capacity import (CURVE_FREQUENCIES_HZ, G_LEVEL_MAX, CapacityReport, controller_analyses, equivalent_sine_m_s2,
-                        reference_bands_hz, sine_capacity_m_s2)
+from ..capacity import (CURVE_FREQUENCIES_HZ, G_LEVEL_MAX, CapacityReport, controller_analyses, displacement_demand_m_s2,
+                        equivalent_sine_m_s2, reference_bands_hz, sine_capacity_m_s2)
 from ..errors import RecordError
-from ..metrics import acceleration_from_displacement
 from ..motion import Reference
 from ..params import ShakerParameters
 from .style import panel_grid, save_csv, save_figure
@@ -165,21 +163,23 @@ def utilisation_figure(rows: Sequence[Mapping]):
 
 def study_envelope_figure(params: ShakerParameters, rows: Sequence[Mapping],
                           histories: Mapping[tuple[str, str, str], Mapping[str, np.ndarray]],
-                          envelopes: Mapping[float, np.ndarray] | None = None):
+                          envelopes: Mapping[float, np.ndarray] | None = None,
+                          demands: Mapping[tuple[str, str, str], tuple[np.ndarray, np.ndarray]] | None = None):
     """The machine's sine envelope at each g-level of the study's cells, with the demand of the cells kept.
 
     ``rows`` are the study's cells (``table``, ``column``, ``g_level``);
     ``histories`` the histories it kept (:attr:`shaketable.study.StudyResult.histories`),
     whose reference displacement gives each cell's demand as equivalent
-    sines (:func:`~shaketable.capacity.equivalent_sine_m_s2`); ``envelopes``
-    the envelopes computed already (:attr:`shaketable.study.StudyResult.envelopes`: g-level -> the curve at
-    :data:`~shaketable.capacity.CURVE_FREQUENCIES_HZ`), the others computed here.
+    sines (:func:`~shaketable.capacity.displacement_demand_m_s2`); ``envelopes`` and ``demands`` those computed
+    already (:attr:`shaketable.study.StudyResult.envelopes`: g-level -> the curve at
+    :data:`~shaketable.capacity.CURVE_FREQUENCIES_HZ`; :attr:`shaketable.study.StudyResult.demands`: a kept cell's
+    key -> its demand), the others computed here.
     """
     g_of = {(r["table"], r["column"]): float(r["g_level"]) for r in rows}
     # one reference a cell: every controller of the cell was given the same
-    references: dict[tuple[str, str], Mapping[str, np.ndarray]] = {}
-    for (table, column, _), h in histories.items():
-        references.setdefault((table, column), h)
+    references: dict[tuple[str, str], tuple[tuple[str, str, str], Mapping[str, np.ndarray]]] = {}
+    for key, h in histories.items():
+        references.setdefault(key[:2], (key, h))
     g_levels = sorted(set(g_of.values()))
     fig, axes = panel_grid(len(g_levels), panel_height_in=3.6)
     f = CURVE_FREQUENCIES_HZ
@@ -187,12 +187,9 @@ def study_envelope_figure(params: ShakerParameters, rows: Sequence[Mapping],
         envelope = envelopes[g] if envelopes and g in envelopes else sine_capacity_m_s2(params.at_g(g), f)
         ax.loglog(f, envelope, "k", lw=2, label="machine envelope (steady sines)")
         cells = [(cell, h) for cell, h in references.items() if g_of.get(cell) == g]
-        for j, ((table, column), h) in enumerate(cells):
-            dt = float(h["t_s"][1] - h["t_s"][0])
-            acc = acceleration_from_displacement(h["reference_m"], dt)
-            # Zeros after the end to a fast FFT length: the same demand, 20-30 times sooner on a long record.
-            acc = np.pad(acc, (0, next_fast_len(acc.size, real=True) - acc.size))
-            fc, demand = equivalent_sine_m_s2(acc, dt)
+        for j, ((table, column), (key, h)) in enumerate(cells):
+            fc, demand = (demands[key] if demands and key in demands
+                          else displacement_demand_m_s2(h["reference_m"], float(h["t_s"][1] - h["t_s"][0])))
             keep = (demand > 0) & (fc >= f[0]) & (fc <= f[-1])
             ax.loglog(fc[keep], demand[keep], color=f"C{j}", marker="o", ms=3, lw=0.8,
                       label=f"{table}, {column}: demand")

@@ -150,7 +150,7 @@ def write_paper_report(path: Path, result: StudyResult, *, params: ShakerParamet
                    "(dashed) the reference is outside the machine's envelope at that g-level; red: does not fit.")
     if params is not None:
         doc.figure(png_bytes(study_envelope_figure(params, [r for t in TABLES for r in summary[t]],
-                                                   result.histories, result.envelopes)),
+                                                   result.histories, result.envelopes, result.demands())),
                    "The machine's sine performance curve at each g-level of the cells (largest peak acceleration of "
                    "a steady sine: stroke, velocity, flow, force and current limits) and, for the cells whose "
                    "histories the study keeps, the reference's demand as equivalent sines (peak per 1/3 octave); "

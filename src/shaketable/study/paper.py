@@ -48,7 +48,7 @@ import numpy as np
 
 from .. import design_cache
 from ..machine import BENCHES, Bench
-from ..capacity import CapacityReport, check_capacity, warm_kernels
+from ..capacity import CapacityReport, check_capacity, displacement_demand_m_s2, warm_kernels
 from ..controllers import DiscreteController, Dither, friction_dither
 from ..controllers.registry import CONTROLLERS, controller_type, design, scaled_settings
 from ..controllers.saved import at_delay
@@ -335,11 +335,13 @@ def run_iterated(work: tuple, *, label: str | None = None, final: tuple[str, ...
 
 @dataclass(frozen=True)
 class CaseResult:
-    """A cell's table row and the histories kept for the figures (None when not needed)."""
+    """A cell's table row, the histories kept for the figures (None when not needed) and the report's spectra of
+    them (:func:`cell_spectra`, computed with the run in the study's pool; None without histories)."""
 
     case: StudyCase
     row: dict
     histories: dict[str, np.ndarray] | None
+    spectra: dict[str, np.ndarray] | None = None
 
 
 #: The inputs of the cells by their index, inherited by the worker processes the study forks (:func:`run_paper_study`).
@@ -364,6 +366,14 @@ def run_and_keep(work: tuple) -> CaseResult:
     return CaseResult(case, row, {k: cols[k] for k in FIGURE_HISTORIES} if keep else None)
 
 
+def _study_cell(work: tuple) -> CaseResult:
+    """A cell of :func:`run_paper_study`: :func:`run_and_keep`, and the report's spectra of the histories it keeps
+    (:func:`cell_spectra`), in the pool beside the runs, not after them in the report's process."""
+    result = run_and_keep(work)
+    return result if result.histories is None else dataclasses.replace(
+        result, spectra=cell_spectra(result.row, result.histories))
+
+
 def _cell_key(case: StudyCase, keep: bool, params: ShakerParameters, motion: dict, settings: StudySettings
               ) -> str | None:
     """The key of a cell's row and kept histories (:func:`~.stored.task_key`; ``motion``: its record's
@@ -374,8 +384,8 @@ def _cell_key(case: StudyCase, keep: bool, params: ShakerParameters, motion: dic
 
 
 def _cell_entry(result: CaseResult) -> Entry:
-    """A cell's :data:`~.stored.Entry`: its row, and the histories kept of it as its arrays."""
-    return result.row, result.histories or {}
+    """A cell's :data:`~.stored.Entry`: its row, and the histories kept of it and their spectra as its arrays."""
+    return result.row, {**(result.histories or {}), **(result.spectra or {})}
 
 
 def _rows_entry(rows: list[dict]) -> Entry:
@@ -472,6 +482,13 @@ class StudyResult:
     summary: dict
     histories: dict[tuple[str, str, str], dict[str, np.ndarray]]
     envelopes: dict[float, np.ndarray] = dataclasses.field(default_factory=dict)
+    #: The report's spectra of the cells whose histories are kept (:func:`cell_spectra`), by the same keys.
+    spectra: dict[tuple[str, str, str], dict[str, np.ndarray]] = dataclasses.field(default_factory=dict)
+
+    def demands(self) -> dict[tuple[str, str, str], tuple[np.ndarray, np.ndarray]]:
+        """Each kept cell's reference's demand as equivalent sines, band centres (Hz) and amplitudes (m/s²), as
+        :func:`shaketable.figures.capacity.study_envelope_figure` takes them."""
+        return {key: (s["demand_hz"], s["demand_m_s2"]) for key, s in self.spectra.items()}
 
 
 def sine_envelope(params: ShakerParameters, g_level: float) -> np.ndarray:
@@ -561,7 +578,7 @@ def run_paper_study(params: ShakerParameters, motions: dict[str, ProcessedMotion
         "presets": lambda n: played[n].task.compute,  # each the longest: several runs on a heavy machine
         "runs": lambda n: functools.partial(run_iterated, (*runs[n], params, motions[runs[n][0]], settings)
                                             + ((designed[(runs[n][1], tvc)],) if (runs[n][1], tvc) in designed else ())),
-        "cells": lambda n: functools.partial(run_and_keep, (cases[n], params, None, settings, keep[n], shipped[n])),
+        "cells": lambda n: functools.partial(_study_cell, (cases[n], params, None, settings, keep[n], shipped[n])),
         # the report's envelopes, then the capacity checks: the short tasks last, they fill the end
         "curves": lambda n: functools.partial(sine_envelope, params, g_levels[n]),
         "checks": lambda n: functools.partial(capacity_verdicts, ([cases[i] for i in groups[n]], params, settings,
@@ -583,7 +600,8 @@ def run_paper_study(params: ShakerParameters, motions: dict[str, ProcessedMotion
         entries[kind][n] = entry
     done = {kind: cast(list[Entry], of_kind) for kind, of_kind in entries.items()}  # every one read or computed now
     iterated_rows = [row for meta, _ in done["runs"] for row in meta["rows"]]
-    results = [CaseResult(c, dict(meta), dict(arrays) if k else None)
+    results = [CaseResult(c, dict(meta), {h: arrays[h] for h in FIGURE_HISTORIES} if k else None,
+                          {name: a for name, a in arrays.items() if name not in FIGURE_HISTORIES} if k else None)
                for c, k, (meta, arrays) in zip(cases, keep, done["cells"])]
     curves = {g: arrays["sine_m_s2"] for g, (_, arrays) in zip(g_levels, done["curves"])}
     for cells, (meta, _) in zip(groups, done["checks"]):
@@ -610,7 +628,8 @@ def run_paper_study(params: ShakerParameters, motions: dict[str, ProcessedMotion
                            "iterations": settings.iterations if settings.iterates() else 0}
     if presets is not None:
         summary["presets"] = presets.section(played, done["presets"])
-    return StudyResult(summary, {r.case.key: r.histories for r in results if r.histories is not None}, curves)
+    return StudyResult(summary, {r.case.key: r.histories for r in results if r.histories is not None}, curves,
+                       {r.case.key: r.spectra for r in results if r.spectra is not None})
 
 
 def figure_histories(params: ShakerParameters, figure: str, records: Path | None,
@@ -627,24 +646,35 @@ def figure_histories(params: ShakerParameters, figure: str, records: Path | None
     return {r.case.key: r.histories for r in results}
 
 
-def psa_spectra(result: StudyResult) -> list[dict]:
-    """The 5 %-damped PSA of the target and of the achieved motion of each scored cell whose histories the study kept.
+def cell_spectra(row: dict, histories: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The report's spectra of a cell whose histories the study keeps, from its displacement histories (second
+    differences, :func:`shaketable.metrics.acceleration_from_displacement`), computed with its run in the study's
+    pool: its reference's demand as equivalent sines (:func:`shaketable.capacity.displacement_demand_m_s2`:
+    ``demand_hz``, ``demand_m_s2``) and, for a scored cell, the 5 %-damped PSA of its target and achieved motion over
+    its scored PSA band (:func:`shaketable.metrics.psa_pair`: ``psa_period_s``, ``psa_target_m_s2``,
+    ``psa_achieved_m_s2``)."""
+    dt = float(histories["t_s"][1] - histories["t_s"][0])
+    demand_hz, demand = displacement_demand_m_s2(histories["reference_m"], dt)
+    spectra = {"demand_hz": demand_hz, "demand_m_s2": demand}
+    if row.get("index_eq17") is not None:
+        band = (row.get("psa_band_lo_hz", row["band_lo_hz"]), row.get("psa_band_hi_hz", row["band_hi_hz"]))
+        spectra.update(zip(("psa_period_s", "psa_target_m_s2", "psa_achieved_m_s2"),
+                           psa_pair(acceleration_from_displacement(histories["reference_m"], dt),
+                                    acceleration_from_displacement(histories["displacement_m"], dt), dt, band)))
+    return spectra
 
-    Each from the cell's displacement histories (second differences,
-    :func:`shaketable.metrics.acceleration_from_displacement`) over the
-    cell's scored PSA band (:func:`shaketable.metrics.psa_pair`); one
-    ``dict(label=, period_s=, target=, achieved=)`` a cell (PSA in m/s²).
-    """
+
+def psa_spectra(result: StudyResult) -> list[dict]:
+    """The 5 %-damped PSA of the target and of the achieved motion of each scored cell whose histories the study kept
+    (:func:`cell_spectra`, as the study's pool computed them, else computed here); one
+    ``dict(label=, period_s=, target=, achieved=)`` a cell (PSA in m/s²)."""
     rows = {(t, r["column"], r["controller"]): r for t in TABLES for r in result.summary[t]}
     spectra = []
     for key, h in result.histories.items():
         row = rows.get(key)
         if row is None or row.get("index_eq17") is None:
             continue
-        dt = float(h["t_s"][1] - h["t_s"][0])
-        band = (row.get("psa_band_lo_hz", row["band_lo_hz"]), row.get("psa_band_hi_hz", row["band_hi_hz"]))
-        period, target, achieved = psa_pair(acceleration_from_displacement(h["reference_m"], dt),
-                                            acceleration_from_displacement(h["displacement_m"], dt), dt, band)
-        spectra.append({"label": f"{key[0]}, {key[1]}, {key[2].upper()}", "period_s": period, "target": target,
-                        "achieved": achieved})
+        s = result.spectra.get(key) or cell_spectra(row, h)
+        spectra.append({"label": f"{key[0]}, {key[1]}, {key[2].upper()}", "period_s": s["psa_period_s"],
+                        "target": s["psa_target_m_s2"], "achieved": s["psa_achieved_m_s2"]})
     return spectra
