@@ -79,7 +79,7 @@ def command(records, umbria, model, benches, no_benches, peak_mm, require_record
     with claim_folder(out_dir):  # writable, and no other run writing there, before hours of computation
         with progress_bar("paper study", "run", disable=no_progress) as progress:
             result = run_paper_study(params, motions, notes, settings=settings, records=folder, jobs=jobs,
-                                     progress=progress, envelopes=True, presets=presets)
+                                     progress=_readying_outputs(progress), envelopes=True, presets=presets)
         files = _write_outputs(result, params, out_dir, jobs or cores)
     if as_json:
         echo_json({**result.summary, "files": [str(f) for f in files]})
@@ -87,6 +87,26 @@ def command(records, umbria, model, benches, no_benches, peak_mm, require_record
     click.echo(render_tables(result.summary))
     for f in files:
         click.echo(str(f))
+
+
+def _readying_outputs(progress):
+    """``progress`` that, at the study's first result, also readies in this process what writing the outputs loads:
+    matplotlib's pyplot, the report's modules and the CSV files' text writer, while the study's workers compute. The
+    report's process, forked from this one after the study, inherits them: each of the two imported pyplot after the
+    study (issue 27: 1.5 s of each)."""
+    def readying(done: int, total: int) -> None:
+        if done == 1:
+            from ..figures.style import import_pyplot
+            from ..htmlreport import write_paper_report  # noqa: F401
+            from ..report import write_study  # noqa: F401
+            from ..study.paper import warm_text_writer
+
+            import_pyplot()
+            warm_text_writer()
+        if progress is not None:
+            progress(done, total)
+
+    return readying
 
 
 def _write_outputs(result, params, out_dir: Path, jobs: int | None) -> list[Path]:

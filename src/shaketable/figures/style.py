@@ -22,6 +22,12 @@ from ..output import atomic_path
 REPORT_DPI = 110
 
 
+def import_pyplot() -> None:
+    """Import matplotlib's pyplot (1.5 s) ahead of the drawing: a process that forks those that draw imports it once
+    for them all (``shaketable paper``, while its study computes)."""
+    import matplotlib.pyplot  # noqa: F401
+
+
 def save_figure(fig, path: Path) -> Path:
     """Save a matplotlib figure as PNG (150 dpi, tight) and close it."""
     import matplotlib.pyplot as plt
