@@ -137,6 +137,33 @@ searches above in it, not yet in this branch) -> this branch, alternated, load 2
 the two workers). The 20 s target is still far: the designs are computed too. What a cold simulate still compiles that it
 could run as Python: the plants' right-hand sides and Jacobians for the rest state's few Newton steps (about 2 s).
 
+``paper`` cold, the next round (issue 27), profiled per worker (each pool task's wall and CPU seconds, each numba
+compile, in the parent and every worker; 2 cores, load 1.1-2.9 from other work: CPU, user + sys, compares better than
+wall). Where a cold run's time went on main: the parent alone for 1.4-2.5 s (imports, the records); the first pool
+(10.6-12.8 s CPU a worker) compiling the rigid closed loop (5.6-7.2 s CPU) and the laminar one (7.5-9.4 s) on one
+worker each, then the response spectrum (1.9-2.1 s), the text writer (1.9-2.3 s), the 17 designs (3.1-3.5 s) and 7
+references (0.9-1.0 s), longest first, neither worker idle for more than 0.2 s; the second pool, forked afresh (16.5-
+17.9 s CPU a worker, its end within 0.1 s on both): the 4 iterated cases first (9.3-10.8 s, of which their kernels
+1.3 s), the 96 cells (20.0-21.4 s, their kernels 12 s), the envelopes and the capacity checks (3.5 s), each worker
+loading every kernel from numba's cache again and both compiling the capacity check's loops (0.6 s each); then the
+parent's tables, CSVs and Figures 5-6 beside the report's process (9.6 s CPU: 3 figures 6.2 s, the kept cells'
+demands as equivalent sines 1.5 s, their PSA 0.8 s, of which 0.6 s loading the response spectrum), both importing
+pyplot (1.5 s each): 6.1-7.7 s wall after the pool. Cut here: a plant's rest state, Jacobian and tare outputs run as
+plain Python (``shaketable._jit.plain``): a process compiles only its closed loop (rigid 6.1 -> 4.9 s CPU, laminar
+7.8 -> 6.3 s, medians of the runs below; alone in a fresh process 5.6 -> 5.0 s and 8.8 -> 7.1 s); the capacity
+check's loops among the first pool's warm-ups; the kept cells' spectra computed with their runs in the pool and kept
+with them (``study.paper.cell_spectra``); pyplot and the report's modules imported by the parent at the study's first
+result, while the workers compute, so that the report's process inherits them. The tail after the pool 6.1-7.7 ->
+4.3-4.4 s wall; summary.json, the CSVs but their timings, tables.md, figures and report.html byte-identical; the
+kernels' speed unchanged (their code is; ``bench_simulate``, alternated: project / bare loop 1.04-1.06 -> 1.01-1.05).
+Main -> this round, alternated fresh runs minutes apart: at load 2.2-3.0, cold 44.2-46.2 -> 52.8-53.2 s wall (the
+others' load moved onto this round's second pool: its CPU 17.3 -> 18.2 s a worker) and 68.8-70.9 -> 65.2-69.4 s CPU;
+at load 1.1-1.9, cold 36.0-39.3 -> 34.3-38.3 s wall, 68.1-73.5 -> 64.3-71.0 s CPU; warm 7.6-8.8 -> 6.2-6.7 s wall,
+11.3-13.4 -> 9.9-11.6 s CPU (the report's spectra read back). The 20 s target is still far, and not by waiting:
+the machine's two cores are busy throughout but for the first 1.5-2.5 s and the tail, so a cold run is its CPU over
+two, about 32 s; what is left is the work itself: the closed loops' compiling (11 s CPU), the runs (the cells' 23 s
+and the iterated cases' 9 s, half of it in their kernels), the figures (about 9 s of matplotlib), the designs (3 s).
+
 Usage: ``python benchmarks/bench_waiting.py [--repeat N] [--paper]``.
 """
 
