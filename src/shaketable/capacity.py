@@ -111,6 +111,7 @@ import numpy as np
 
 from ._jit import jit
 from .errors import CapacityError, ShaketableError
+from .fftfilter import fast_length
 from .hydraulics import signed_sqrt
 from .linearize import hydraulic_natural_frequency_hz, no_load_flow
 from .motion import Motion, Reference, prepare_reference
@@ -514,6 +515,14 @@ def _play(u, half_width, out):
         elif u[k] < y - half_width:
             y = u[k] + half_width
         out[k] = y
+
+
+def warm_kernels() -> None:
+    """Compile (or load from numba's cache) the check's two loops (:func:`_spool_opening`, :func:`_play`) on one
+    sample: a study's warm-ups (:mod:`shaketable.study.paper`), so that its workers do not each compile them."""
+    one = np.zeros(1)
+    _spool_opening(one, one, 1.0, 1.0, 1.0, np.empty(1))
+    _play(one, 1.0, np.empty(1))
 
 
 @dataclass(frozen=True)
@@ -1027,6 +1036,16 @@ def sine_capacity_m_s2(params: ShakerParameters, frequencies_hz: np.ndarray, cyc
         scale = max_amplitude_scale(params, cap, Motion(dt, disp, w * np.cos(w * t), -w * w * disp))
         out.append(scale * w * w)
     return np.array(out)
+
+
+def displacement_demand_m_s2(displacement_m: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`equivalent_sine_m_s2` of a displacement history's acceleration (second differences,
+    :func:`~shaketable.motion.motion.acceleration_from_displacement`), zeros after its end to a fast FFT length: the
+    same demand, 20-30 times sooner on a long record."""
+    from .motion.motion import acceleration_from_displacement
+
+    acc = acceleration_from_displacement(displacement_m, dt_s)
+    return equivalent_sine_m_s2(np.pad(acc, (0, fast_length(acc.size) - acc.size)), dt_s)
 
 
 def equivalent_sine_m_s2(acceleration_m_s2: np.ndarray, dt_s: float, octave_fraction: float = 1.0 / 3.0
