@@ -101,12 +101,14 @@ def _cli(args: list[str], **env: str) -> tuple[str, list[str]]:
     return run.stdout, run.stderr.split()[-3:]
 
 
-def test_params_and_linearize_run_interpreted_with_the_compiled_output():
+def test_params_and_linearize_load_no_numba_and_give_the_interpreted_output():
+    """Their rest state and Jacobian run as plain Python (``_jit.plain``): compiled or interpreted, numba is not
+    loaded and the output is the same; nothing is set for the children."""
     for args in (["params", "--json", "--g", "20"], ["linearize", "--json", "--model", "laminar", "--g", "10"]):
-        interpreted, state = _cli(args)
-        assert state == ["False", "-", "False"]  # no numba here; nothing left for the children
-        compiled, state = _cli(args, SHAKETABLE_INTERPRETED="0")
-        assert state == ["False", "0", "False"]  # compiled, numba is not loaded either: the calls run plain
+        compiled, state = _cli(args)
+        assert state == ["False", "-", "False"]
+        interpreted, state = _cli(args, SHAKETABLE_INTERPRETED="1")
+        assert state == ["False", "1", "True"]
         assert interpreted == compiled
 
 
@@ -119,9 +121,8 @@ HELP = ("import contextlib, io, sys\nfrom shaketable.cli import COMMANDS, main\n
 
 def test_no_command_s_help_loads_numba():
     """Issue 27: every ``--help`` within 0.5 s: the kernels are compiled on first use, so no command's module (all
-    loaded in one process here, compiled: ``params`` and ``linearize`` would otherwise load the kernels
-    interpreted) imports numba."""
-    environ = os.environ | {"SHAKETABLE_INTERPRETED": "0"}
+    loaded in one process here) imports numba."""
+    environ = {k: v for k, v in os.environ.items() if k != "SHAKETABLE_INTERPRETED"}
     run = subprocess.run([sys.executable, "-c", HELP], env=environ, capture_output=True, text=True, check=True)
     count, loaded = run.stdout.split()
     assert int(count) > 10 and loaded == "False"

@@ -34,8 +34,8 @@ With ``SHAKETABLE_INTERPRETED`` set (to anything but ``""`` or ``"0"``)
 before the package is imported, :data:`jit` and :data:`jit_inline` leave the
 functions as they are and numba is not imported: for a process that
 evaluates the model only a few times, where loading numba and its compiled
-code costs more than interpreting. ``shaketable params`` runs so
-(:mod:`shaketable.cli`): its rest state and Jacobian are a few dozen calls.
+code costs more than interpreting (a process's few Python-level calls, such as
+``shaketable params``' rest state and Jacobian, run plain either way: :func:`plain`).
 :func:`python` gives a decorated function's plain Python version either way, :func:`plain` that version calling
 the plain Python of the compiled functions it calls too (the few calls a process makes from Python: a fresh process
 then compiles its closed loop alone).
@@ -70,6 +70,9 @@ class _Plain(threading.local):
 
 _PLAIN = _Plain()
 
+#: Held while a :class:`_Lazy` makes its dispatcher (and numba is loaded, the first time).
+_MAKING = threading.RLock()
+
 
 @functools.cache
 def plain(fn):
@@ -77,8 +80,9 @@ def plain(fn):
     ``py_func``): for the few calls a process makes from Python (a plant's rest state, its Jacobian for a design,
     the outputs a run is tared at), which cost less interpreted than numba's compiling of another entry point
     (issue 27: a plant's right-hand side, Jacobian and outputs compiled apart from the closed loop, which holds its
-    own copies, were 2.5-2.8 s of a fresh process's compiling). Without ``fast-math`` numba computes what Python
-    does, operation by operation: the results are the same numbers (``tests/test_plants.py``)."""
+    own copies, were 1.2-1.6 s of a fresh process's compiling for the rigid model, 1.5-3.4 s for the laminar box).
+    Without ``fast-math`` numba computes what Python does, operation by operation; the same numbers bit for bit on
+    the tested platform (``tests/plants/test_plant.py``)."""
     py = python(fn)
     if py is fn:
         return fn
@@ -172,9 +176,11 @@ class _Lazy:
         self._dispatcher = None
 
     def dispatcher(self):
-        """The numba dispatcher of the function, made on first use."""
+        """The numba dispatcher of the function, made on first use (once, whichever threads ask at once)."""
         if self._dispatcher is None:
-            self._dispatcher = _numba_jit(**self._options)(self.py_func)
+            with _MAKING:
+                if self._dispatcher is None:
+                    self._dispatcher = _numba_jit(**self._options)(self.py_func)
         return self._dispatcher
 
     def __call__(self, *args, **kwargs):

@@ -116,6 +116,7 @@ from .hydraulics import signed_sqrt
 from .linearize import hydraulic_natural_frequency_hz, no_load_flow
 from .motion import Motion, Reference, prepare_reference
 from .motion.measures import significant_duration
+from .motion.motion import acceleration_from_displacement
 from .motion.spectra import spectral_band
 from .params import ShakerParameters
 from .plants import build_plant
@@ -1042,8 +1043,6 @@ def displacement_demand_m_s2(displacement_m: np.ndarray, dt_s: float) -> tuple[n
     """:func:`equivalent_sine_m_s2` of a displacement history's acceleration (second differences,
     :func:`~shaketable.motion.motion.acceleration_from_displacement`), zeros after its end to a fast FFT length: the
     same demand, 20-30 times sooner on a long record."""
-    from .motion.motion import acceleration_from_displacement
-
     acc = acceleration_from_displacement(displacement_m, dt_s)
     return equivalent_sine_m_s2(np.pad(acc, (0, fast_length(acc.size) - acc.size)), dt_s)
 

@@ -17,9 +17,9 @@ meets only the padding's zeros where the circular convolution wraps, so the
 first ``n`` samples are those of ``scipy.signal.lfilter`` (or ``np.convolve``)
 of the history with ``h``.
 
-The transforms are numpy's (``numpy.fft``: the same pocketfft as ``scipy.fft``, equal to the bit, tested) and the
-fast lengths :func:`fast_length`'s: importing ``scipy.fft`` loads ``scipy.special`` and scipy's array-API layer,
-0.1-0.2 s of every command that scores a run, for what numpy computes alike (issue 27).
+The transforms are numpy's (``numpy.fft``, since numpy 2.0 the same C++ pocketfft as ``scipy.fft``: equal to the
+bit, tested) and the fast lengths :func:`fast_length`'s: importing ``scipy.fft`` loads ``scipy.special`` and scipy's
+array-API layer, 0.1-0.2 s of every command that scores a run, for what numpy computes alike (issue 27).
 """
 
 from __future__ import annotations

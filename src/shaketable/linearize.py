@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._jit import plain
+from ._jit import plain, python
 from .errors import NumericalFailure, ParameterError
 from .hydraulics import load_flow_gains, signed_sqrt
 from .params import ShakerParameters
@@ -182,7 +182,7 @@ def hydraulic_natural_frequency_hz(params: ShakerParameters) -> float:
 def velocity_gain(params: ShakerParameters) -> float:
     """Ideal low-frequency velocity per valve current, (m/s)/A: ``K_q / (A i_max)`` at zero load."""
     c = build_plant(params).coeffs
-    k_q = c[C_KV] * plain(signed_sqrt)(c[C_DP], c[C_DT])  # one call: plain Python, nothing compiled
+    k_q = c[C_KV] * python(signed_sqrt)(c[C_DP], c[C_DT])  # one call: plain Python, nothing compiled
     return k_q / (params.actuator.piston_area * params.valve.rated_current)
 
 

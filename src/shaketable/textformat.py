@@ -14,8 +14,8 @@ formatted by Python's ``%`` instead: the text is the same either way, the compil
 is an exact integer up to :data:`MAX_DIGITS` digits; beyond them (``17``: every float read back as it was) all the
 rows are Python's ``%`` at once.
 
-A table of more than :data:`THREAD_NUMBERS` numbers is formatted in parts of consecutive rows, one a thread, up to
-one a core (the compiled loops release Python's lock): the same bytes, joined in order.
+A table of at least twice :data:`THREAD_NUMBERS` numbers is formatted in parts of consecutive rows (each of at least
+that many), one a thread, up to one a core (the compiled loops release Python's lock): the same bytes, joined in order.
 
 Then the text follows C's ``%g`` (C11 7.21.6.1): with ``X`` the exponent of the rounded value, the fixed notation
 with ``digits - 1 - X`` decimals where ``-4 <= X < digits``, else ``d.ddde±XX`` (at least two exponent digits),

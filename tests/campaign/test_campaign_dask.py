@@ -117,3 +117,19 @@ def test_a_dask_scheduler_and_two_worker_processes_on_localhost(plain, tmp_path,
             p.terminate()
         for p in procs:
             p.wait(timeout=30)
+
+
+def test_the_shared_data_waits_for_a_worker_that_is_still_starting():
+    """A batch queue's workers join the scheduler late: the chunks' shared data waits for one (Dask's scatter alone
+    gives up after the client's timeout without a worker: 1 s here, the worker joining at 2 s)."""
+    import threading
+
+    from distributed import Client, LocalCluster
+
+    from shaketable.campaign.executors import share
+
+    with (LocalCluster(n_workers=0, processes=False, dashboard_address=":0") as cluster,
+          Client(cluster, timeout="1s") as client):
+        threading.Timer(2.0, cluster.scale, (1,)).start()
+        future = share(client.get_executor(), {"runs": list(range(5))})
+        assert client.gather(future) == {"runs": list(range(5))}

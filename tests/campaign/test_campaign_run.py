@@ -211,6 +211,20 @@ def test_a_saved_chunk_reads_back_as_its_rows_failures_and_timings_included(tmp_
     pd.testing.assert_frame_equal(store.finished(), expected)
 
 
+def test_a_chunk_saved_before_the_cpu_timings_reads_back_with_them_missing(tmp_path):
+    """A folder resumed from chunks saved before the runs' CPU was timed: their CPU columns are NaN, the rest kept."""
+    store = Store(tmp_path)
+    old = {"kernel_s": 0.01, "metrics_s": 0.002, "run_s": 0.02}
+    store.write_chunk([{"row": {"run_id": "a", "sample": 0, "status": "ok", "message": "", "nrmse": 0.25},
+                        "histories": None, **old, "kernel_cpu_s": 0.009, "cpu_s": 0.018}])
+    table = pd.read_parquet(store.chunk_files()[0]).drop(columns=["kernel_cpu_s", "cpu_s"])
+    table.to_parquet(store.chunk_files()[0], index=False)
+    results, timing = store.collect(["a"])
+    assert list(timing.columns) == ["run_id", "kernel_s", "metrics_s", "run_s", "kernel_cpu_s", "cpu_s"]
+    assert timing.loc[0, ["kernel_s", "metrics_s", "run_s"]].tolist() == list(old.values())
+    assert timing[["kernel_cpu_s", "cpu_s"]].isna().all(axis=None) and results.loc[0, "nrmse"] == 0.25
+
+
 def test_default_chunks_shrink_towards_the_end_and_hold_every_run_once():
     from shaketable.campaign.run import _chunks
 

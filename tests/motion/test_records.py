@@ -173,6 +173,23 @@ def test_the_one_pass_reading_of_the_numbers_is_the_token_by_token_one():
         assert (read is not None) == (_DECIMAL.fullmatch(token) is not None), token
 
 
+def test_the_first_of_two_faults_is_the_one_named(tmp_path):
+    """A bad number is named before a later line's wrong column count or extra values, as token by token did."""
+    path = tmp_path / "c.txt"
+    path.write_text("0.00 1.0\n0.01 BAD\n0.02 1.0\n0.03 1.0 2.0\n")
+    with pytest.raises(RecordError, match=r"c\.txt, line 2: 'BAD' is not a number"):
+        load_record(path, units="g")
+    path.write_text("0.00 1.0\n,,\n")
+    with pytest.raises(RecordError, match=r"c\.txt, line 2: a data line of separators only"):
+        load_record(path, units="g")
+    at2 = _at2(tmp_path, "NPTS=      3, DT=   .0050 SEC,")
+    lines = at2.read_text().splitlines()
+    lines[4] = lines[4].replace("E-", "X-", 1)
+    at2.write_text("\n".join(lines) + "\n")
+    with pytest.raises(RecordError, match=r"x\.AT2, line 5: .* is not a number"):
+        load_record(at2)
+
+
 def test_a_bad_token_among_good_ones_is_named_with_its_line(tmp_path):
     good = "\n".join(f"{0.01 * k:.2f} {0.001 * k:.4e}" for k in range(200))
     for bad, word in (("1.5e999", "is not a finite number"), ("1_0", "is not a number"), ("0x10", "is not a number")):

@@ -339,7 +339,7 @@ PYTHON_LEVEL = ("import sys\nfrom shaketable.params import default_parameters\nf
 def test_a_plant_s_python_level_calls_compile_nothing():
     """Issue 27: the rest state, a design's linearisation and a run's tare are a few calls each, run as plain Python
     (:func:`shaketable._jit.plain`): a fresh process compiles only its closed loop, not the right-hand sides,
-    Jacobians and output maps beside it (2.5-2.8 s of each closed loop's first run)."""
+    Jacobians and output maps beside it (1.2-3.4 s of a closed loop's first run: rigid 1.2-1.6 s, laminar 1.5-3.4 s)."""
     import os
     import subprocess
     import sys

@@ -115,8 +115,11 @@ def dask_executor(scheduler: str | None = None, workers: int | None = None, proc
 
 
 def share(executor: Executor, data):
-    """``data`` as the chunks should receive it: scattered to every worker of a Dask executor, else as it is."""
+    """``data`` as the chunks should receive it: scattered to every worker of a Dask executor, else as it is. A
+    scheduler whose workers are still starting (a batch queue's) is waited for: Dask's scatter gives up after the
+    client's timeout without a worker."""
     client = getattr(executor, "_client", None)
     if client is None or not hasattr(client, "scatter"):
         return data
+    client.wait_for_workers(1)
     return client.scatter(data, broadcast=True, hash=False)

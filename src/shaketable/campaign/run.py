@@ -325,8 +325,8 @@ def _chunks(todo: list[RunTask], size: int | None, workers: int) -> list[range]:
 
     Half, not a quarter (guided scheduling's finer steps): a chunk costs this process about 7 ms of CPU (the
     scheduler's round trip, the result's transfer, the saving), taken from the workers' cores when there are as
-    many workers as cores; measured on the campaign benchmark (200 runs, 2 workers), 23 chunks -> 13, this
-    process's CPU 0.8 -> 0.5 ms a run, the end as short (chunks of 4 runs last)."""
+    many workers as cores; measured on the campaign benchmark (200 runs, 2 workers), 23 chunks -> 14, this
+    process's CPU 0.96-1.09 -> 0.76-0.89 ms a run, the end as short (the last chunks of 4 runs or fewer)."""
     if size is not None and size < 1:
         raise SpecError(f"chunk_size: must be at least 1 run, got {size!r}")
     chunks, i = [], 0

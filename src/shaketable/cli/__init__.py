@@ -53,26 +53,6 @@ COMMANDS = {
 }
 
 
-#: Commands that evaluate the model only a few times (a rest state, a Jacobian): run with the kernels interpreted
-#: when this process has not loaded them yet (:mod:`shaketable._jit`): loading numba and their compiled code
-#: took 0.6 of `shaketable params`' 0.8 s and of `linearize`'s; interpreted, 0.18 and 0.15 s, the same output.
-#: The process keeps them interpreted (a library calling :func:`main` for these commands first would simulate
-#: 40 times slower afterwards); its environment and its children do not.
-INTERPRETED_COMMANDS = frozenset({"params", "linearize"})
-
-
-def _load_interpreted() -> None:
-    """Load :mod:`shaketable._jit` interpreted (unless ``SHAKETABLE_INTERPRETED`` says otherwise), leaving the
-    environment as it was."""
-    given = os.environ.get("SHAKETABLE_INTERPRETED")
-    os.environ["SHAKETABLE_INTERPRETED"] = "1" if given is None else given
-    try:
-        importlib.import_module("shaketable._jit")
-    finally:
-        if given is None:
-            del os.environ["SHAKETABLE_INTERPRETED"]
-
-
 class _Group(click.Group):
     def list_commands(self, ctx: click.Context) -> list[str]:
         return list(COMMANDS)
@@ -80,8 +60,6 @@ class _Group(click.Group):
     def get_command(self, ctx: click.Context, name: str):
         if name not in COMMANDS:
             return None
-        if name in INTERPRETED_COMMANDS and "shaketable._jit" not in sys.modules:
-            _load_interpreted()
         return importlib.import_module(f"{__name__}.{COMMANDS[name][0]}").command
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:

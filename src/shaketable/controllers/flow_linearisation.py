@@ -106,7 +106,7 @@ def flow_linearisation(params: ShakerParameters, measurements: tuple[str, ...]) 
     DesignError
         If the controller does not measure ``load_pressure_pa``.
     """
-    from .._jit import plain
+    from .._jit import python
     from ..hydraulics import signed_sqrt
     from ..linearize import linearize
 
@@ -116,6 +116,6 @@ def flow_linearisation(params: ShakerParameters, measurements: tuple[str, ...]) 
     s = params.supply
     dp = s.supply_pressure - s.tank_pressure
     d_t = params.valve.laminar_transition_pressure
-    root = plain(signed_sqrt)  # two calls: plain Python, nothing compiled
+    root = python(signed_sqrt)  # two calls: plain Python, nothing compiled
     mean = 0.5 * (root(dp - p0, d_t) + root(dp + p0, d_t))
     return FlowLinearisation(measurements.index("load_pressure_pa"), p0, dp, d_t, float(mean))

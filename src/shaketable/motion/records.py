@@ -289,6 +289,7 @@ def _read_at2(
         tokens.extend(line_tokens)
         value_lines.extend([i + 1] * len(line_tokens))
         if len(tokens) > npts:
+            _numbers(tokens, value_lines, path)  # a bad number before the extra ones is named first
             raise RecordError(
                 f"{path}, line {i + 1}: more values than NPTS = {npts} given on line {lineno}"
             )
@@ -400,8 +401,8 @@ def _check_single_channel(path: Path, component: int | str | None, name: str) ->
 
 def _numbers(tokens: list[str], lines: list[int], path: Path) -> np.ndarray:
     """The data tokens as numbers, each checked as :func:`_number` checks it (``lines``: each token's line): one
-    match of them all and one conversion where every one is a plain finite decimal (a record's 33 000 numbers 0.07 ->
-    0.01 s, issue 27), else token by token, the first bad one named."""
+    match of them all and one conversion where every one is a plain finite decimal (Mexico City's 33 000 numbers
+    read 0.057 -> 0.029 s, issue 27), else token by token, the first bad one named."""
     if _NOT_DECIMAL.search(" ".join(tokens)) is None:  # then float() reads a token if and only if it is a _DECIMAL
         with contextlib.suppress(ValueError):
             values = np.array(list(map(float, tokens)), dtype=float)
@@ -440,9 +441,12 @@ def _read_columns(
         if not stripped or stripped.startswith(_COMMENT_PREFIXES):
             continue
         line_tokens = stripped.replace(",", " ").split()
+        if not line_tokens:
+            raise RecordError(f"{path}, line {i + 1}: a data line of separators only, no number")
         if not linenos:
             width = len(line_tokens)
         elif len(line_tokens) != width:
+            _numbers(tokens, np.repeat(linenos, width).tolist(), path)  # a bad number above is named first
             raise RecordError(
                 f"{path}, line {i + 1}: {len(line_tokens)} columns where the first data line "
                 f"(line {linenos[0]}) has {width}"

@@ -170,7 +170,10 @@ class PlantDefinition:
         Smooth right-hand side ``rhs(x, u, c, out)``; analytic Jacobian
         ``jacobian(x, u, c, jac, jac_u)``; output map ``outputs(x, dx, c, y)``
         writing :data:`OUTPUTS`; the closed-loop kernel of
-        :mod:`shaketable.plants.kernel` compiled for this model.
+        :mod:`shaketable.plants.kernel` compiled for this model. The
+        :class:`PlantModel` runs the first three as plain Python for its
+        rest state, Jacobian and outputs (:func:`shaketable._jit.plain`), compiled
+        for an ODE solver's right-hand side.
     exact_part : callable, optional
         For a kernel that integrates a linear part of the model exactly
         (:mod:`shaketable.plants.exponential`): ``exact_part(plant)``, that
