@@ -164,6 +164,19 @@ the machine's two cores are busy throughout but for the first 1.5-2.5 s and the 
 two, about 32 s; what is left is the work itself: the closed loops' compiling (11 s CPU), the runs (the cells' 23 s
 and the iterated cases' 9 s, half of it in their kernels), the figures (about 9 s of matplotlib), the designs (3 s).
 
+A repeated simulate, the same round (2 cores, the Mexico City record, load 1.0-1.5; identical runs spread over 0.5 s
+on this machine this round, so fresh processes alternated with the previous stop's code, a8dd21d, medians of 9):
+1.95 -> 1.74 s wall (min 1.81 -> 1.56 s), baseline 0.46 s: + 1.49 -> + 1.28 s. Of it: the FFTs numpy's and the fast
+lengths ``fftfilter.fast_length``'s (scipy.fft loaded scipy.special and scipy's array-API layer: 0.08-0.13 s of
+imports), the record's 33 000 numbers read in one conversion (0.057 -> 0.029 s), the CSV formatted by a thread a core
+(0.093-0.103 -> 0.063-0.070 s), the plants' rest state run as plain Python (four kernels fewer to load). What is left
+over the baseline: numba's first compiled call (its target's set-up, 0.2-0.3 s, and ``scipy.linalg``, which it
+imports to find BLAS: in scipy 1.17 that loads scipy's array-API layer, which reads every attribute of numpy and so
+imports ``numpy.f2py``, ``numpy.testing`` and ``numpy.ma``, 0.15-0.25 s), the package's modules (about 0.1 s), the run
+(0.14 s), the CSV (0.13 s: formatting, writing 30 MB, its fsync) and the scores (0.1 s). ``--no-cache`` the same
+(3.23 -> 3.29 s, medians of 5). This script that day: simulate repeated + 1.36, + 1.88 and + 2.07 s in three runs
+(baseline 0.47-0.59 s), ``--no-cache`` + 2.92 to + 3.60 s: the machine's spread.
+
 Usage: ``python benchmarks/bench_waiting.py [--repeat N] [--paper]``.
 """
 
