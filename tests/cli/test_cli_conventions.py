@@ -255,3 +255,32 @@ def test_a_bad_choice_names_the_registered_ones():
     res = CliRunner().invoke(main, ["capacity", "synthetic", "--g", "10", "--controller", "pid"])
     assert res.exit_code == 1
     assert "'pid' is not one of 'lqg-ltr', 'gpc-rst', 'three-variable', 'feedback-linearisation'" in res.output
+
+
+def test_the_program_sets_the_collector_and_frees_nothing_at_its_end():
+    """Issue 27: the console script and ``python -m shaketable`` run :func:`shaketable.cli.run`, which sets the
+    collector's thresholds for a command and freezes what is alive as the command ends, its exit status kept; a
+    library caller's process (this one: :data:`main` through click's runner) keeps Python's own settings."""
+    import gc
+    import subprocess
+    import sys
+    import tomllib
+    from pathlib import Path
+
+    from shaketable.cli import GC_THRESHOLDS
+
+    root = Path(__file__).resolve().parents[2]
+    scripts = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))["project"]["scripts"]
+    assert scripts["shaketable"] == "shaketable.cli:run"
+    before = gc.get_threshold()
+    assert CliRunner().invoke(main, ["params"]).exit_code == 0
+    assert gc.get_threshold() == before
+    # what the process is at its very end: an exit handler runs after run() has returned (atexit: last in, first out)
+    probe = ("import atexit, gc, sys\n"
+             "atexit.register(lambda: print(gc.get_threshold(), gc.get_freeze_count() > 0, flush=True))\n"
+             "sys.argv = ['shaketable', *sys.argv[1:]]\n"
+             "import runpy; runpy.run_module('shaketable', run_name='__main__')\n")
+    for args, status in ((["params"], 0), (["params", "--g", "-3"], 1)):
+        done = subprocess.run([sys.executable, "-c", probe, *args], capture_output=True, text=True)
+        assert done.returncode == status, done.stderr
+        assert done.stdout.splitlines()[-1] == f"{GC_THRESHOLDS} True"

@@ -14,6 +14,7 @@ one line and :data:`EXIT_INTERRUPTED`.
 from __future__ import annotations
 
 import contextlib
+import gc
 import importlib
 import os
 import sys
@@ -29,6 +30,9 @@ os.environ["MPLBACKEND"] = "Agg"
 #: Exit status of a command refused (bad input, click's usage errors included), and of one interrupted (Ctrl-C:
 #: 128 + SIGINT, as a shell reports it).
 EXIT_ERROR, EXIT_INTERRUPTED = 1, 130
+
+#: The cyclic garbage collector's thresholds in a command's process (:func:`run`; Python's default ``(700, 10, 10)``).
+GC_THRESHOLDS = (50_000, 20, 20)
 
 #: Command name -> (module of this package defining ``command``, one-line help for ``shaketable --help``).
 #: The help line is kept here so that listing the commands imports none of them.
@@ -114,3 +118,23 @@ def _one_line_errors():
 @click.version_option(package_name="shaketable")
 def main() -> None:
     """Design and simulate the control system of a centrifuge shaking table."""
+
+
+def run() -> None:
+    """The ``shaketable`` program (its console script and ``python -m shaketable``): :data:`main` in a process of its
+    own, the garbage collector set for a command.
+
+    A command is a short process that loads numba's typing registries and its compiled kernels (some 120 000
+    objects it keeps to its end) and allocates millions more on the way. With Python's default thresholds the
+    cyclic collector traverses them some 280 times in a warm ``simulate`` (0.14 s of its 1.7 s), and the
+    interpreter's collections at the exit take another 0.15-0.3 s; in a first run's compilation the collector
+    costs 1 s of 12 (issue 27). Here a collection comes after :data:`GC_THRESHOLDS` allocations (a few dozen
+    collections a warm run, the same peak memory), and at the end what is still alive is frozen
+    (:func:`gc.freeze`): left to the operating system as the process ends, not traversed once more. A library
+    caller's process keeps its own collector settings: these are the program's, not the package's.
+    """
+    gc.set_threshold(*GC_THRESHOLDS)
+    try:
+        main()
+    finally:
+        gc.freeze()
