@@ -19,14 +19,14 @@ from shaketable.campaign import parse_campaign_spec, run_campaign
 from shaketable.campaign.executors import dask_executor
 from shaketable.cli import main
 from shaketable.errors import ShaketableError
-from test_campaign_run import SPEC, _run
+from campaign_helper import SPEC, run_small
 
 pytest.importorskip("distributed")
 
 
 @pytest.fixture(scope="module")
 def plain(tmp_path_factory):
-    return _run(tmp_path_factory.mktemp("plain"), "plain", workers=2)
+    return run_small(tmp_path_factory.mktemp("plain"), "plain", workers=2)
 
 
 class _Sent:

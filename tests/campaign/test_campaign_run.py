@@ -3,61 +3,21 @@
 from __future__ import annotations
 
 import tracemalloc
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from campaign_helper import SPEC, run_small
 from shaketable.campaign import SpecError, parse_campaign_spec, run_campaign
 from shaketable.campaign.sampling import draw
 from shaketable.campaign.store import Store
 from shaketable.campaign.run import load_motions, references
 
-SPEC = """
-[campaign]
-name = "small"
-samples = 6
-seed = 12
-g_levels = [20]
-metrics = ["nrmse", "acc_nrmse", "psa_within_10pct", "stroke_exceeded"]
-histories = ["displacement_m", "desired_m"]
-
-[records]
-synthetic_seeds = [3]
-synthetic_duration_s = 3.0
-
-[controllers.gpc-rst]
-
-[parameters."actuator.bulk_modulus"]
-dist = "uniform"
-low = 60000
-high = 120000
-unit = "psi"
-
-[parameters."sensors.displacement_m"]
-dist = "uniform"
-low = 0
-high = 5
-unit = "mm"
-
-[[criteria]]
-metric = "nrmse"
-op = "<="
-threshold = 0.75
-"""
-
-
-def _run(tmp_path, name, text=SPEC, workers=1, **kwargs):
-    spec = parse_campaign_spec(text, "small.toml")
-    with ThreadPoolExecutor(workers) as pool:
-        return run_campaign(spec, tmp_path / name, executor=pool, workers=workers, **kwargs)
-
-
 @pytest.fixture(scope="module")
 def reference_run(tmp_path_factory):
     """The small campaign, uninterrupted, one run per chunk."""
-    return _run(tmp_path_factory.mktemp("campaign"), "one", chunk_size=1)
+    return run_small(tmp_path_factory.mktemp("campaign"), "one", chunk_size=1)
 
 
 def test_one_row_per_run_with_case_keys_drawn_values_and_metrics(reference_run):
@@ -99,7 +59,7 @@ def test_files_results_histories_and_tables(reference_run):
 
 
 def test_results_do_not_depend_on_workers_or_chunking(reference_run, tmp_path):
-    other = _run(tmp_path, "two", workers=2, chunk_size=4)
+    other = run_small(tmp_path, "two", workers=2, chunk_size=4)
     pd.testing.assert_frame_equal(other.results, reference_run.results)
 
 
@@ -112,21 +72,21 @@ def test_resume_after_an_interruption_does_only_the_missing_runs_and_gives_the_s
             raise Interrupted
 
     with pytest.raises(Interrupted):
-        _run(tmp_path, "cut", chunk_size=2, progress=stop)
+        run_small(tmp_path, "cut", chunk_size=2, progress=stop)
     saved = len(Store(tmp_path / "cut").chunk_files())
     assert 1 <= saved < 3 and not (tmp_path / "cut" / "results.parquet").exists()
     with pytest.raises(SpecError, match="holds runs of a campaign already; pass --resume"):
-        _run(tmp_path, "cut")
-    resumed = _run(tmp_path, "cut", chunk_size=2, resume=True)
+        run_small(tmp_path, "cut")
+    resumed = run_small(tmp_path, "cut", chunk_size=2, resume=True)
     assert resumed.ran == 6 - 2 * saved and resumed.reused == 2 * saved
     pd.testing.assert_frame_equal(resumed.results, reference_run.results)
-    again = _run(tmp_path, "cut", resume=True)
+    again = run_small(tmp_path, "cut", resume=True)
     assert again.ran == 0 and again.designs == 0
     pd.testing.assert_frame_equal(again.results, reference_run.results)
 
 
 def test_more_samples_keep_the_first_runs(reference_run, tmp_path):
-    more = _run(tmp_path, "more", SPEC.replace("samples = 6", "samples = 8"))
+    more = run_small(tmp_path, "more", SPEC.replace("samples = 6", "samples = 8"))
     pd.testing.assert_frame_equal(more.results.iloc[:6], reference_run.results)
 
 
@@ -144,7 +104,7 @@ unit = "kg"
 """)
     spec = parse_campaign_spec(text, "small.toml")
     drawn = [draw(spec.distributions, spec.seed, i) for i in range(spec.samples)]
-    res = _run(tmp_path, "bad", text)
+    res = run_small(tmp_path, "bad", text)
     rows = res.results
     bad_mass = [d["table.table_mass"] < 0.1 for d in drawn]
     assert list(rows["status"] == "error") == bad_mass and any(bad_mass)
@@ -163,12 +123,12 @@ unit = "kg"
 def test_designs_are_made_once_per_distinct_design_model(tmp_path):
     text = SPEC.replace('dist = "uniform"\nlow = 60000\nhigh = 120000\nunit = "psi"',
                         'dist = "list"\nvalues = [80000, 100000]\nunit = "psi"\ndesign = true')
-    res = _run(tmp_path, "designs", text)
+    res = run_small(tmp_path, "designs", text)
     assert res.designs == 2 and res.results["param.actuator.bulk_modulus"].nunique() == 2
 
 
 def test_report_spectra_replay_the_worst_and_median_runs(reference_run, tmp_path):
-    res = _run(tmp_path, "spectra", chunk_size=3, spectra=True)
+    res = run_small(tmp_path, "spectra", chunk_size=3, spectra=True)
     assert [s["label"].split(": ")[1].split()[0] for s in res.spectra] == ["worst", "median"]
     rows = res.results.set_index("run_id")
     worst, median = (rows.loc[s["run_id"], "nrmse"] for s in res.spectra)
@@ -189,7 +149,7 @@ std = 5
 unit = "kg"
 design = true
 """)
-    res = _run(tmp_path, "design", text)
+    res = run_small(tmp_path, "design", text)
     rows = res.results
     bad = rows["param.table.table_mass"] < 0.1
     assert bad.any() and (~bad).any()

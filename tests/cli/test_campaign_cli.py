@@ -56,7 +56,7 @@ def test_a_bad_spec_is_one_line_on_stderr(tmp_path):
 
 
 def test_interrupted_half_way_then_resumed_finishes_only_the_rest_with_the_same_results(tmp_path):
-    from test_campaign_run import SPEC, _run
+    from campaign_helper import SPEC, run_small
 
     # 48 runs in shrinking chunks (12, 9, 7, ...): after the first chunk, three quarters of the runs are left, so that
     # Ctrl-C lands half way on a loaded machine too (with 16 runs the rest could finish before this poll saw the first)
@@ -85,7 +85,7 @@ def test_interrupted_half_way_then_resumed_finishes_only_the_rest_with_the_same_
     assert resumed.returncode == 0, resumed.stderr
     summary = json.loads(resumed.stdout)
     assert (summary["runs"], summary["ran"], summary["reused"]) == (48, 48 - done, done)
-    whole = _run(tmp_path, "whole", text, workers=2)
+    whole = run_small(tmp_path, "whole", text, workers=2)
     pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"), whole.results)
 
 
