@@ -460,17 +460,21 @@ def test_the_laminar_forces_of_one_check_design_the_plates_filters_once(monkeypa
 
 
 def test_warming_compiles_the_loops_every_check_uses(default):
-    """Issue 27: the study's warm-ups compile the check's two loops once (:func:`shaketable.capacity.warm_kernels`,
-    :mod:`shaketable.study.paper`); a real check with friction then compiles nothing more (each of the study's
-    workers compiled both, 0.6 s each, before its first verdict)."""
+    """Issue 27: the study's warm-ups compile the check's two loops and the laminar box's inverse dynamics once
+    (:func:`shaketable.capacity.warm_kernels`, :mod:`shaketable.study.paper`); a real check with friction, of either
+    model, then compiles nothing more (each of the study's workers compiled both loops, 0.6 s each, before its first
+    verdict)."""
     from shaketable._jit import INTERPRETED
     from shaketable.capacity import _play, _spool_opening, warm_kernels
+    from shaketable.plants.laminar import _chain_response
 
     if INTERPRETED:
         pytest.skip("the kernels run interpreted: nothing is compiled")
-    warm_kernels()
-    compiled = {k: set(k.signatures) for k in (_spool_opening, _play)}
-    assert all(compiled.values())
     p = default_parameters().at_g(10)
-    check_capacity(p, reference(offset_sine(1e-3, 20.0, 6), 10), controllers={}, search_g_level=False)
+    warm_kernels(p, ["laminar", "rigid"])
+    compiled = {k: set(k.signatures) for k in (_spool_opening, _play, _chain_response)}
+    assert all(compiled.values())
+    for model in ("rigid", "laminar"):
+        check_capacity(p, reference(offset_sine(1e-3, 20.0, 6), 10), controllers={}, search_g_level=False,
+                       model=model)
     assert {k: set(k.signatures) for k in compiled} == compiled

@@ -103,7 +103,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import TYPE_CHECKING
 
@@ -518,12 +518,16 @@ def _play(u, half_width, out):
         out[k] = y
 
 
-def warm_kernels() -> None:
+def warm_kernels(params: ShakerParameters, models: Sequence[str] = ()) -> None:
     """Compile (or load from numba's cache) the check's two loops (:func:`_spool_opening`, :func:`_play`) on one
-    sample: a study's warm-ups (:mod:`shaketable.study.paper`), so that its workers do not each compile them."""
-    one = np.zeros(1)
+    sample and the inverse dynamics of each plant model of ``models`` (the laminar box's is compiled,
+    :func:`shaketable.plants.laminar.actuator_force`) on two: a study's warm-ups (:mod:`shaketable.study.paper`), so
+    that its workers do not each compile them."""
+    one, two = np.zeros(1), np.zeros(2)
     _spool_opening(one, one, 1.0, 1.0, 1.0, np.empty(1))
     _play(one, 1.0, np.empty(1))
+    for model in models:
+        build_plant(params, model).actuator_force(two, two, two, 1e-3)
 
 
 @dataclass(frozen=True)

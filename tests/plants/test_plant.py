@@ -10,6 +10,7 @@ from scipy.optimize import brentq
 
 from shaketable.errors import ParameterError, SimulationError
 from shaketable.plants import build_plant
+from shaketable.plants.base import C_CV, C_M1
 from shaketable.plants.ode import default_atol, integrate_constant_input
 
 G = 9.80665
@@ -196,6 +197,37 @@ def test_internal_forces_of_the_box_cancel(default):
                     + np.sum(m * u2 * (a_ax + ys / p.centrifuge.radius)))
         assert np.sum(m * acc) == pytest.approx(external, rel=1e-9, abs=1e-9 * np.sum(np.abs(m * acc)))
         assert np.r_[f[0], f[5::2]] == pytest.approx(vs)
+
+
+def test_the_inverse_dynamics_chain_is_scipys_filtering_of_each_mode(default):
+    """The plates' response in the laminar box's inverse dynamics (compiled, all modes in one loop, issue 27) is what
+    ``scipy.signal.lfilter`` gives filtering each mode's input from its steady state, summed over the modes: to
+    1e-12 of the force's swing, on a motion with noise at three g-levels, and a motion of one sample."""
+    from scipy import signal
+
+    from shaketable.plants.base import C_AXIS, C_INV_R
+    from shaketable.plants.laminar import C_CS, C_K, C_MP, C_NB, _chain_filters
+
+    rng = np.random.default_rng(3)
+    dt = 2e-4
+    for g, n in ((1, 20_000), (10, 20_000), (40, 1)):
+        model = build_plant(default.at_g(g), "laminar", friction=False)
+        c = model.coeffs
+        t = np.arange(n) * dt
+        y = 0.02 * np.sin(2 * np.pi * 3 * t) * np.exp(-((t - 2) / 1) ** 2) + 1e-5 * rng.standard_normal(n)
+        v, a = np.gradient(y, dt) if n > 1 else np.zeros(1), np.zeros(n)
+        force = model.actuator_force(y, v, a, dt)
+        field, w2 = c[C_AXIS] * model.u2, c[C_INV_R] * model.u2
+        k, cs, mp = c[C_K], c[C_CS], c[C_MP]
+        vec_1, sums, b, den, zi = _chain_filters(int(c[C_NB]), k, cs, mp, w2, dt)
+        y2, v2 = np.zeros(n), np.zeros(n)
+        for j in range(vec_1.size):
+            u = vec_1[j] * (k * y + cs * v) / mp + field * sums[j]
+            for r, out in enumerate((y2, v2)):
+                out += vec_1[j] * signal.lfilter(b[j, r], den[j, r], u, zi=zi[j, r] * u[0])[0]
+        expected = c[C_M1] * (a - field - w2 * y) + c[C_CV] * v - k * (y2 - y) - cs * (v2 - v)
+        scale = max(np.ptp(expected), abs(expected[0]))
+        assert np.max(np.abs(force - expected)) <= 1e-12 * scale, g
 
 
 def test_box_moving_as_one_body_is_the_rigid_model(default):

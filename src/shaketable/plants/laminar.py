@@ -162,8 +162,6 @@ def actuator_force(plant, displacement_m, velocity_m_s, acceleration_m_s2, dt_s)
     integrated on the motion's samples by its bilinear (Tustin) discretisation
     from rest in the field; ``y_2 = Σ V_1 q``.
     """
-    from scipy import signal
-
     c = plant.coeffs
     n = int(c[C_NB])
     y1, v1, a1 = (np.asarray(x, dtype=float) for x in (displacement_m, velocity_m_s, acceleration_m_s2))
@@ -172,33 +170,64 @@ def actuator_force(plant, displacement_m, velocity_m_s, acceleration_m_s2, dt_s)
     if n == 1 or y1.size == 0:
         return force
     k, cs, mp = c[C_K], c[C_CS], c[C_MP]
-    vec, filters = _chain_filters(n, k, cs, mp, w2, dt_s)
-    pull = (k * y1 + cs * v1) / mp
-    y2, v2 = np.zeros_like(y1), np.zeros_like(y1)
-    for j, pair in enumerate(filters):
-        u = vec[0, j] * pull + field * vec[:, j].sum()
-        for (b, a, zi), out in zip(pair, (y2, v2)):
-            out += vec[0, j] * signal.lfilter(b, a, u, zi=zi * u[0])[0]
+    vec_1, vec_sums, b, a, zi = _chain_filters(n, k, cs, mp, w2, dt_s)
+    chain = np.empty((2, y1.size))
+    _chain_response(np.ascontiguousarray((k * y1 + cs * v1) / mp), field * vec_sums, vec_1, b, a, zi, chain)
+    y2, v2 = chain
     return force - k * (y2 - y1) - cs * (v2 - v1)
+
+
+@jit
+def _chain_response(pull, field_input, vec_1, b, a, zi, out):
+    """The plates' displacement ``y_2`` and velocity ``ẏ_2`` (written to ``out[0]``, ``out[1]``) of
+    :func:`actuator_force`: each mode ``j`` driven by ``u = V_1j pull + field_input[j]``, filtered by its two
+    Tustin filters (``b[j, r]``, ``a[j, r]``: displacement, velocity) from their steady state at ``u[0]`` (``zi[j, r]
+    u[0]``) and summed as ``Σ V_1j q_j``. The filters run as ``scipy.signal.lfilter`` runs one (its direct form II
+    transposed, operation by operation: the same numbers), all the modes in one compiled loop (the default box's
+    19 modes in 38 calls of lfilter were 0.05-0.1 s of every laminar capacity check, 3 CPU s of a cold study; issue 27)."""
+    m = vec_1.size
+    z0, z1 = np.empty((m, 2)), np.empty((m, 2))
+    for j in range(m):
+        u0 = vec_1[j] * pull[0] + field_input[j]
+        for r in range(2):
+            z0[j, r], z1[j, r] = zi[j, r, 0] * u0, zi[j, r, 1] * u0
+    for i in range(pull.size):  # the modes side by side, each filter's recursion apart from the others'
+        y2 = v2 = 0.0  # summed over the modes in their order, as lfilter's outputs were
+        for j in range(m):
+            x = vec_1[j] * pull[i] + field_input[j]
+            y = z0[j, 0] + b[j, 0, 0] * x
+            z0[j, 0] = z1[j, 0] + x * b[j, 0, 1] - y * a[j, 0, 1]
+            z1[j, 0] = x * b[j, 0, 2] - y * a[j, 0, 2]
+            y2 += vec_1[j] * y
+            y = z0[j, 1] + b[j, 1, 0] * x
+            z0[j, 1] = z1[j, 1] + x * b[j, 1, 1] - y * a[j, 1, 1]
+            z1[j, 1] = x * b[j, 1, 2] - y * a[j, 1, 2]
+            v2 += vec_1[j] * y
+        out[0, i], out[1, i] = y2, v2
 
 
 @functools.lru_cache(maxsize=8)
 def _chain_filters(n: int, k: float, cs: float, mp: float, w2: float, dt_s: float):
-    """The plates' chain of :func:`actuator_force`: its Laplacian's eigenvectors ``V`` and, for each mode, the
-    Tustin discretisations ``(b, a)`` of its displacement and velocity responses at ``dt_s`` (s) with their
-    steady state per unit input (``scipy.signal.lfilter_zi``), kept (a capacity check takes the force of three
-    motions of one machine, and the designs took as long as the filtering)."""
+    """The plates' chain of :func:`actuator_force`: of its Laplacian's eigenvectors ``V`` (columns), their first
+    components ``V_1j`` and their sums ``Σ_i V_ij``, and, for each mode ``j``, the Tustin discretisations of its
+    displacement (``r = 0``) and velocity (``r = 1``) responses at ``dt_s`` (s), ``b[j, r]`` and ``a[j, r]`` (three
+    coefficients each), with their steady state per unit input ``zi[j, r]`` (``scipy.signal.lfilter_zi``); kept (a
+    capacity check takes the force of three motions of one machine, and the designs took as long as the
+    filtering), read-only."""
     from scipy import signal
 
     chain = np.diag(np.r_[np.full(n - 2, 2.0), 1.0]) - np.eye(n - 1, k=1) - np.eye(n - 1, k=-1)
     lam, vec = np.linalg.eigh(chain)
-    vec.flags.writeable = False
-    filters = []
+    b, a, zi = np.empty((n - 1, 2, 3)), np.empty((n - 1, 2, 3)), np.empty((n - 1, 2, 2))
     for j in range(n - 1):
         den = [1.0, cs * lam[j] / mp, k * lam[j] / mp - w2]
-        pair = (signal.bilinear(num, den, fs=1.0 / dt_s) for num in ([1.0], [1.0, 0.0]))
-        filters.append(tuple((b, a, signal.lfilter_zi(b, a)) for b, a in pair))
-    return vec, tuple(filters)
+        for r, num in enumerate(([1.0], [1.0, 0.0])):
+            b[j, r], a[j, r] = signal.bilinear(num, den, fs=1.0 / dt_s)
+            zi[j, r] = signal.lfilter_zi(b[j, r], a[j, r])
+    kept = (vec[0].copy(), np.array([vec[:, j].sum() for j in range(n - 1)]), b, a, zi)
+    for array in kept:
+        array.flags.writeable = False
+    return kept
 
 
 def exact_part(plant):
