@@ -53,6 +53,13 @@ main, 1.65-1.82x here; at ``--samples 200`` main 1.34, 1.15, 1.93x, here 1.06, 1
 (results.parquet, .csv, the tables). The target is met when the other jobs leave the cores (1.93x, 2.09x) and missed
 when they do not.
 
+The next stop, a quiet machine (load 1.0-1.6; ``--skip-scheduler --skip-all-metrics``): 2.14x and 2.05x at the
+default 1,000 runs, 1.99x, 1.97x and 1.96x at ``--samples 200``, 1.74x, 1.92x, 1.63x and 1.77x at ``--samples 50``
+(a run stage of 1.6 s on two workers); by the CPU per run 1.91-1.95x in every run. Where the short campaign falls
+short, a run's CPU in its worker grew with the other worker running (14.8 -> 15.7, 16.3 -> 18.9 ms; its compiled loop
+7.4 -> 7.6, 8.3 -> 9.4 ms). The workers' garbage collector set as the command line's (``shaketable.cli.run``) changed
+nothing here (a worker's rest 4.9 -> 5.0 ms a run): not done.
+
 Usage: ``python benchmarks/bench_campaign.py [--samples 250] [--workers 2] [--out DIR] [--skip-scheduler]
 [--skip-all-metrics]``
 """

@@ -173,9 +173,24 @@ imports), the record's 33 000 numbers read in one conversion (0.057 -> 0.029 s),
 over the baseline: numba's first compiled call (its target's set-up, 0.2-0.3 s, and ``scipy.linalg``, which it
 imports to find BLAS: in scipy 1.17 that loads scipy's array-API layer, which reads every attribute of numpy and so
 imports ``numpy.f2py``, ``numpy.testing`` and ``numpy.ma``, 0.15-0.25 s), the package's modules (about 0.1 s), the run
-(0.14 s), the CSV (0.13 s: formatting, writing 30 MB, its fsync) and the scores (0.1 s). ``--no-cache`` the same
+(0.14 s), the CSV (0.13 s: formatting, writing 17.5 MB, its fsync) and the scores (0.1 s). ``--no-cache`` the same
 (3.23 -> 3.29 s, medians of 5). This script that day: simulate repeated + 1.36, + 1.88 and + 2.07 s in three runs
 (baseline 0.47-0.59 s), ``--no-cache`` + 2.92 to + 3.60 s: the machine's spread.
+
+The next stop (2 cores, the Mexico City record, load 0.5-1.8): the program's own entry point,
+``shaketable.cli.run``, sets the garbage collector for a command (a collection every 50 000 allocations; what is
+alive frozen at the end). A warm simulate made 276 collections (0.14 s) and spent 0.15-0.3 s in the interpreter's
+last ones at its exit, now 20 (0.05 s) and 0.04 s: fresh processes alternated with 94a54f0, medians of 11, 1.66 ->
+1.33 s, baseline 0.43 s, + 1.23 -> + 0.90 s; ``--no-cache`` (medians of 7) 3.19 -> 2.79 s. This script that day,
+simulate repeated: + 0.84 (``--repeat 5``), + 1.04, + 1.25, + 1.37, + 1.44 s; ``--no-cache`` + 2.04 to + 3.16 s:
+the machine's spread, which the alternated medians see past. A process that imports numpy, scipy and numba and then
+calls one trivial function from numba's cache takes 0.5-0.6 s more than the baseline: half of the second a simulate
+is allowed goes to numba's first call. The laminar box's inverse dynamics in one compiled loop (40 -> 9 ms a force):
+``paper`` cold, alternated with the code before it, medians of 3, 36.9 -> 35.1 s wall, 66 -> 62 CPU s; this script
+34.5-36.7 s cold, 5.0-6.1 s warm. Sampled (py-spy, all processes) a cold study's 62 CPU s are: compiling 13, the
+compiled kernels running 21, matplotlib 8 (the figures 7), the scores' and capacity checks' FFTs 7.5, the capacity
+check's histories 2, the loops' frequency responses 2: the kernels' compiling and running alone are 17 s of the
+20 s target on two cores.
 
 Usage: ``python benchmarks/bench_waiting.py [--repeat N] [--paper]``.
 """
