@@ -173,13 +173,14 @@ imports), the record's 33 000 numbers read in one conversion (0.057 -> 0.029 s),
 over the baseline: numba's first compiled call (its target's set-up, 0.2-0.3 s, and ``scipy.linalg``, which it
 imports to find BLAS: in scipy 1.17 that loads scipy's array-API layer, which reads every attribute of numpy and so
 imports ``numpy.f2py``, ``numpy.testing`` and ``numpy.ma``, 0.15-0.25 s), the package's modules (about 0.1 s), the run
-(0.14 s), the CSV (0.13 s: formatting, writing 17.5 MB, its fsync) and the scores (0.1 s). ``--no-cache`` the same
+(0.14 s), the CSV (0.13 s: formatting, writing 17.5 MB, said as 30 MB that stop, its fsync) and the scores
+(0.1 s). ``--no-cache`` the same
 (3.23 -> 3.29 s, medians of 5). This script that day: simulate repeated + 1.36, + 1.88 and + 2.07 s in three runs
 (baseline 0.47-0.59 s), ``--no-cache`` + 2.92 to + 3.60 s: the machine's spread.
 
 The next stop (2 cores, the Mexico City record, load 0.5-1.8): the program's own entry point,
-``shaketable.cli.run``, sets the garbage collector for a command (a collection every 50 000 allocations; what is
-alive frozen at the end). A warm simulate made 276 collections (0.14 s) and spent 0.15-0.3 s in the interpreter's
+``shaketable.cli.run``, sets the garbage collector for a command (thresholds (50 000, 20, 20), not (700, 10, 10);
+every tracked object frozen at the end). A warm simulate made 276 collections (0.14 s) and spent 0.15-0.3 s in the interpreter's
 last ones at its exit, now 20 (0.05 s) and 0.04 s: fresh processes alternated with 94a54f0, medians of 11, 1.66 ->
 1.33 s, baseline 0.43 s, + 1.23 -> + 0.90 s; ``--no-cache`` (medians of 7) 3.19 -> 2.79 s. This script that day,
 simulate repeated: + 0.84 (``--repeat 5``), + 1.04, + 1.25, + 1.37, + 1.44 s; ``--no-cache`` + 2.04 to + 3.16 s:

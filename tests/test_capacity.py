@@ -470,8 +470,8 @@ def test_warming_compiles_the_loops_every_check_uses(default):
 
     if INTERPRETED:
         pytest.skip("the kernels run interpreted: nothing is compiled")
+    warm_kernels(["laminar", "rigid"])
     p = default_parameters().at_g(10)
-    warm_kernels(p, ["laminar", "rigid"])
     compiled = {k: set(k.signatures) for k in (_spool_opening, _play, _chain_response)}
     assert all(compiled.values())
     for model in ("rigid", "laminar"):

@@ -518,16 +518,18 @@ def _play(u, half_width, out):
         out[k] = y
 
 
-def warm_kernels(params: ShakerParameters, models: Sequence[str] = ()) -> None:
+def warm_kernels(models: Sequence[str] = ()) -> None:
     """Compile (or load from numba's cache) the check's two loops (:func:`_spool_opening`, :func:`_play`) on one
-    sample and the inverse dynamics of each plant model of ``models`` (the laminar box's is compiled,
-    :func:`shaketable.plants.laminar.actuator_force`) on two: a study's warm-ups (:mod:`shaketable.study.paper`), so
-    that its workers do not each compile them."""
-    one, two = np.zeros(1), np.zeros(2)
+    sample and, where a plant model of ``models`` is the laminar box's, its inverse dynamics' loop
+    (:func:`shaketable.plants.laminar.warm_inverse_dynamics`; a user's model is not called): a study's warm-ups
+    (:mod:`shaketable.study.paper`), so that its workers do not each compile them."""
+    from .plants import PLANT_MODELS, laminar
+
+    one = np.zeros(1)
     _spool_opening(one, one, 1.0, 1.0, 1.0, np.empty(1))
     _play(one, 1.0, np.empty(1))
-    for model in models:
-        build_plant(params, model).actuator_force(two, two, two, 1e-3)
+    if any(PLANT_MODELS[m].actuator_force is laminar.actuator_force for m in models):
+        laminar.warm_inverse_dynamics()
 
 
 @dataclass(frozen=True)

@@ -201,12 +201,13 @@ def test_internal_forces_of_the_box_cancel(default):
 
 def test_the_inverse_dynamics_chain_is_scipys_filtering_of_each_mode(default):
     """The plates' response in the laminar box's inverse dynamics (compiled, all modes in one loop, issue 27) is what
-    ``scipy.signal.lfilter`` gives filtering each mode's input from its steady state, summed over the modes: to
-    1e-12 of the force's swing, on a motion with noise at three g-levels, and a motion of one sample."""
+    ``scipy.signal.lfilter`` gives filtering each mode of the chain (its Laplacian diagonalised here, each mode's
+    displacement and velocity responses discretised by Tustin) from its steady state, summed over the modes: to 1e-9
+    of the force's swing, on a motion with noise at three g-levels, and a motion of one sample."""
     from scipy import signal
 
     from shaketable.plants.base import C_AXIS, C_INV_R
-    from shaketable.plants.laminar import C_CS, C_K, C_MP, C_NB, _chain_filters
+    from shaketable.plants.laminar import C_CS, C_K, C_MP, C_NB
 
     rng = np.random.default_rng(3)
     dt = 2e-4
@@ -218,16 +219,20 @@ def test_the_inverse_dynamics_chain_is_scipys_filtering_of_each_mode(default):
         v, a = np.gradient(y, dt) if n > 1 else np.zeros(1), np.zeros(n)
         force = model.actuator_force(y, v, a, dt)
         field, w2 = c[C_AXIS] * model.u2, c[C_INV_R] * model.u2
-        k, cs, mp = c[C_K], c[C_CS], c[C_MP]
-        vec_1, sums, b, den, zi = _chain_filters(int(c[C_NB]), k, cs, mp, w2, dt)
+        k, cs, mp, bodies = c[C_K], c[C_CS], c[C_MP], int(c[C_NB])
+        # the bodies above the table, held at it: their chain's Laplacian (the top one has a neighbour below only)
+        lam, vec = np.linalg.eigh(2 * np.eye(bodies - 1) - np.eye(bodies - 1, k=1) - np.eye(bodies - 1, k=-1)
+                                  - np.diag(np.r_[np.zeros(bodies - 2), 1.0]))
         y2, v2 = np.zeros(n), np.zeros(n)
-        for j in range(vec_1.size):
-            u = vec_1[j] * (k * y + cs * v) / mp + field * sums[j]
-            for r, out in enumerate((y2, v2)):
-                out += vec_1[j] * signal.lfilter(b[j, r], den[j, r], u, zi=zi[j, r] * u[0])[0]
+        for j in range(bodies - 1):
+            den = [1.0, cs * lam[j] / mp, k * lam[j] / mp - w2]
+            u = vec[0, j] * (k * y + cs * v) / mp + field * vec[:, j].sum()
+            for num, out in (([1.0], y2), ([1.0, 0.0], v2)):
+                b, a_ = signal.bilinear(num, den, fs=1 / dt)
+                out += vec[0, j] * signal.lfilter(b, a_, u, zi=signal.lfilter_zi(b, a_) * u[0])[0]
         expected = c[C_M1] * (a - field - w2 * y) + c[C_CV] * v - k * (y2 - y) - cs * (v2 - v)
         scale = max(np.ptp(expected), abs(expected[0]))
-        assert np.max(np.abs(force - expected)) <= 1e-12 * scale, g
+        assert np.max(np.abs(force - expected)) <= 1e-9 * scale, g
 
 
 def test_box_moving_as_one_body_is_the_rigid_model(default):

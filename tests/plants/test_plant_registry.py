@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from concurrent.futures import ThreadPoolExecutor
 
@@ -209,3 +210,23 @@ def test_a_campaign_runs_a_bench_of_the_model(registered, tmp_path):
     assert sorted(rows["bench"]) == ["ideal", "spring-bench"] and set(rows["status"]) == {"ok"}
     nrmse = dict(zip(rows["bench"], rows["nrmse"]))
     assert nrmse["spring-bench"] != nrmse["ideal"]  # the spring loads the loop the ideal bench does not have
+
+
+def test_the_studys_warm_ups_call_no_registered_models_inverse_dynamics(registered, monkeypatch):
+    """The study's warm-ups (:func:`shaketable.capacity.warm_kernels`) load the laminar box's compiled inverse dynamics
+    and call no other model's: a user's model, whose inverse dynamics may ask more of a motion than a warm-up's
+    sample, is first called on the study's own references."""
+    from shaketable.capacity import warm_kernels
+    from shaketable.plants import laminar
+
+    called = []
+    monkeypatch.setattr(laminar, "warm_inverse_dynamics", lambda: called.append("laminar"))
+    register_plant(dataclasses.replace(registered, name="spring-watched",
+                                       actuator_force=lambda *args: called.append("spring")))
+    try:
+        warm_kernels(["rigid", "spring-watched"])
+        assert called == []
+        warm_kernels(["spring-watched", "laminar"])
+        assert called == ["laminar"]
+    finally:
+        del PLANT_MODELS["spring-watched"]

@@ -129,8 +129,10 @@ def run() -> None:
     cyclic collector traverses them some 280 times in a warm ``simulate`` (0.14 s of its 1.7 s), and the
     interpreter's collections at the exit take another 0.15-0.3 s; in a first run's compilation the collector
     costs 1 s of 12 (issue 27). Here a collection comes after :data:`GC_THRESHOLDS` allocations (some 20
-    collections, 0.05 s, in a warm ``simulate``; the same peak memory), and at the end what is still alive is frozen
-    (:func:`gc.freeze`): left to the operating system as the process ends, not traversed once more. A library
+    collections, 0.05 s, in a warm ``simulate``; the same peak memory, 583 MB over a cold ``paper``'s processes), and
+    at the end every object the collector tracks is frozen (:func:`gc.freeze`): left to the operating system as the
+    process ends, not traversed once more (cyclic garbage not yet collected included: a finalizer of one, ``__del__``,
+    does not run; the package's files are closed and renamed in place by then, its exit handlers run). A library
     caller's process keeps its own collector settings: these are the program's, not the package's.
     """
     gc.set_threshold(*GC_THRESHOLDS)

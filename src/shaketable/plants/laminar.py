@@ -184,7 +184,8 @@ def _chain_response(pull, field_input, vec_1, b, a, zi, out):
     Tustin filters (``b[j, r]``, ``a[j, r]``: displacement, velocity) from their steady state at ``u[0]`` (``zi[j, r]
     u[0]``) and summed as ``Σ V_1j q_j``. The filters run as ``scipy.signal.lfilter`` runs one (its direct form II
     transposed, operation by operation: the same numbers), all the modes in one compiled loop (the default box's
-    19 modes in 38 calls of lfilter were 0.05-0.1 s of every laminar capacity check, 3 CPU s of a cold study; issue 27)."""
+    19 modes in 38 calls of lfilter were 0.05-0.1 s of every laminar capacity check, 3 CPU s of a cold study; issue 27).
+    Interpreted (``SHAKETABLE_INTERPRETED``) it runs as plain Python, as every kernel then does: seconds a force."""
     m = vec_1.size
     z0, z1 = np.empty((m, 2)), np.empty((m, 2))
     for j in range(m):
@@ -204,6 +205,17 @@ def _chain_response(pull, field_input, vec_1, b, a, zi, out):
             z1[j, 1] = x * b[j, 1, 2] - y * a[j, 1, 2]
             v2 += vec_1[j] * y
         out[0, i], out[1, i] = y2, v2
+
+
+def warm_inverse_dynamics() -> None:
+    """Compile (or load from numba's cache) :func:`actuator_force`'s loop (:func:`_chain_response`) on one sample of
+    one mode, its arguments of the types a force's call passes (the filters read-only, as :func:`_chain_filters`
+    keeps them): a study's warm-ups (:func:`shaketable.capacity.warm_kernels`)."""
+    coefficients = (np.ones(1), np.ones((1, 2, 3)), np.ones((1, 2, 3)), np.zeros((1, 2, 2)))
+    for array in coefficients:
+        array.flags.writeable = False
+    vec_1, b, a, zi = coefficients
+    _chain_response(np.zeros(1), np.zeros(1), vec_1, b, a, zi, np.empty((2, 1)))
 
 
 @functools.lru_cache(maxsize=8)

@@ -431,7 +431,7 @@ def _make_inputs(cases: list[StudyCase], params: ShakerParameters, motions: dict
                   for c in cases}
     warm: list[Callable[[], object]] = [functools.partial(warm_closed_loop, params, m)
                                         for m in sorted(models, key=lambda m: m == "rigid")]
-    warm += [warm_spectra, warm_text_writer, functools.partial(warm_kernels, params, sorted(models))] if models else []
+    warm += [warm_spectra, warm_text_writer, functools.partial(warm_kernels, sorted(models))] if models else []
     made = iter(run_all(_call, [*warm, *to_design.values(), *to_prepare.values()], executor=executor,
                         jobs=jobs)[len(warm):])
     designs = {key: next(made) for key in to_design}
