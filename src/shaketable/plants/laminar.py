@@ -193,18 +193,14 @@ def _chain_response(pull, field_input, vec_1, b, a, zi, out):
         for r in range(2):
             z0[j, r], z1[j, r] = zi[j, r, 0] * u0, zi[j, r, 1] * u0
     for i in range(pull.size):  # the modes side by side, each filter's recursion apart from the others'
-        y2 = v2 = 0.0  # summed over the modes in their order, as lfilter's outputs were
+        out[0, i] = out[1, i] = 0.0  # summed over the modes in their order, as lfilter's outputs were
         for j in range(m):
             x = vec_1[j] * pull[i] + field_input[j]
-            y = z0[j, 0] + b[j, 0, 0] * x
-            z0[j, 0] = z1[j, 0] + x * b[j, 0, 1] - y * a[j, 0, 1]
-            z1[j, 0] = x * b[j, 0, 2] - y * a[j, 0, 2]
-            y2 += vec_1[j] * y
-            y = z0[j, 1] + b[j, 1, 0] * x
-            z0[j, 1] = z1[j, 1] + x * b[j, 1, 1] - y * a[j, 1, 1]
-            z1[j, 1] = x * b[j, 1, 2] - y * a[j, 1, 2]
-            v2 += vec_1[j] * y
-        out[0, i], out[1, i] = y2, v2
+            for r in range(2):
+                y = z0[j, r] + b[j, r, 0] * x
+                z0[j, r] = z1[j, r] + x * b[j, r, 1] - y * a[j, r, 1]
+                z1[j, r] = x * b[j, r, 2] - y * a[j, r, 2]
+                out[r, i] += vec_1[j] * y
 
 
 def warm_inverse_dynamics() -> None:
