@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from shaketable import textformat
 from shaketable.errors import SimulationError
 from shaketable.export import drive_columns, to_dataframe, to_xarray, unit_of, write_columns
 
@@ -36,14 +37,15 @@ def test_csv_and_npz_round_trip_with_decimation(tmp_path):
     np.testing.assert_array_equal(npz["load_pressure_pa"], COLUMNS["load_pressure_pa"])
 
 
-def test_csv_is_numpy_savetxt_s_bytes(tmp_path):
-    """Issue 27: the CSV is formatted by compiled loops (shaketable.textformat); its bytes are np.savetxt's (the
-    documented output), for NaN and infinities too."""
+def test_csv_is_numpy_savetxt_s_bytes(tmp_path, monkeypatch):
+    """Issue 27: the CSV is formatted by shaketable.textformat (compiled loops from its COMPILED_NUMBERS); its bytes
+    are np.savetxt's (the documented output), for NaN and infinities too, by either way."""
     rng = np.random.default_rng(3)
     n = 20_000
     cols = {"t_s": np.arange(n) * 2.5e-4, "displacement_m": rng.normal(size=n) * 1e-3,
             "force_n": np.where(rng.random(n) < 0.1, np.nan, rng.normal(size=n) * 1e6), "x": np.full(n, -np.inf)}
-    for digits in (9, 17):
+    for digits, compiled in ((9, 0), (9, 10 ** 9), (17, 0)):
+        monkeypatch.setattr(textformat, "COMPILED_NUMBERS", compiled)
         write_columns(cols, tmp_path / "ours.csv", digits=digits)
         np.savetxt(tmp_path / "numpy.csv", np.column_stack(list(cols.values())), delimiter=",",
                    header=",".join(cols), comments="", fmt=f"%.{digits}g")

@@ -151,7 +151,7 @@ def _sum_first(args):
 
 FIRST_RUN = ("import numpy as np\nfrom shaketable.motion import response_spectrum\n"
              "from shaketable.textformat import format_rows\n"
-             "format_rows(np.ones((2, 2)), 9)\nresponse_spectrum(np.zeros(4), 1e-3, np.array([0.1]))\n")
+             "format_rows(np.ones((500_000, 1)), 9)\nresponse_spectrum(np.zeros(4), 1e-3, np.array([0.1]))\n")
 
 
 @pytest.mark.skipif(_jit.INTERPRETED, reason="the kernels run interpreted: nothing is compiled")
@@ -208,3 +208,22 @@ def test_no_kernel_copies_an_array_by_slice():
     """Issue 27: numba compiles the shape check of an array copied into a slice with its error message (the shapes
     formatted as text: 2.2 s of a first run's compiling, whatever the kernel); the kernels copy element by element."""
     assert {k.__name__: _copies_by_slice(k.py_func) for k in _kernels() if _copies_by_slice(k.py_func)} == {}
+
+
+
+@pytest.mark.skipif(_jit.INTERPRETED, reason="the kernels run interpreted: nothing is compiled")
+def test_a_compiled_function_has_a_python_wrapper_and_no_c_wrapper():
+    """Issue 27: numba's C-callable wrapper of a function, which nothing of the package calls, is not compiled (its
+    lowering and optimizing were 0.2-0.3 s of a closed loop's first compiling); the Python wrapper is, and runs."""
+    if hasattr(_twice._cache, "_cache_file"):  # compiled here, not loaded from numba's cache (which keeps no LLVM IR)
+        Path(_twice._cache._cache_file._index_path).unlink(missing_ok=True)
+    assert _twice(1.5) == 3.0
+    for compiled in _twice.overloads.values():
+        code = compiled.library.get_llvm_str()
+        assert compiled.fndesc.llvm_cpython_wrapper_name in code
+        assert compiled.fndesc.llvm_cfunc_wrapper_name not in code
+
+
+@_jit.jit
+def _twice(x):
+    return 2.0 * x

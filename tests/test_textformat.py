@@ -24,6 +24,12 @@ VALUES = {
 }
 
 
+@pytest.fixture(autouse=True)
+def compiled_from_any_size(monkeypatch):
+    """The compiled loops format every table of these tests, however small (textformat.COMPILED_NUMBERS)."""
+    monkeypatch.setattr(textformat, "COMPILED_NUMBERS", 0)
+
+
 def python_rows(table: np.ndarray, digits: int) -> bytes:
     """The rows as Python's ``%`` formats them (the writer before issue 27)."""
     row = ",".join([f"%.{digits}g"] * table.shape[1]) + "\n"
@@ -68,3 +74,23 @@ def test_shapes_and_bad_digits():
         format_rows(np.zeros(4), 9)
     with pytest.raises(ParameterError, match="digits"):
         format_rows(np.zeros((2, 2)), 0)
+
+
+#: In a fresh process: a table one number short of the compiled loops' least, then one at it.
+BY_SIZE = ("import sys\nimport numpy as np\nfrom shaketable.textformat import COMPILED_NUMBERS, format_rows\n"
+           "small = format_rows(np.full((COMPILED_NUMBERS - 1, 1), 0.1), 9)\nbefore = 'numba' in sys.modules\n"
+           "big = format_rows(np.full((COMPILED_NUMBERS, 1), 0.1), 9)\n"
+           "print(before, 'numba' in sys.modules, small == b'0.1\\n' * (COMPILED_NUMBERS - 1), big[-8:] == b'0.1\\n0.1\\n')\n")
+
+
+def test_a_small_table_is_python_s_text_without_loading_numba():
+    """Issue 27: a table of fewer than COMPILED_NUMBERS numbers (the study's CSV files) is Python's text, the compiled
+    loops not loaded (0.35 s of a process that loads nothing else compiled, 1.5 s of compiling on a first run); a
+    table of that many is theirs."""
+    import os
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-c", BY_SIZE], capture_output=True, text=True, check=True,
+                         env={k: v for k, v in os.environ.items() if k != "SHAKETABLE_INTERPRETED"})
+    assert run.stdout.split() == ["False", "True", "True", "True"], run.stderr

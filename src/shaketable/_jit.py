@@ -3,7 +3,10 @@
 ``error_model="numpy"`` lets divisions compile without Python's
 zero-division checks (IEEE inf/nan instead of an exception): about ten times
 faster in the plant right-hand sides, whose divisors are validated positive
-parameters. ``cache=True`` keeps compiled code between runs.
+parameters. ``cache=True`` keeps compiled code between runs. ``no_cfunc_wrapper=True``: numba compiles no C-callable
+wrapper of a function (one that a C caller, or a function passed as a first-class value, would call), which nothing
+here calls: its lowering and LLVM's optimizing of it were 0.2 s of the rigid closed loop's first compiling and 0.3 s
+of the laminar box's (issue 27).
 
 Three decorators, by how a function is compiled into its compiled callers (issue 27: a first run's compiling):
 :data:`jit` compiles it alone and calls it; :data:`jit_llvm_inline` compiles it alone too, once, and LLVM inlines it
@@ -202,9 +205,9 @@ _CACHE = False  # whether compiled code is cached: known once numba is loaded (_
 
 
 def _numba_jit(**options):
-    """numba's ``njit(cache=..., error_model="numpy", **options)``, loading numba on first use: the package's stale
-    caches purged (:func:`_purge_stale_cache`), the cache folder chosen (:func:`_cache_enabled`) and lazy functions
-    typed as their dispatchers (:func:`_register`)."""
+    """numba's ``njit(cache=..., error_model="numpy", no_cfunc_wrapper=True, **options)``, loading numba on first
+    use: the package's stale caches purged (:func:`_purge_stale_cache`), the cache folder chosen
+    (:func:`_cache_enabled`) and lazy functions typed as their dispatchers (:func:`_register`)."""
     global _CACHE
     if not _NJIT:
         from numba import njit
@@ -213,7 +216,7 @@ def _numba_jit(**options):
         _CACHE = _cache_enabled()
         _register()
         _NJIT.append(njit)
-    return _NJIT[0](cache=_CACHE, error_model="numpy", **options)
+    return _NJIT[0](cache=_CACHE, error_model="numpy", no_cfunc_wrapper=True, **options)
 
 
 def _register() -> None:

@@ -82,8 +82,8 @@ def write_columns(columns: dict[str, np.ndarray], path: Path, fmt: str = "csv", 
 
 def _write_csv(path: Path, cols: dict[str, np.ndarray], digits: int) -> None:
     """The header line of the column names, then a row of ``%.{digits}g`` numbers a sample: ``np.savetxt``'s
-    bytes, formatted by compiled loops (:func:`shaketable.textformat.format_rows`; a run's 1.3 million numbers
-    0.36 -> 0.03 s, issue 27)."""
+    bytes, formatted by :func:`shaketable.textformat.format_rows` (compiled loops for a run's 1.3 million numbers:
+    0.36 -> 0.03 s, issue 27; a small table Python's ``%``)."""
     with open(path, "wb") as fh:
         fh.write((",".join(cols) + "\n").encode("latin-1"))  # np.savetxt's encoding
         fh.write(format_rows(np.column_stack(list(cols.values())), digits))

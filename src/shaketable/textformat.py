@@ -14,6 +14,11 @@ formatted by Python's ``%`` instead: the text is the same either way, the compil
 is an exact integer up to :data:`MAX_DIGITS` digits; beyond them (``17``: every float read back as it was) all the
 rows are Python's ``%`` at once.
 
+A table of fewer than :data:`COMPILED_NUMBERS` numbers is Python's ``%`` at once, compiled loops not loaded: Python
+formats it in under 0.15 s, where loading the loops into a process that has loaded no other compiled function takes
+0.35 s (numba's own set-up), and compiling them on a first run 1.5 s (the study's CSV files, 0.2 million numbers,
+written by a process that computes nothing compiled: issue 27).
+
 A table of at least twice :data:`THREAD_NUMBERS` numbers is formatted in parts of consecutive rows (each of at least
 that many), one a thread, up to one a core (the compiled loops release Python's lock): the same bytes, joined in order.
 
@@ -45,6 +50,10 @@ _MARGIN = TIE_MARGIN * 2.0 ** -52
 
 #: The exact powers of ten of a float64: 1e0 ... 1e22.
 _POW10 = np.array([10.0 ** k for k in range(23)])
+
+#: Fewest numbers of a table the compiled loops format (:func:`format_rows`; module docstring): a run's histories
+#: (1.3 million numbers, 0.4 s of Python's ``%``, 0.1 s compiled) are theirs.
+COMPILED_NUMBERS = 500_000
 
 #: Numbers a thread formats at the least (:func:`format_rows`): a smaller table is one part, formatted by the caller.
 THREAD_NUMBERS = 250_000
@@ -210,7 +219,7 @@ def format_rows(table: np.ndarray, digits: int) -> bytes:
         raise ParameterError(f"format_rows: digits must be a whole number >= 1, got {digits!r}")
     if table.size == 0:
         return b"\n" * table.shape[0]
-    if digits > MAX_DIGITS:  # every number Python's: one ``%`` of all the rows
+    if digits > MAX_DIGITS or table.size < COMPILED_NUMBERS:  # every number Python's: one ``%`` of all the rows
         spec = f"%.{digits}g"
         return ((",".join([spec] * table.shape[1]) + "\n") * table.shape[0] % tuple(table.ravel().tolist())).encode(
             "ascii")

@@ -430,17 +430,17 @@ def test_the_report_renders_in_chromium(browser, reports, which, tmp_path):
 READYING = ("import sys\nfrom shaketable.cli.paper import _readying_outputs\nseen = []\n"
             "readying = _readying_outputs(lambda done, total: seen.append(done))\n"
             "before = 'matplotlib.pyplot' in sys.modules\nreadying(1, 3)\nreadying(2, 3)\n"
-            "from shaketable.textformat import _text\n"
             "print(before, 'matplotlib.pyplot' in sys.modules, 'shaketable.htmlreport.paper' in sys.modules,\n"
-            "      bool(getattr(_text, 'signatures', [1])), seen)\n")
+            "      'numba' in sys.modules, seen)\n")
 
 
 def test_shaketable_paper_readies_the_report_s_imports_while_the_study_computes():
-    """Issue 27: ``shaketable paper`` imports matplotlib's pyplot, the report's modules and loads the text writer at
-    the study's first result, while the workers compute, so that the report's process it forks after the study
-    inherits them (each of the two imported pyplot after the study, 1.5 s); the progress callback is still called."""
+    """Issue 27: ``shaketable paper`` imports matplotlib's pyplot and the report's modules at the study's first
+    result, while the workers compute, so that the report's process it forks after the study inherits them (each of
+    the two imported pyplot after the study, 1.5 s), and not numba: the study's CSV files are Python's text
+    (textformat.COMPILED_NUMBERS); the progress callback is still called."""
     import subprocess
 
     run = subprocess.run([sys.executable, "-c", READYING], capture_output=True, text=True, check=True,
                          env=os.environ | {"MPLBACKEND": "Agg"})
-    assert run.stdout.split() == ["False", "True", "True", "True", "[1,", "2]"]
+    assert run.stdout.split() == ["False", "True", "True", "False", "[1,", "2]"]

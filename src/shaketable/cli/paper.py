@@ -91,7 +91,7 @@ def command(records, umbria, model, benches, no_benches, peak_mm, require_record
 
 def _readying_outputs(progress):
     """``progress`` that, at the study's first result, also readies in this process what writing the outputs loads:
-    matplotlib's pyplot, the report's modules and the CSV files' text writer, while the study's workers compute. The
+    matplotlib's pyplot and the report's modules, while the study's workers compute. The
     report's process, forked from this one after the study, inherits them: each of the two imported pyplot after the
     study (issue 27: 1.5 s of each)."""
     def readying(done: int, total: int) -> None:
@@ -99,10 +99,8 @@ def _readying_outputs(progress):
             from ..figures.style import import_pyplot
             from ..htmlreport import write_paper_report  # noqa: F401
             from ..report import write_study  # noqa: F401
-            from ..study.paper import warm_text_writer
 
             import_pyplot()
-            warm_text_writer()
         if progress is not None:
             progress(done, total)
 

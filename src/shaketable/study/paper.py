@@ -409,29 +409,21 @@ def warm_spectra() -> None:
     response_spectrum(np.zeros(4), 1e-3, np.array([0.1]))
 
 
-def warm_text_writer() -> None:
-    """Compile (or load from numba's cache) the text writer of the study's CSV files
-    (:func:`shaketable.textformat.format_rows`), on a one-number table: in a worker, not after the runs."""
-    from ..textformat import format_rows
-
-    format_rows(np.zeros((1, 1)), 9)
-
-
 def _make_inputs(cases: list[StudyCase], params: ShakerParameters, motions: dict[str, ProcessedMotion],
                  settings: StudySettings, models: set[str], executor: Executor | None, jobs: int | None
                  ) -> list[CaseInputs]:
     """Each cell's inputs, every distinct controller designed and every distinct reference prepared once, and the
     compiled code of the runs to come loaded: the closed loop of each plant model of ``models`` and, with any, the
-    scores' response spectrum, the CSV files' text writer and the capacity check's loops (every verdict's), each by
-    one worker, the longest first (a cold cache:
-    not by every worker at once, nor the workers idle while one compiles)."""
+    scores' response spectrum and the capacity check's loops (every verdict's), each by one worker, the longest first
+    (a cold cache: not by every worker at once, nor the workers idle while one compiles). The CSV files are Python's
+    text (:data:`shaketable.textformat.COMPILED_NUMBERS`): no compiled writer to load."""
     to_design = {(c.g_level, c.controller, c.settings_factors): functools.partial(case_controller, c, params, settings)
                  for c in cases}
     to_prepare = {(c.record, c.g_level, c.time_scale): functools.partial(case_reference, c, motions[c.record], settings)
                   for c in cases}
     warm: list[Callable[[], object]] = [functools.partial(warm_closed_loop, params, m)
                                         for m in sorted(models, key=lambda m: m == "rigid")]
-    warm += [warm_spectra, warm_text_writer, functools.partial(warm_kernels, sorted(models))] if models else []
+    warm += [warm_spectra, functools.partial(warm_kernels, sorted(models))] if models else []
     made = iter(run_all(_call, [*warm, *to_design.values(), *to_prepare.values()], executor=executor,
                         jobs=jobs)[len(warm):])
     designs = {key: next(made) for key in to_design}
