@@ -58,9 +58,10 @@ def test_a_bad_spec_is_one_line_on_stderr(tmp_path):
 def test_interrupted_half_way_then_resumed_finishes_only_the_rest_with_the_same_results(tmp_path):
     from campaign_helper import SPEC, run_small
 
-    # 48 runs in shrinking chunks (12, 9, 7, ...): after the first chunk, three quarters of the runs are left, so that
-    # Ctrl-C lands half way on a loaded machine too (with 16 runs the rest could finish before this poll saw the first)
-    text = SPEC.replace("samples = 6", "samples = 48")
+    # 96 runs in halving chunks (48, 24, 12, ...): after the first chunk, half the runs are left, so that Ctrl-C lands
+    # half way on a loaded machine too (with 16, then 48 runs, the rest finished before this poll saw the first chunk
+    # in full runs of the suite)
+    text = SPEC.replace("samples = 6", "samples = 96")
     spec = tmp_path / "small.toml"
     spec.write_text(text)
     out = tmp_path / "out"
@@ -76,15 +77,16 @@ def test_interrupted_half_way_then_resumed_finishes_only_the_rest_with_the_same_
     os.killpg(first.pid, signal.SIGINT)  # Ctrl-C, half way (the spec keeps histories: while one is written)
     _, stderr = first.communicate(timeout=120)
     done = len(store.finished())
-    assert first.returncode == 130 and 1 <= done < 48 and not (out / "results.parquet").exists(), (first.returncode, done, stderr)
-    # issue 22: one line, no traceback of the command nor of its workers
+    assert first.returncode == 130 and 1 <= done < 96 and not (out / "results.parquet").exists(), (first.returncode, done, stderr)
+    # issue 22: one line, no traceback of the command nor of its workers (a first run's notices of its compiling aside)
+    stderr = "".join(line for line in stderr.splitlines(True) if not line.startswith("shaketable: compiling "))
     assert stderr == (f"shaketable: interrupted: the runs finished are kept in {out}; finish them with "
                       f"'shaketable campaign {spec} --out {out} --resume'\n"), stderr
 
     resumed = subprocess.run([*command, "--resume", "--json"], capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr
     summary = json.loads(resumed.stdout)
-    assert (summary["runs"], summary["ran"], summary["reused"]) == (48, 48 - done, done)
+    assert (summary["runs"], summary["ran"], summary["reused"]) == (96, 96 - done, done)
     whole = run_small(tmp_path, "whole", text, workers=2)
     pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"), whole.results)
 
