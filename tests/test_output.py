@@ -97,7 +97,7 @@ def test_an_interrupted_study_write_leaves_whole_files_and_no_summary(tmp_path, 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(report, "draw_figure6", interrupted)
+    monkeypatch.setitem(report.STUDY_FIGURES, "figure6", interrupted)
     with pytest.raises(KeyboardInterrupt):
         report.write_study(result, tmp_path)
     names = sorted(p.name for p in tmp_path.iterdir())

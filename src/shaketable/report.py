@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import io
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 from .capacity import limit_text, verdict_text
@@ -310,9 +311,18 @@ def _csv_text(rows: list[dict]) -> str:
     return buf.getvalue()
 
 
-def write_study(result: StudyResult, out_dir: Path) -> list[Path]:
+#: The study's figures with their CSV files (:func:`write_study`), by name: each draws the kept histories into a folder.
+STUDY_FIGURES: dict[str, Callable[[dict, Path], list[Path]]] = {"figure5": draw_figure5, "figure6": draw_figure6}
+
+
+def write_study(result: StudyResult, out_dir: Path, *, drawn: Mapping[str, Callable[[], list[Path]]] | None = None
+                ) -> list[Path]:
     """Write ``tables.md``, one CSV per table (and ``iterated.csv``, ``presets.csv``), figures 5-6 with their CSV,
     and ``summary.json`` (last).
+
+    ``drawn``: figures of :data:`STUDY_FIGURES` drawn into ``out_dir`` elsewhere (by other processes meanwhile, as
+    ``shaketable paper`` does), by name, each a function that returns its files once written (a future's
+    ``result``); the others are drawn here.
 
     Returns the files written.
     """
@@ -334,8 +344,8 @@ def write_study(result: StudyResult, out_dir: Path) -> list[Path]:
             path = out_dir / f"{name}.csv"
             write_text(path, _csv_text(rows))
             files.append(path)
-    files += draw_figure5(result.histories, out_dir)
-    files += draw_figure6(result.histories, out_dir)
+    for name, draw in STUDY_FIGURES.items():
+        files += drawn[name]() if drawn is not None and name in drawn else draw(result.histories, out_dir)
     path = out_dir / "summary.json"
     write_text(path, dumps({**summary, "files": [str(f) for f in files + [path]]}))
     return files + [path]

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import base64
 import dataclasses
+import functools
 import json
 import os
 import warnings
@@ -28,6 +29,7 @@ from shaketable.errors import ShaketableError
 from shaketable.figures.style import png_bytes
 from shaketable.htmlreport import (MAX_RUN_ROWS, HtmlDocument, ReportError, write_campaign_report,
                                    write_paper_report)
+from shaketable.htmlreport.paper import report_figure
 from shaketable.metrics import psa_pair
 from shaketable.motion import prepare_reference, process, synthetic_record
 from shaketable.params import default_parameters
@@ -217,29 +219,42 @@ def test_a_study_summary_without_its_tables_is_a_clear_error(study, tmp_path):
         write_paper_report(tmp_path / "r.html", dataclasses.replace(study, summary=summary))
 
 
-#: Where :func:`_report_noting_its_process` writes the id of the process that drew the report.
+#: The folder where :func:`_figure_noting_its_process` notes which process drew each figure of the report.
 _DRAWN_BY = None
 
 
-def _report_noting_its_process(*args, **kwargs):
-    """:func:`write_paper_report`, noting which process ran it (module level: the command pickles it)."""
-    _DRAWN_BY.write_text(str(os.getpid()))
-    return write_paper_report(*args, **kwargs)
+def _figure_noting_its_process(name, *args, **kwargs):
+    """:func:`report_figure`, noting which process drew figure ``name`` (module level: the command may pickle it)."""
+    (_DRAWN_BY / name).write_text(str(os.getpid()))
+    return report_figure(name, *args, **kwargs)
 
 
-@pytest.mark.parametrize("jobs", [[], ["--jobs", "1"]], ids=["report-in-a-second-process", "one-process"])
+def _study_figure_noting_its_process(name, draw, *args):
+    """A figure of :data:`shaketable.report.STUDY_FIGURES` (``draw``), noting which process drew it."""
+    (_DRAWN_BY / name).write_text(str(os.getpid()))
+    return draw(*args)
+
+
+@pytest.mark.parametrize("jobs", [[], ["--jobs", "1"]], ids=["figures-in-other-processes", "one-process"])
 def test_shaketable_paper_writes_report_html_beside_its_other_outputs(study, reports, tmp_path, monkeypatch, jobs):
+    """Issue 27: the command draws the report's figures in processes of their own while it writes the other outputs
+    (one process with --jobs 1 or one core): the same report, byte for byte."""
     from click.testing import CliRunner
 
-    import shaketable.htmlreport as htmlreport
+    import shaketable.htmlreport.paper as html
     import shaketable.study as study_package
     from shaketable.cli import main
+    from shaketable.cli.paper import DRAWING_ORDER
+    from shaketable.report import STUDY_FIGURES, write_study
 
     # The command's own study is 70 s: it is handed the fixture's (real, smaller) one instead.
     monkeypatch.setattr(study_package, "run_paper_study", lambda *args, **kwargs: study)
-    drawn_by = tmp_path / "pid"
+    drawn_by = tmp_path / "pids"
+    drawn_by.mkdir()
     monkeypatch.setattr(sys.modules[__name__], "_DRAWN_BY", drawn_by)
-    monkeypatch.setattr(htmlreport, "write_paper_report", _report_noting_its_process)
+    monkeypatch.setattr(html, "report_figure", _figure_noting_its_process)
+    for name, draw in list(STUDY_FIGURES.items()):
+        monkeypatch.setitem(STUDY_FIGURES, name, functools.partial(_study_figure_noting_its_process, name, draw))
     (tmp_path / "records").mkdir()
     res = CliRunner().invoke(main, ["paper", "--records", str(tmp_path / "records"), "--out", str(tmp_path / "out"),
                                     "--no-progress", "--no-benches", "--json", *jobs])
@@ -247,8 +262,13 @@ def test_shaketable_paper_writes_report_html_beside_its_other_outputs(study, rep
     report = tmp_path / "out" / "report.html"
     assert str(report) in json.loads(res.stdout)["files"] and (tmp_path / "out" / "tables.md").is_file()
     assert report.read_text(encoding="utf-8") == reports["paper"].read_text(encoding="utf-8")
-    second_process = not jobs and len(os.sched_getaffinity(0)) > 1
-    assert (int(drawn_by.read_text()) != os.getpid()) == second_process
+    other_processes = not jobs and len(os.sched_getaffinity(0)) > 1
+    assert sorted(DRAWING_ORDER) == sorted([*html.REPORT_FIGURES, *STUDY_FIGURES])
+    pids = {name: int((drawn_by / name).read_text()) for name in DRAWING_ORDER}
+    assert all((pid != os.getpid()) == other_processes for pid in pids.values()), pids
+    alone = write_study(study, tmp_path / "alone")  # the study's files written by this process alone
+    figures = [f.name for f in alone if f.name.startswith("figure")]
+    assert figures and all((tmp_path / "out" / n).read_bytes() == (tmp_path / "alone" / n).read_bytes() for n in figures)
 
 
 def test_the_campaign_report_holds_every_run_table_and_figure(campaign, reports):

@@ -107,16 +107,53 @@ def _readying_outputs(progress):
     return readying
 
 
-def _write_outputs(result, params, out_dir: Path, jobs: int | None) -> list[Path]:
-    """The tables, figures and summary (:func:`write_study`) and the HTML report, the report drawn in a second
-    process meanwhile (each is several seconds of plotting) unless ``jobs`` (processes allowed) is 1."""
-    from ..htmlreport import write_paper_report
-    from ..report import write_study
-    from ..study.runner import process_pool
+#: The study's result and shaker while :func:`_write_outputs` forks its workers, which inherit them (not pickled).
+_OUTPUTS: list = []
 
+#: The figures :func:`_write_outputs` draws in its workers, the longest first (CPU s on the paper's records: 1.7,
+#: 1.3, 1.1, 0.5, 0.4): the report's (:data:`~shaketable.htmlreport.paper.REPORT_FIGURES`) and the study's
+#: (:data:`~shaketable.report.STUDY_FIGURES`, drawn into its folder).
+DRAWING_ORDER = ("envelope", "spectra", "figure6", "utilisation", "figure5")
+
+
+def _figure(name: str, result, params, out_dir: Path):
+    """Figure ``name`` of :data:`DRAWING_ORDER`: a report figure's PNG bytes (or None), or a study figure's files."""
+    from ..htmlreport import paper as html
+    from ..report import STUDY_FIGURES
+
+    if name in STUDY_FIGURES:
+        return STUDY_FIGURES[name](result.histories, out_dir)
+    return html.report_figure(name, result, params)
+
+
+def _inherited_figure(name: str, out_dir: Path):
+    """:func:`_figure` of the study :func:`_write_outputs` writes (:data:`_OUTPUTS`, inherited at the fork)."""
+    result, params = _OUTPUTS
+    return _figure(name, result, params, out_dir)
+
+
+def _write_outputs(result, params, out_dir: Path, jobs: int | None) -> list[Path]:
+    """The tables, figures and summary (:func:`write_study`) and the HTML report, the figures drawn in worker
+    processes (each is seconds of plotting: issue 27) while this one writes the tables, unless ``jobs``
+    (processes allowed) is 1.
+
+    Forked where it can be (:data:`~shaketable.study.runner.FORKS`), the workers inherit the study's result rather
+    than unpickle it (49 MB, 0.2 s a worker)."""
+    from ..htmlreport import paper as html
+    from ..report import STUDY_FIGURES, write_study
+    from ..study.runner import FORKS, process_pool
+
+    report = out_dir / "report.html"
     if jobs == 1:
-        return [*write_study(result, out_dir), write_paper_report(out_dir / "report.html", result, params=params)]
-    with process_pool(1, 1) as pool:
-        report = pool.submit(write_paper_report, out_dir / "report.html", result, params=params)
-        files = write_study(result, out_dir)
-        return [*files, report.result()]
+        return [*write_study(result, out_dir), html.write_paper_report(report, result, params=params)]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    _OUTPUTS[:] = [result, params]
+    try:
+        with process_pool(jobs, len(DRAWING_ORDER)) as pool:
+            drawing = {name: pool.submit(_inherited_figure, name, out_dir) if FORKS else
+                       pool.submit(_figure, name, result, params, out_dir) for name in DRAWING_ORDER}
+            files = write_study(result, out_dir, drawn={name: drawing[name].result for name in STUDY_FIGURES})
+            figures = {name: drawing[name].result() for name in html.REPORT_FIGURES}
+    finally:
+        _OUTPUTS.clear()
+    return [*files, html.write_paper_report(report, result, params=params, figures=figures)]

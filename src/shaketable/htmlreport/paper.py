@@ -8,6 +8,7 @@ It renders what the study computed (:class:`~shaketable.study.StudyResult`,
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 from ..errors import ReportError
@@ -75,8 +76,40 @@ def _presets_table(doc: HtmlDocument, section: dict) -> None:
     doc.items([f"{r['preset']}, {r['g_level']:g} g: refused: {r['note']}" for r in rows if r.get("note")])
 
 
+#: The report's figures (:func:`report_figure`), the longest to draw first.
+REPORT_FIGURES = ("envelope", "spectra", "utilisation")
+
+
+def _verdict_rows(summary: dict) -> list[dict]:
+    """The paper's cells that have a capacity verdict."""
+    return [r for t in TABLES for r in summary[t] if r.get("capacity_utilisation") is not None]
+
+
+def report_figure(name: str, result: StudyResult, params: ShakerParameters | None = None) -> bytes | None:
+    """The PNG of the report's figure ``name`` (:data:`REPORT_FIGURES`; :func:`write_paper_report`), or None where the
+    study has nothing for it: no kept histories (``"spectra"``), no capacity verdict (``"utilisation"``), no
+    ``params`` (``"envelope"``).
+
+    Each is seconds of plotting: ``shaketable paper`` draws them in processes of their own while it writes the other
+    outputs (issue 27).
+    """
+    if name == "spectra":
+        spectra = psa_spectra(result)
+        return png_bytes(spectra_figure(spectra)) if spectra else None
+    if name == "utilisation":
+        rows = _verdict_rows(result.summary)
+        return png_bytes(utilisation_figure(rows)) if rows else None
+    if name == "envelope":
+        if params is None:
+            return None
+        return png_bytes(study_envelope_figure(params, [r for t in TABLES for r in result.summary[t]],
+                                               result.histories, result.envelopes, result.demands()))
+    raise ReportError(f"report figure: {name!r} is none of {', '.join(REPORT_FIGURES)}")
+
+
 def write_paper_report(path: Path, result: StudyResult, *, params: ShakerParameters | None = None,
-                       title: str = "The paper's study, reproduced by shaketable") -> Path:
+                       title: str = "The paper's study, reproduced by shaketable",
+                       figures: Mapping[str, bytes | None] | None = None) -> Path:
     """Write the paper study's HTML report: its tables (sortable), PSA and capacity figures, notes.
 
     Parameters
@@ -93,6 +126,9 @@ def write_paper_report(path: Path, result: StudyResult, *, params: ShakerParamet
         (:func:`shaketable.capacity.equivalent_sine_m_s2`).
     title : str
         The page's title.
+    figures : mapping, optional
+        Figures of :data:`REPORT_FIGURES` drawn already (:func:`report_figure`'s, of the same ``result`` and
+        ``params``: e.g. in other processes meanwhile), by name; the others are drawn here.
 
     Returns
     -------
@@ -136,21 +172,20 @@ def write_paper_report(path: Path, result: StudyResult, *, params: ShakerParamet
     for name, tables in summary.get("benches", {}).items():
         doc.heading(f"The same tables on the {name} bench")
         _study_tables(doc, tables, bench=name)
-    spectra = psa_spectra(result)
-    if spectra:
+    drawn = {name: figures[name] if figures is not None and name in figures else report_figure(name, result, params)
+             for name in REPORT_FIGURES}
+    if drawn["spectra"] is not None:
         doc.heading("Response spectra: target against achieved")
-        doc.figure(png_bytes(spectra_figure(spectra)),
+        doc.figure(drawn["spectra"],
                    "5 %-damped PSA of the target and of the table's motion, from the displacement histories "
                    f"(second differences), over each cell's scored band; shaded: target ±{PSA_TOLERANCE:.0%}.")
-    verdict_rows = [r for t in TABLES for r in summary[t] if r.get("capacity_utilisation") is not None]
-    if verdict_rows:
+    if drawn["utilisation"] is not None:
         doc.heading("Capacity: how close each cell is to the machine's envelope")
-        doc.figure(png_bytes(utilisation_figure(verdict_rows)),
+        doc.figure(drawn["utilisation"],
                    "Utilisation of each cell's binding limit (shaketable.capacity.check_capacity): above 1 "
                    "(dashed) the reference is outside the machine's envelope at that g-level; red: does not fit.")
-    if params is not None:
-        doc.figure(png_bytes(study_envelope_figure(params, [r for t in TABLES for r in summary[t]],
-                                                   result.histories, result.envelopes, result.demands())),
+    if drawn["envelope"] is not None:
+        doc.figure(drawn["envelope"],
                    "The machine's sine performance curve at each g-level of the cells (largest peak acceleration of "
                    "a steady sine: stroke, velocity, flow, force and current limits) and, for the cells whose "
                    "histories the study keeps, the reference's demand as equivalent sines (peak per 1/3 octave); "
