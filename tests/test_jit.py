@@ -227,3 +227,22 @@ def test_a_compiled_function_has_a_python_wrapper_and_no_c_wrapper():
 @_jit.jit
 def _twice(x):
     return 2.0 * x
+
+
+#: In a fresh process: numba set up by load_numba, and whether a forked child finds it so.
+LOADED = ("import os, sys\nfrom shaketable import _jit\n_jit.load_numba()\n"
+          "def ready():\n    if 'numba' not in sys.modules:\n        return False\n"
+          "    from numba.core.registry import cpu_target\n"
+          "    return '_toplevel_target_context' in vars(cpu_target)\n"
+          "pid = os.fork()\nif pid == 0:\n    os._exit(0 if ready() else 1)\n"
+          "print(ready(), os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]) == 0)\n")
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="no fork here")
+@pytest.mark.parametrize("interpreted", ["0", "1"])
+def test_load_numba_sets_up_numba_once_for_the_workers_a_process_forks(interpreted):
+    """Issue 27: the study sets numba up before forking its workers (each was 0.3-0.5 s of doing it again); nothing
+    when the kernels run interpreted."""
+    run = subprocess.run([sys.executable, "-c", LOADED], capture_output=True, text=True, check=True,
+                         env=os.environ | {"SHAKETABLE_INTERPRETED": interpreted})
+    assert run.stdout.split() == ([str(interpreted == "0")] * 2), run.stderr

@@ -219,6 +219,21 @@ def _numba_jit(**options):
     return _NJIT[0](cache=_CACHE, error_model="numpy", no_cfunc_wrapper=True, **options)
 
 
+def load_numba() -> None:
+    """Import numba and set up its CPU target (its typing and target contexts, LLVM's code generator) in this
+    process, as a first compiled call would (nothing when the kernels run interpreted).
+
+    For a process about to fork workers that will compile or load kernels (:func:`shaketable.run_paper_study`'s):
+    they inherit it set up, each spared 0.3-0.5 s of doing it again (issue 27).
+    """
+    if INTERPRETED:
+        return
+    _numba_jit()
+    from numba.core.registry import cpu_target
+
+    cpu_target.target_context  # noqa: B018  (made on first read)
+
+
 def _register() -> None:
     """Teach numba that a :class:`_Lazy` is its dispatcher, wherever numba meets one."""
     from numba.core import types

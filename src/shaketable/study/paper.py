@@ -47,6 +47,7 @@ from typing import Any, Literal, Protocol, cast
 import numpy as np
 
 from .. import design_cache
+from .._jit import load_numba
 from ..machine import BENCHES, Bench
 from ..capacity import CapacityReport, check_capacity, displacement_demand_m_s2, warm_kernels
 from ..controllers import DiscreteController, Dither, friction_dither
@@ -559,6 +560,8 @@ def run_paper_study(params: ShakerParameters, motions: dict[str, ProcessedMotion
     models = {_bench(cases[i], settings).model for i in missing["cells"]}
     models |= {settings.bench_named(settings.iteration_bench).model} if missing["runs"] else set()
     models |= {BENCHES[presets.bench].model} if presets is not None and missing["presets"] else set()
+    if models:  # numba set up once here, not in each worker forked below (the warm-ups' and the study's)
+        load_numba()
     inputs = dict(zip(needed, _make_inputs([cases[i] for i in needed], params, motions, settings, models, executor,
                                            jobs)))
     # The iterated cases (each several runs long) first, on the cells' design of their controller where there is one.
