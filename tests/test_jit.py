@@ -150,8 +150,8 @@ def _sum_first(args):
 
 
 FIRST_RUN = ("import numpy as np\nfrom shaketable.motion import response_spectrum\n"
-             "from shaketable.textformat import format_rows\n"
-             "format_rows(np.ones((500_000, 1)), 9)\nresponse_spectrum(np.zeros(4), 1e-3, np.array([0.1]))\n")
+             "from shaketable.textformat import COMPILED_NUMBERS, format_rows\n"
+             "format_rows(np.ones((COMPILED_NUMBERS, 1)), 9)\nresponse_spectrum(np.zeros(4), 1e-3, np.array([0.1]))\n")
 
 
 @pytest.mark.skipif(_jit.INTERPRETED, reason="the kernels run interpreted: nothing is compiled")

@@ -220,8 +220,9 @@ def _numba_jit(**options):
 
 
 def load_numba() -> None:
-    """Import numba and set up its CPU target (its typing and target contexts, LLVM's code generator) in this
-    process, as a first compiled call would (nothing when the kernels run interpreted).
+    """Import numba and set up its CPU target (its typing and target contexts with every registered function and
+    type, LLVM's code generator) in this process, as a first compiled call would (nothing when the kernels run
+    interpreted).
 
     For a process about to fork workers that will compile or load kernels (:func:`shaketable.run_paper_study`'s):
     they inherit it set up, each spared 0.3-0.5 s of doing it again (issue 27).
@@ -229,9 +230,13 @@ def load_numba() -> None:
     if INTERPRETED:
         return
     _numba_jit()
-    from numba.core.registry import cpu_target
+    try:
+        from numba.core.registry import cpu_target
 
-    cpu_target.target_context  # noqa: B018  (made on first read)
+        cpu_target.typing_context.refresh()  # numba's registered functions and types, loaded by a first compile
+        cpu_target.target_context.refresh()
+    except (ImportError, AttributeError):  # another numba layout: each worker sets it up itself, as it would
+        pass
 
 
 def _register() -> None:

@@ -15,7 +15,7 @@ is an exact integer up to :data:`MAX_DIGITS` digits; beyond them (``17``: every 
 rows are Python's ``%`` at once.
 
 A table of fewer than :data:`COMPILED_NUMBERS` numbers is Python's ``%`` at once, compiled loops not loaded: Python
-formats it in under 0.15 s, where loading the loops into a process that has loaded no other compiled function takes
+formats it in 0.15 s, where loading the loops into a process that has loaded no other compiled function takes
 0.35 s (numba's own set-up), and compiling them on a first run 1.5 s (the study's CSV files, 0.2 million numbers,
 written by a process that computes nothing compiled: issue 27).
 

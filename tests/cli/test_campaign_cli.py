@@ -67,17 +67,25 @@ def test_interrupted_half_way_then_resumed_finishes_only_the_rest_with_the_same_
     out = tmp_path / "out"
     command = [sys.executable, "-m", "shaketable", "campaign", str(spec), "--out", str(out), "--workers", "1"]
     # its own process group, which Ctrl-C at a terminal signals whole (the command and its cluster's workers)
-    first = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                             start_new_session=True)
+    # A SIGINT this process ignores would be the child's too, whatever it asks for: Ctrl-C would then do nothing.
+    inherited = signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        first = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                 start_new_session=True)
+    finally:
+        signal.signal(signal.SIGINT, inherited)
     deadline = time.monotonic() + 300
     store = Store(out)
     while not store.chunk_files() and first.poll() is None and time.monotonic() < deadline:
         time.sleep(0.01)
     assert first.poll() is None, first.communicate()
+    seen = len(store.finished())
     os.killpg(first.pid, signal.SIGINT)  # Ctrl-C, half way (the spec keeps histories: while one is written)
     _, stderr = first.communicate(timeout=120)
     done = len(store.finished())
-    assert first.returncode == 130 and 1 <= done < 96 and not (out / "results.parquet").exists(), (first.returncode, done, stderr)
+    assert first.returncode == 130 and 1 <= done < 96 and not (out / "results.parquet").exists(), (
+        first.returncode, seen, done, inherited, stderr)
     # issue 22: one line, no traceback of the command nor of its workers (a first run's notices of its compiling aside)
     stderr = "".join(line for line in stderr.splitlines(True) if not line.startswith("shaketable: compiling "))
     assert stderr == (f"shaketable: interrupted: the runs finished are kept in {out}; finish them with "

@@ -456,7 +456,7 @@ READYING = ("import sys\nfrom shaketable.cli.paper import _readying_outputs\nsee
 
 def test_shaketable_paper_readies_the_report_s_imports_while_the_study_computes():
     """Issue 27: ``shaketable paper`` imports matplotlib's pyplot and the report's modules at the study's first
-    result, while the workers compute, so that the report's process it forks after the study inherits them (each of
+    result, while the workers compute, so that the figures' workers it forks after the study inherit them (each of
     the two imported pyplot after the study, 1.5 s), and not numba: the study's CSV files are Python's text
     (textformat.COMPILED_NUMBERS); the progress callback is still called."""
     import subprocess

@@ -131,3 +131,21 @@ def test_a_corrupt_entry_is_computed_again_and_replaced(counted):
         runs[kind].clear()
     _study(motions=mammoth, envelopes=False)
     assert runs == {kind: [] for kind in KINDS}  # replaced by whole entries
+
+
+def test_numba_is_set_up_before_the_study_forks_its_workers_only_when_they_compute(monkeypatch, tmp_path):
+    """Issue 27: a study that computes sets numba up once (shaketable._jit.load_numba) before forking its own
+    workers, which inherit it; one that reads every result back, or runs on a given executor, does not."""
+    import shaketable.study.paper as study
+
+    calls: list[int] = []
+    monkeypatch.setattr(study, "load_numba", lambda: calls.append(1))
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path))
+    notes = {"umbria": "left out"}
+    first = run_paper_study(default_parameters(), MOTIONS, notes, settings=SETTINGS, jobs=2)
+    assert calls == ([1] if study.FORKS else []) and len(_scored(first.summary)) == 16
+    run_paper_study(default_parameters(), MOTIONS, notes, settings=SETTINGS, jobs=2)
+    assert calls == ([1] if study.FORKS else [])  # every result read back: no worker, no numba
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path / "other"))
+    _study()
+    assert calls == ([1] if study.FORKS else [])  # a given executor's workers were not forked from here

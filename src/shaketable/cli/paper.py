@@ -91,9 +91,9 @@ def command(records, umbria, model, benches, no_benches, peak_mm, require_record
 
 def _readying_outputs(progress):
     """``progress`` that, at the study's first result, also readies in this process what writing the outputs loads:
-    matplotlib's pyplot and the report's modules, while the study's workers compute. The
-    report's process, forked from this one after the study, inherits them: each of the two imported pyplot after the
-    study (issue 27: 1.5 s of each)."""
+    matplotlib's pyplot and the report's modules, while the study's workers compute. The figures' workers, forked
+    from this one after the study (:func:`_write_outputs`), inherit them: each imported pyplot after the study
+    (issue 27: 1.5 s of CPU each)."""
     def readying(done: int, total: int) -> None:
         if done == 1:
             from ..figures.style import import_pyplot
@@ -133,9 +133,9 @@ def _inherited_figure(name: str, out_dir: Path):
 
 
 def _write_outputs(result, params, out_dir: Path, jobs: int | None) -> list[Path]:
-    """The tables, figures and summary (:func:`write_study`) and the HTML report, the figures drawn in worker
-    processes (each is seconds of plotting: issue 27) while this one writes the tables, unless ``jobs``
-    (processes allowed) is 1.
+    """The tables, figures and summary (:func:`write_study`) and the HTML report, the figures drawn by ``jobs``
+    worker processes at most (each is seconds of plotting: issue 27) while this one writes the tables, unless
+    ``jobs`` is 1 (then all here).
 
     Forked where it can be (:data:`~shaketable.study.runner.FORKS`), the workers inherit the study's result rather
     than unpickle it (49 MB, 0.2 s a worker)."""
@@ -148,12 +148,13 @@ def _write_outputs(result, params, out_dir: Path, jobs: int | None) -> list[Path
         return [*write_study(result, out_dir), html.write_paper_report(report, result, params=params)]
     out_dir.mkdir(parents=True, exist_ok=True)
     _OUTPUTS[:] = [result, params]
+    pool = process_pool(jobs, len(DRAWING_ORDER))
     try:
-        with process_pool(jobs, len(DRAWING_ORDER)) as pool:
-            drawing = {name: pool.submit(_inherited_figure, name, out_dir) if FORKS else
-                       pool.submit(_figure, name, result, params, out_dir) for name in DRAWING_ORDER}
-            files = write_study(result, out_dir, drawn={name: drawing[name].result for name in STUDY_FIGURES})
-            figures = {name: drawing[name].result() for name in html.REPORT_FIGURES}
-    finally:
+        drawing = {name: pool.submit(_inherited_figure, name, out_dir) if FORKS else
+                   pool.submit(_figure, name, result, params, out_dir) for name in DRAWING_ORDER}
+        files = write_study(result, out_dir, drawn={name: drawing[name].result for name in STUDY_FIGURES})
+        figures = {name: drawing[name].result() for name in html.REPORT_FIGURES}
+    finally:  # on an error or Ctrl-C, the figures not started are not drawn
+        pool.shutdown(cancel_futures=True)
         _OUTPUTS.clear()
     return [*files, html.write_paper_report(report, result, params=params, figures=figures)]

@@ -76,7 +76,7 @@ def _presets_table(doc: HtmlDocument, section: dict) -> None:
     doc.items([f"{r['preset']}, {r['g_level']:g} g: refused: {r['note']}" for r in rows if r.get("note")])
 
 
-#: The report's figures (:func:`report_figure`), the longest to draw first.
+#: The report's figures (:func:`report_figure`).
 REPORT_FIGURES = ("envelope", "spectra", "utilisation")
 
 

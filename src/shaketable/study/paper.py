@@ -369,7 +369,7 @@ def run_and_keep(work: tuple) -> CaseResult:
 
 def _study_cell(work: tuple) -> CaseResult:
     """A cell of :func:`run_paper_study`: :func:`run_and_keep`, and the report's spectra of the histories it keeps
-    (:func:`cell_spectra`), in the pool beside the runs, not after them in the report's process."""
+    (:func:`cell_spectra`), in the pool beside the runs, not after them in the outputs' processes."""
     result = run_and_keep(work)
     return result if result.histories is None else dataclasses.replace(
         result, spectra=cell_spectra(result.row, result.histories))
@@ -560,7 +560,7 @@ def run_paper_study(params: ShakerParameters, motions: dict[str, ProcessedMotion
     models = {_bench(cases[i], settings).model for i in missing["cells"]}
     models |= {settings.bench_named(settings.iteration_bench).model} if missing["runs"] else set()
     models |= {BENCHES[presets.bench].model} if presets is not None and missing["presets"] else set()
-    if models:  # numba set up once here, not in each worker forked below (the warm-ups' and the study's)
+    if models and executor is None and FORKS:  # numba set up once here, not in each worker forked below
         load_numba()
     inputs = dict(zip(needed, _make_inputs([cases[i] for i in needed], params, motions, settings, models, executor,
                                            jobs)))
