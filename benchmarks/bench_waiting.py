@@ -193,6 +193,24 @@ compiled kernels running 21, matplotlib 8 (the figures 7), the scores' and capac
 check's histories 2, the loops' frequency responses 2: the kernels' compiling and running alone are 17 s of the
 20 s target on two cores.
 
+The stop after (2 cores, the Mexico City record; the host's load swung during it: identical cold studies took 27 s
+in its first hour, 34-42 s in its last): ``paper`` cold, this script at its start 28.1 s (warm 4.46 s); each
+change measured on its own, the results unchanged (summary.json 0 numbers moved, tables.md, the report and the
+figures byte for byte). No C wrapper compiled for any kernel (numba's ``no_cfunc_wrapper``): a fresh process's
+rigid closed loop 4.2 -> 4.0 s, the laminar 5.1 -> 4.8 s. A table under 500 000 numbers written by Python's ``%``
+(``textformat.COMPILED_NUMBERS``): the study's CSV files (0.2 million numbers) load no numba in the command's
+process and the text writer is not compiled among the warm-ups (1.56 CPU s of the set-up; cold 28.4 -> 27.2 s,
+one run each). The five figures drawn by two forked workers while the command writes the tables, the report's
+HTML then around them (it was one process drawing the report's three while the command drew Figures 5 and 6):
+warm 4.66 -> 3.96 s (alternated medians of 5), the tail of a cold study the same. numba imported and its target
+set up (its contexts refreshed) once in the command's process before it forks the study's workers
+(``_jit.load_numba``): 0.5 s there, 0.6-1.3 s less in each of the four workers' first compiling (a fresh rigid
+loop forked after it 4.2 s, without 4.8-5.5 s); cold, alternated with the code before it, medians of 3: numba
+imported alone 29.8 -> 28.1 s and 29.1 -> 28.6 s, its contexts refreshed too 36.3 -> 30.2 s (a heavier load). Against this stop's start, alternated, at the
+heavy load of its end: 41.7 -> 37.6 s (medians of 3; 34.8-42.6 and 34.4-40.0 s). Left: the command's own start
+(its imports, the records' processing and numba's set-up, about 2 s on one core while the other idles) could
+overlap the closed loops' compiling, about 0.5 s.
+
 Usage: ``python benchmarks/bench_waiting.py [--repeat N] [--paper]``.
 """
 
