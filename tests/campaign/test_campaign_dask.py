@@ -133,3 +133,31 @@ def test_the_shared_data_waits_for_a_worker_that_is_still_starting():
         threading.Timer(2.0, cluster.scale, (1,)).start()
         future = share(client.get_executor(), {"runs": list(range(5))})
         assert client.gather(future) == {"runs": list(range(5))}
+
+
+def test_ctrl_c_quiets_the_comms_errors_of_the_cluster_s_closing_then_restores_them(monkeypatch):
+    """Issue 22/27: Ctrl-C cuts the cluster's connections as the interrupted command closes it, which Dask's comms and
+    tornado log as errors (a traceback after the command's one line, in a full run of the suite): quieted while the
+    cluster closes, their levels restored after; a cluster closed otherwise keeps them."""
+    import logging
+
+    from distributed import Client
+
+    from shaketable.campaign.executors import TEARDOWN_LOGGERS
+
+    enabled_at_close = []
+    real_close = Client.close
+
+    def close(self, *args, **kwargs):
+        enabled_at_close.append([logging.getLogger(n).isEnabledFor(logging.ERROR) for n in TEARDOWN_LOGGERS])
+        return real_close(self, *args, **kwargs)
+
+    monkeypatch.setattr(Client, "close", close)
+    before = [logging.getLogger(n).level for n in TEARDOWN_LOGGERS]
+    with pytest.raises(KeyboardInterrupt):
+        with dask_executor(workers=1, processes=False):
+            raise KeyboardInterrupt
+    with dask_executor(workers=1, processes=False):
+        pass
+    assert enabled_at_close[0] == [False, False] and enabled_at_close[-1] == [True, True]
+    assert [logging.getLogger(n).level for n in TEARDOWN_LOGGERS] == before

@@ -96,22 +96,39 @@ def dask_executor(scheduler: str | None = None, workers: int | None = None, proc
         from distributed import Client, LocalCluster
     except ImportError:
         raise ShaketableError("campaigns on Dask need the 'dask' extra: pip install 'shaketable[dask]'") from None
-    with contextlib.ExitStack() as stack:
-        if scheduler is not None:
+    quieted: dict[str, int] = {}  # the levels of TEARDOWN_LOGGERS before a Ctrl-C, restored once the cluster is closed
+    try:
+        with contextlib.ExitStack() as stack:
+            if scheduler is not None:
+                try:
+                    client = stack.enter_context(Client(scheduler, timeout=f"{timeout_s}s"))
+                except (OSError, TimeoutError) as exc:
+                    raise ShaketableError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})") from None
+            else:
+                stack.enter_context(dask.config.set(LOCAL_CLUSTER_CONFIG))
+                with interrupts_ignored() if processes else contextlib.nullcontext():  # the workers' SIGINT
+                    cluster = stack.enter_context(LocalCluster(
+                        # ":0": any free port for the scheduler's HTTP server (it starts even without a dashboard)
+                        n_workers=default_workers(workers), threads_per_worker=1, processes=processes,
+                        dashboard_address=":0", silence_logs=logging.ERROR, **({"env": THREAD_ENV} if processes else {})))
+                client = stack.enter_context(Client(cluster))
+            client.run(prepare_worker)
             try:
-                client = stack.enter_context(Client(scheduler, timeout=f"{timeout_s}s"))
-            except (OSError, TimeoutError) as exc:
-                raise ShaketableError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})") from None
-        else:
-            stack.enter_context(dask.config.set(LOCAL_CLUSTER_CONFIG))
-            with interrupts_ignored() if processes else contextlib.nullcontext():  # the workers' SIGINT
-                cluster = stack.enter_context(LocalCluster(
-                    # ":0": any free port for the scheduler's HTTP server (it starts even without a dashboard)
-                    n_workers=default_workers(workers), threads_per_worker=1, processes=processes,
-                    dashboard_address=":0", silence_logs=logging.ERROR, **({"env": THREAD_ENV} if processes else {})))
-            client = stack.enter_context(Client(cluster))
-        client.run(prepare_worker)
-        yield client.get_executor()
+                yield client.get_executor()
+            except KeyboardInterrupt:
+                for name in TEARDOWN_LOGGERS:
+                    quieted[name] = logging.getLogger(name).level
+                    logging.getLogger(name).setLevel(logging.CRITICAL)
+                raise
+    finally:
+        for name, level in quieted.items():
+            logging.getLogger(name).setLevel(level)
+
+
+#: Loggers of Dask's comms (and of tornado, which runs them) that report as errors the connections a Ctrl-C cuts when
+#: the interrupted command closes its cluster (:func:`dask_executor`): that closing, not news, and the command says it
+#: in one line; quieted until the cluster is closed.
+TEARDOWN_LOGGERS = ("tornado.application", "distributed")
 
 
 def share(executor: Executor, data):
