@@ -206,10 +206,10 @@ warm 4.66 -> 3.96 s (alternated medians of 5), the tail of a cold study the same
 set up (its contexts refreshed) once in the command's process before it forks the study's workers
 (``_jit.load_numba``): 0.5 s there, 0.6-1.3 s less in each of the four workers' first compiling (a fresh rigid
 loop forked after it 4.2 s, without 4.8-5.5 s); cold, alternated with the code before it, medians of 3: numba
-imported alone 29.8 -> 28.1 s and 29.1 -> 28.6 s, its contexts refreshed too 36.3 -> 30.2 s (a heavier load). Against this stop's start, alternated, at the
-heavy load of its end: 41.7 -> 37.6 s (medians of 3; 34.8-42.6 and 34.4-40.0 s). Left: the command's own start
-(its imports, the records' processing and numba's set-up, about 2 s on one core while the other idles) could
-overlap the closed loops' compiling, about 0.5 s.
+imported alone 29.8 -> 28.1 s and 29.1 -> 28.6 s, its contexts refreshed too 36.3 -> 30.2 s (a heavier load).
+Against this stop's start, alternated, at the heavy load of its end: 41.7 -> 37.6 s (medians of 3; 34.8-42.6 and
+34.4-40.0 s). Left: the command's own start (its imports, the records' processing and numba's set-up, about 2 s on
+one core while the other idles) could overlap the closed loops' compiling, about 0.5 s.
 
 Usage: ``python benchmarks/bench_waiting.py [--repeat N] [--paper]``.
 """
