@@ -204,10 +204,10 @@ _NJIT: list = []  # numba's njit once numba is loaded, the caches checked and la
 _CACHE = False  # whether compiled code is cached: known once numba is loaded (_cache_enabled)
 
 
-def _numba_jit(**options):
-    """numba's ``njit(cache=..., error_model="numpy", no_cfunc_wrapper=True, **options)``, loading numba on first
-    use: the package's stale caches purged (:func:`_purge_stale_cache`), the cache folder chosen
-    (:func:`_cache_enabled`) and lazy functions typed as their dispatchers (:func:`_register`)."""
+def _njit():
+    """numba's ``njit``, numba loaded on first use: the package's stale caches purged (:func:`_purge_stale_cache`),
+    the cache folder chosen (:func:`_cache_enabled`) and lazy functions typed as their dispatchers
+    (:func:`_register`)."""
     global _CACHE
     if not _NJIT:
         from numba import njit
@@ -216,7 +216,12 @@ def _numba_jit(**options):
         _CACHE = _cache_enabled()
         _register()
         _NJIT.append(njit)
-    return _NJIT[0](cache=_CACHE, error_model="numpy", no_cfunc_wrapper=True, **options)
+    return _NJIT[0]
+
+
+def _numba_jit(**options):
+    """numba's ``njit(cache=..., error_model="numpy", no_cfunc_wrapper=True, **options)`` (:func:`_njit`)."""
+    return _njit()(cache=_CACHE, error_model="numpy", no_cfunc_wrapper=True, **options)
 
 
 def load_numba() -> None:
@@ -229,7 +234,7 @@ def load_numba() -> None:
     """
     if INTERPRETED:
         return
-    _numba_jit()
+    _njit()
     try:
         from numba.core.registry import cpu_target
 

@@ -80,11 +80,6 @@ def _presets_table(doc: HtmlDocument, section: dict) -> None:
 REPORT_FIGURES = ("envelope", "spectra", "utilisation")
 
 
-def _verdict_rows(summary: dict) -> list[dict]:
-    """The paper's cells that have a capacity verdict."""
-    return [r for t in TABLES for r in summary[t] if r.get("capacity_utilisation") is not None]
-
-
 def report_figure(name: str, result: StudyResult, params: ShakerParameters | None = None) -> bytes | None:
     """The PNG of the report's figure ``name`` (:data:`REPORT_FIGURES`; :func:`write_paper_report`), or None where the
     study has nothing for it: no kept histories (``"spectra"``), no capacity verdict (``"utilisation"``), no
@@ -97,7 +92,7 @@ def report_figure(name: str, result: StudyResult, params: ShakerParameters | Non
         spectra = psa_spectra(result)
         return png_bytes(spectra_figure(spectra)) if spectra else None
     if name == "utilisation":
-        rows = _verdict_rows(result.summary)
+        rows = [r for t in TABLES for r in result.summary[t] if r.get("capacity_utilisation") is not None]
         return png_bytes(utilisation_figure(rows)) if rows else None
     if name == "envelope":
         if params is None:
