@@ -145,13 +145,20 @@ def test_ctrl_c_quiets_the_comms_errors_of_the_cluster_s_closing_then_restores_t
 
     from shaketable.campaign.executors import TEARDOWN_LOGGERS
 
-    enabled_at_close = []
-    real_close = Client.close
+    ours, enabled_at_close = [], []  # the clients this test makes; the loggers' state as each of them closes
+    real_init, real_close = Client.__init__, Client.close
+
+    def init(self, *args, **kwargs):
+        ours.append(self)
+        real_init(self, *args, **kwargs)
 
     def close(self, *args, **kwargs):
-        enabled_at_close.append([logging.getLogger(n).isEnabledFor(logging.ERROR) for n in TEARDOWN_LOGGERS])
+        # an earlier test's client collected meanwhile also closes (Client.__del__): not counted
+        if any(self is client for client in ours):
+            enabled_at_close.append([logging.getLogger(n).isEnabledFor(logging.ERROR) for n in TEARDOWN_LOGGERS])
         return real_close(self, *args, **kwargs)
 
+    monkeypatch.setattr(Client, "__init__", init)
     monkeypatch.setattr(Client, "close", close)
     before = [logging.getLogger(n).level for n in TEARDOWN_LOGGERS]
     with pytest.raises(KeyboardInterrupt):
