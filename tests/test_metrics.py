@@ -213,10 +213,13 @@ def test_double_difference_of_the_reference_is_a_filtered_acceleration():
 
 
 def test_time_delay_is_the_peak_of_scipys_cross_correlation():
-    # independent: scipy.signal.correlate over every lag, the same parabola through the peak
+    # independent: scipy.signal.correlate over every lag, the same parabola through the peak; the correlation is
+    # computed on transforms of n + max lag samples, so a strong peak beyond the lags searched (shift 900 samples
+    # while 50 are searched) must not wrap into them, and a bound beyond the record searches every lag
     rng = np.random.default_rng(5)
     dt = 1e-3
-    for n, shift, max_delay in ((3001, 7, None), (4000, -12, 0.02), (500, 3, 0.0)):
+    for n, shift, max_delay in ((3001, 7, None), (4000, -12, 0.02), (500, 3, 0.0), (3000, 900, 0.05),
+                                (3000, -1400, 0.3), (600, 5, 10.0)):
         w = np.convolve(rng.standard_normal(n), np.hanning(25), mode="same")
         y = np.roll(w, shift) + 0.05 * rng.standard_normal(n)
         corr = signal.correlate(y - y.mean(), w - w.mean(), mode="full", method="direct")

@@ -354,7 +354,14 @@ def index_eq17(w: np.ndarray, y: np.ndarray, dt_s: float, *, f_max_hz: float | N
 
 @dataclass(frozen=True, eq=False)
 class _DelayReference:
-    """The reference's side of the cross-correlation: the spectrum of its centred history, reversed."""
+    """The reference's side of the cross-correlation: the spectrum of its centred history, reversed.
+
+    Only lags within ``max_lag`` are searched, so the transforms need ``n + max_lag`` samples rather than the
+    ``2n - 1`` of the whole correlation: entry ``j`` of the circular correlation of length ``N`` sums the linear
+    one's entries ``j`` and ``j ± N``, and for the lags searched (``n - 1 - max_lag <= j < n + max_lag``) those
+    fall outside ``0 .. 2n - 2`` once ``N >= n + max_lag``. The same correlation there, from transforms about half
+    as long at the default tenth of the record (issue 27).
+    """
 
     dt_s: float
     n_fft: int
@@ -363,15 +370,15 @@ class _DelayReference:
 
     @classmethod
     def of(cls, w: np.ndarray, dt_s: float, max_delay_s: float | None) -> _DelayReference:
-        n_fft = fast_length(2 * w.size - 1)  # as scipy.signal.correlate(..., method="fft")
-        max_lag = int(round((0.1 * w.size * dt_s if max_delay_s is None else max_delay_s) / dt_s))
+        n = w.size
+        max_lag = int(round((0.1 * n * dt_s if max_delay_s is None else max_delay_s) / dt_s))
+        n_fft = fast_length(min(2 * n - 1, n + max(max_lag, 0)))
         return cls(dt_s, n_fft, rfft((w - w.mean())[::-1], n_fft), max_lag)
 
     def delay(self, y: np.ndarray) -> float:
         n = y.size
-        corr = irfft(rfft(y - y.mean(), self.n_fft) * self.spectrum, self.n_fft)[: 2 * n - 1]  # lags -(n-1) .. n-1
-        lo, hi = max(n - 1 - self.max_lag, 0), min(n + self.max_lag, 2 * n - 1)
-        corr = corr[lo:hi]
+        lo, hi = max(n - 1 - self.max_lag, 0), min(n + self.max_lag, 2 * n - 1)  # lags lo - (n-1) .. hi - n
+        corr = irfft(rfft(y - y.mean(), self.n_fft) * self.spectrum, self.n_fft)[lo:hi]
         k = int(np.argmax(corr))
         shift = 0.0
         if 0 < k < corr.size - 1:
