@@ -59,6 +59,29 @@ def test_noise_has_its_rms_and_each_channel_its_own_stream(plant):
     np.testing.assert_array_equal(alone[:, 0], noise[:, 0])
 
 
+def test_noise_is_its_seeded_stream_and_a_caller_s_own_array():
+    # the draws kept between calls (sensors._channel_noise) are those of the channel's own stream, and a caller may
+    # change what it was given without changing what the next caller gets
+    from shaketable.plants.base import OUTPUTS
+
+    sensors = Sensors(acceleration_m_s2=0.05, load_pressure_pa=2e4, seed=3)
+    channels = ("load_pressure_pa", "acceleration_m_s2")
+    first = sensors.noise(channels, 5000)
+    streams = np.random.SeedSequence(3).spawn(len(OUTPUTS))
+    for j, name in enumerate(channels):
+        expected = np.random.default_rng(streams[OUTPUTS.index(name)]).normal(0.0, sensors.noise_rms(name), 5000)
+        np.testing.assert_array_equal(first[:, j], expected)
+    kept = first.copy()
+    first += 1.0
+    np.testing.assert_array_equal(sensors.noise(channels, 5000), kept)
+    # a longer record continues the same streams; another seed is another draw, another RMS the same draw scaled
+    np.testing.assert_array_equal(sensors.noise(channels, 5001)[:5000], kept)
+    other = Sensors(acceleration_m_s2=0.05, load_pressure_pa=2e4, seed=4).noise(channels, 5000)
+    assert not np.any(other == kept)
+    louder = Sensors(acceleration_m_s2=0.1, load_pressure_pa=2e4, seed=3).noise(channels, 5000)
+    np.testing.assert_array_equal(louder[:, 1], 2.0 * kept[:, 1])
+
+
 def test_measurement_noise_reaches_the_command(plant):
     rms = 1e-5
     ctrl = static_controller([0.0, 1.0])

@@ -15,6 +15,7 @@ noisy channel does not change another channel's noise.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -45,15 +46,25 @@ class Sensors(Settings):
         return float(getattr(self, channel))
 
     def noise(self, channels: tuple[str, ...], n_samples: int) -> np.ndarray:
-        """Noise samples (n_samples × len(channels)), each column in its channel's unit."""
+        """Noise samples (n_samples × len(channels)), each column in its channel's unit (a new array)."""
         out = np.zeros((n_samples, len(channels)))
-        streams = np.random.SeedSequence(self.seed).spawn(len(OUTPUTS))
         for j, name in enumerate(channels):
             rms = self.noise_rms(name)
             if rms > 0.0:
-                out[:, j] = np.random.default_rng(streams[OUTPUTS.index(name)]).normal(0.0, rms, n_samples)
+                out[:, j] = _channel_noise(self.seed, OUTPUTS.index(name), rms, int(n_samples))
         return out
 
     def as_dict(self) -> dict:
         """Plain dict of the fields (for JSON summaries)."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@functools.lru_cache(maxsize=8)
+def _channel_noise(seed: int, channel: int, rms: float, n_samples: int) -> np.ndarray:
+    """The noise of output channel number ``channel`` (its stream of ``SeedSequence(seed)`` spawned by channel), read
+    only: kept, as every run of one length on one bench draws the same (a study's cells on the realistic bench: 20-70
+    ms a run of 170 s at 5 kHz, issue 27). At most 8 kept (7 MB each at that length)."""
+    stream = np.random.SeedSequence(seed).spawn(len(OUTPUTS))[channel]
+    column = np.random.default_rng(stream).normal(0.0, rms, n_samples)
+    column.flags.writeable = False
+    return column
