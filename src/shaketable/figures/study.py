@@ -14,11 +14,13 @@ from the study's runs of just their cells
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
 import numpy as np
 
+from ..fftfilter import fast_length
 from ..motion import records_dir
 from ..motion.spectra import fourier_amplitude, smoothed
 from ..params import ShakerParameters
@@ -62,8 +64,26 @@ def draw_figure5(hists: dict, out_dir: Path, window_s: float = 5.0) -> list[Path
     return [save_figure(fig, out_dir / "figure5.png"), save_csv(out_dir / "figure5.csv", data)]
 
 
+#: Points a decade of frequency at which Figure 6 draws and writes each spectrum (:func:`drawn_bins`).
+FIGURE6_POINTS_PER_DECADE = 400
+
+
+def drawn_bins(f_hz: np.ndarray, per_decade: int = FIGURE6_POINTS_PER_DECADE) -> np.ndarray:
+    """Indices of the bins ``f_hz`` (> 0, increasing, evenly spaced) at most ``per_decade`` a decade apart in log
+    frequency, every bin where they are closer: a log axis's curve at the eye's resolution (1/6-octave smoothed
+    spectra change over 12 %, the points are 0.6 % apart) instead of 170 000 points of a 170 s record at 5 kHz."""
+    decades = math.log10(f_hz[-1] / f_hz[0]) if f_hz.size > 1 else 0.0
+    at = np.geomspace(f_hz[0], f_hz[-1], max(2, math.ceil(decades * per_decade) + 1))
+    return np.unique(np.searchsorted(f_hz, at).clip(0, f_hz.size - 1))
+
+
 def draw_figure6(hists: dict, out_dir: Path) -> list[Path]:
-    """|W(f)| and |Y(f)| of the Table 3 cases (LQG-LTR), one panel a case, 1/6-octave smoothed."""
+    """|W(f)| and |Y(f)| of the Table 3 cases (LQG-LTR), one panel a case, 1/6-octave smoothed.
+
+    The amplitudes on the bins of each history zero-padded to a fast FFT length (:func:`~shaketable.fftfilter.fast_length`,
+    as the ``fourier_ratio`` of the scores), drawn and written at :func:`drawn_bins` (issue 27: the record's own
+    length may be a slow one, 0.3 s a transform of Mexico City at 5 kHz; 1.7 s of plotting every bin).
+    """
     import matplotlib.pyplot as plt
 
     keys = [k for k in hists if k[0] == "table3" and k[2] == "lqg-ltr"]
@@ -74,10 +94,13 @@ def draw_figure6(hists: dict, out_dir: Path) -> list[Path]:
     for j, (ax, key) in enumerate(zip(axes[:, 0], keys)):
         h = hists[key]
         dt = h["t_s"][1] - h["t_s"][0]
-        f, aw = fourier_amplitude(h["reference_m"], dt)
-        _, ay = fourier_amplitude(h["displacement_m"], dt)
+        n_fft = fast_length(h["t_s"].size)
+        f, aw = fourier_amplitude(h["reference_m"], dt, n_fft)
+        _, ay = fourier_amplitude(h["displacement_m"], dt, n_fft)
         keep = (f > 0) & (f <= 1000.0)
         f, aw, ay = f[keep], smoothed(f[keep], aw[keep], 1 / 6), smoothed(f[keep], ay[keep], 1 / 6)
+        drawn = drawn_bins(f)
+        f, aw, ay = f[drawn], aw[drawn], ay[drawn]
         ax.loglog(f, aw, "k", lw=1.0, label="reference")
         ax.loglog(f, ay, "C1--", lw=1.0, label="output")
         ax.set_ylim(aw.max() * 1e-6, aw.max() * 3)
@@ -85,11 +108,9 @@ def draw_figure6(hists: dict, out_dir: Path) -> list[Path]:
         ax.set_ylabel("|F{d}| (m s)")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8, loc="lower left")
-        stride = max(1, f.size // 4000)
         name = re.sub(r"[^A-Za-z0-9]+", "_", key[1]).strip("_")  # "w(t/5) ap=5g" -> "w_t_5_ap_5g"
         paths.append(save_csv(out_dir / f"figure6_{j + 1}_{name}.csv",
-                              {"f_hz": f[::stride], "reference_amplitude_m_times_s": aw[::stride],
-                               "output_amplitude_m_times_s": ay[::stride]}))
+                              {"f_hz": f, "reference_amplitude_m_times_s": aw, "output_amplitude_m_times_s": ay}))
     axes[-1, 0].set_xlabel("frequency (Hz)")
     fig.suptitle("Figure 6: spectrum magnitude of reference and output, Mexico City, LQG-LTR", fontsize=10)
     return [save_figure(fig, out_dir / "figure6.png")] + paths
