@@ -213,13 +213,14 @@ def test_double_difference_of_the_reference_is_a_filtered_acceleration():
 
 
 def test_time_delay_is_the_peak_of_scipys_cross_correlation():
-    # independent: scipy.signal.correlate over every lag, the same parabola through the peak; the correlation is
-    # computed on transforms of n + max lag samples, so a strong peak beyond the lags searched (shift 900 samples
-    # while 50 are searched) must not wrap into them, and a bound beyond the record searches every lag
+    # independent: scipy.signal.correlate over every lag, the same parabola through the peak. The correlation is
+    # computed on transforms of n + max lag samples: at the peak (73 samples, the largest lag searched, where
+    # n + max lag - 1 = 3072 is itself a fast length) one sample fewer would wrap the first lags into the last and
+    # miss the peak; peaks beyond the lags searched, and a bound beyond the record (every lag searched)
     rng = np.random.default_rng(5)
     dt = 1e-3
-    for n, shift, max_delay in ((3001, 7, None), (4000, -12, 0.02), (500, 3, 0.0), (3000, 900, 0.05),
-                                (3000, -1400, 0.3), (600, 5, 10.0)):
+    for n, shift, max_delay in ((3001, 7, None), (4000, -12, 0.02), (500, 3, 0.0), (3000, 73, 0.073),
+                                (3000, 900, 0.05), (3000, -1400, 0.3), (600, 5, 10.0)):
         w = np.convolve(rng.standard_normal(n), np.hanning(25), mode="same")
         y = np.roll(w, shift) + 0.05 * rng.standard_normal(n)
         corr = signal.correlate(y - y.mean(), w - w.mean(), mode="full", method="direct")
@@ -231,6 +232,13 @@ def test_time_delay_is_the_peak_of_scipys_cross_correlation():
         if 0 < k < corr.size - 1:
             shift_s = 0.5 * (corr[k - 1] - corr[k + 1]) / (corr[k - 1] - 2 * corr[k] + corr[k + 1])
         assert time_delay(w, y, dt, max_delay) == pytest.approx((lags[k] + shift_s) * dt, rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize("bad", [-1e-3, float("nan"), float("inf")])
+def test_a_delay_bound_that_is_not_a_finite_time_is_refused(bad):
+    w = np.sin(np.arange(200) * 0.1)
+    with pytest.raises(ParameterError, match="max_delay_s"):
+        time_delay(w, w, 1e-3, bad)
 
 
 def test_a_prepared_target_scores_every_run_as_if_alone(accel):

@@ -71,6 +71,9 @@ def test_noise_is_its_seeded_stream_and_a_caller_s_own_array():
     for j, name in enumerate(channels):
         expected = np.random.default_rng(streams[OUTPUTS.index(name)]).normal(0.0, sensors.noise_rms(name), 5000)
         np.testing.assert_array_equal(first[:, j], expected)
+    from shaketable.sensors import _channel_noise
+
+    assert not _channel_noise(3, OUTPUTS.index("load_pressure_pa"), 2e4, 5000).flags.writeable
     kept = first.copy()
     first += 1.0
     np.testing.assert_array_equal(sensors.noise(channels, 5000), kept)

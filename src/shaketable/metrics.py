@@ -357,10 +357,11 @@ class _DelayReference:
     """The reference's side of the cross-correlation: the spectrum of its centred history, reversed.
 
     Only lags within ``max_lag`` are searched, so the transforms need ``n + max_lag`` samples rather than the
-    ``2n - 1`` of the whole correlation: entry ``j`` of the circular correlation of length ``N`` sums the linear
-    one's entries ``j`` and ``j ± N``, and for the lags searched (``n - 1 - max_lag <= j < n + max_lag``) those
-    fall outside ``0 .. 2n - 2`` once ``N >= n + max_lag``. The same correlation there, from transforms about half
-    as long at the default tenth of the record (issue 27).
+    ``2n - 1`` of the whole correlation: entry ``j`` of the circular correlation of length ``N`` (``N >= n``, or
+    the transform would crop the history) sums the linear one's entries ``j`` and ``j ± N``, and for the lags
+    searched (``n - 1 - max_lag <= j < n + max_lag``) those fall outside ``0 .. 2n - 2`` once
+    ``N >= n + max_lag`` (``N >= 2n - 1`` when ``max_lag >= n - 1``: every lag). The same correlation there, from
+    transforms about half as long at the default tenth of the record (issue 27).
     """
 
     dt_s: float
@@ -371,8 +372,10 @@ class _DelayReference:
     @classmethod
     def of(cls, w: np.ndarray, dt_s: float, max_delay_s: float | None) -> _DelayReference:
         n = w.size
+        if max_delay_s is not None and not (math.isfinite(max_delay_s) and max_delay_s >= 0.0):
+            raise ParameterError(f"max_delay_s: the largest delay searched must be a finite time >= 0 s, got {max_delay_s!r}")
         max_lag = int(round((0.1 * n * dt_s if max_delay_s is None else max_delay_s) / dt_s))
-        n_fft = fast_length(min(2 * n - 1, n + max(max_lag, 0)))
+        n_fft = fast_length(min(2 * n - 1, n + max_lag))
         return cls(dt_s, n_fft, rfft((w - w.mean())[::-1], n_fft), max_lag)
 
     def delay(self, y: np.ndarray) -> float:

@@ -61,9 +61,10 @@ class Sensors(Settings):
 
 @functools.lru_cache(maxsize=8)
 def _channel_noise(seed: int, channel: int, rms: float, n_samples: int) -> np.ndarray:
-    """The noise of output channel number ``channel`` (its stream of ``SeedSequence(seed)`` spawned by channel), read
-    only: kept, as every run of one length on one bench draws the same (a study's cells on the realistic bench: 20-70
-    ms a run of 170 s at 5 kHz, issue 27). At most 8 kept (7 MB each at that length)."""
+    """The noise of output channel number ``channel`` (its stream of ``SeedSequence(seed)`` spawned by channel; RMS
+    ``rms`` in the channel's unit), read only: kept, as every run of one length on one bench draws the same (a
+    study's cells on the realistic bench: 20-70 ms a run of 170 s at 5 kHz the first time, issue 27). The 8 last
+    draws are kept for the process's life, whatever their length: 8 bytes a sample each (7 MB at that length)."""
     stream = np.random.SeedSequence(seed).spawn(len(OUTPUTS))[channel]
     column = np.random.default_rng(stream).normal(0.0, rms, n_samples)
     column.flags.writeable = False

@@ -25,9 +25,10 @@ def test_drawn_bins_are_log_spaced_where_the_bins_are_dense_and_every_bin_where_
 
 def test_figure6_writes_the_smoothed_padded_spectra_at_its_drawn_bins(tmp_path):
     # a record of a slow FFT length (prime): its spectra are taken on the bins of the next fast length, as the scores'
-    # fourier_ratio; each written amplitude is the 1/6-octave mean of those bins, recomputed here by brute force
+    # fourier_ratio; each written amplitude is the 1/6-octave mean of those bins, recomputed here by brute force (at
+    # 5 kHz: the windows of the last rows, below 1 kHz, reach above it)
     pytest.importorskip("matplotlib")
-    n, dt = 20011, 1e-3
+    n, dt = 20011, 2e-4
     t = dt * np.arange(n)
     rng = np.random.default_rng(3)
     w = np.convolve(rng.standard_normal(n), np.hanning(40), mode="same") * 1e-3
@@ -40,8 +41,8 @@ def test_figure6_writes_the_smoothed_padded_spectra_at_its_drawn_bins(tmp_path):
     f_all = np.fft.rfftfreq(m, dt)
     for col, x in ((1, w), (2, y)):
         amp = dt * np.abs(np.fft.rfft(x, m))
-        for f0, written in zip(table[::97, 0], table[::97, col]):
+        for f0, written in zip(table[[*range(0, len(table), 97), -1], 0], table[[*range(0, len(table), 97), -1], col]):
             within = (f_all >= f0 / 2 ** (1 / 12)) & (f_all <= f0 * 2 ** (1 / 12))
-            assert written == pytest.approx(amp[within].mean(), rel=1e-7)  # the CSV's 8 digits
+            assert written == pytest.approx(amp[within].mean(), rel=1e-7)  # the CSV's 9 digits
     # from the first bin to the last at or below 1 kHz, at drawn_bins'
     np.testing.assert_allclose(table[:, 0], f_all[1:][drawn_bins(f_all[1:][f_all[1:] <= 1000.0])], rtol=1e-7)

@@ -69,9 +69,10 @@ FIGURE6_POINTS_PER_DECADE = 400
 
 
 def drawn_bins(f_hz: np.ndarray, per_decade: int = FIGURE6_POINTS_PER_DECADE) -> np.ndarray:
-    """Indices of the bins ``f_hz`` (> 0, increasing, evenly spaced) at most ``per_decade`` a decade apart in log
-    frequency, every bin where they are closer: a log axis's curve at the eye's resolution (1/6-octave smoothed
-    spectra change over 12 %, the points are 0.6 % apart) instead of 170 000 points of a 170 s record at 5 kHz."""
+    """Indices of the bins ``f_hz`` (Hz; positive, increasing, not empty) at ``per_decade`` points a decade (one
+    every 1/``per_decade`` decade), every bin where the bins are sparser: a log axis's curve at the eye's resolution
+    (1/6-octave smoothed spectra change over 12 %, the points are 0.6 % apart) instead of 170 000 points of a 170 s
+    record at 5 kHz."""
     decades = math.log10(f_hz[-1] / f_hz[0]) if f_hz.size > 1 else 0.0
     at = np.geomspace(f_hz[0], f_hz[-1], max(2, math.ceil(decades * per_decade) + 1))
     return np.unique(np.searchsorted(f_hz, at).clip(0, f_hz.size - 1))
@@ -97,9 +98,10 @@ def draw_figure6(hists: dict, out_dir: Path) -> list[Path]:
         n_fft = fast_length(h["t_s"].size)
         f, aw = fourier_amplitude(h["reference_m"], dt, n_fft)
         _, ay = fourier_amplitude(h["displacement_m"], dt, n_fft)
-        keep = (f > 0) & (f <= 1000.0)
-        f, aw, ay = f[keep], smoothed(f[keep], aw[keep], 1 / 6), smoothed(f[keep], ay[keep], 1 / 6)
-        drawn = drawn_bins(f)
+        # smoothed over the bins up to half a window above 1 kHz, so that the window of every bin drawn is whole
+        near = (f > 0) & (f <= 1000.0 * 2 ** (1 / 12))
+        f, aw, ay = f[near], smoothed(f[near], aw[near], 1 / 6), smoothed(f[near], ay[near], 1 / 6)
+        drawn = drawn_bins(f[f <= 1000.0])
         f, aw, ay = f[drawn], aw[drawn], ay[drawn]
         ax.loglog(f, aw, "k", lw=1.0, label="reference")
         ax.loglog(f, ay, "C1--", lw=1.0, label="output")
