@@ -22,7 +22,7 @@ import numpy as np
 
 from ..fftfilter import fast_length
 from ..motion import records_dir
-from ..motion.spectra import fourier_amplitude, smoothed
+from ..motion.spectra import fourier_amplitude, log_spaced_bins, smoothed
 from ..params import ShakerParameters
 from ..study.paper import figure_histories
 from ..study.paper_data import PAPER_CONTROLLERS as CONTROLLERS
@@ -74,8 +74,7 @@ def drawn_bins(f_hz: np.ndarray, per_decade: int = FIGURE6_POINTS_PER_DECADE) ->
     (1/6-octave smoothed spectra change over 12 %, the points are 0.6 % apart) instead of 170 000 points of a 170 s
     record at 5 kHz."""
     decades = math.log10(f_hz[-1] / f_hz[0]) if f_hz.size > 1 else 0.0
-    at = np.geomspace(f_hz[0], f_hz[-1], max(2, math.ceil(decades * per_decade) + 1))
-    return np.unique(np.searchsorted(f_hz, at).clip(0, f_hz.size - 1))
+    return log_spaced_bins(f_hz, f_hz[0], f_hz[-1], max(2, math.ceil(decades * per_decade) + 1))
 
 
 def draw_figure6(hists: dict, out_dir: Path) -> list[Path]:

@@ -29,6 +29,7 @@ from scipy.optimize import least_squares
 from ..drive.identification import estimate_frf
 from ..errors import NumericalFailure, ParameterError, SimulationError
 from ..linearize import linearize
+from ..motion.spectra import log_spaced_bins
 from .space import ParameterSpace
 
 #: Channels whose response to the valve current is fitted: (name, index of the row of the linear model).
@@ -104,7 +105,7 @@ def _bins(frf: MeasuredFrf, channel: str) -> tuple[np.ndarray, np.ndarray, np.nd
     if band is None:
         return None
     f, h, coh = frf.f_hz, frf.response[channel], frf.coherence[channel]
-    wanted = np.unique(np.searchsorted(f, np.geomspace(*band, N_BINS)))
+    wanted = log_spaced_bins(f, *band, N_BINS)
     wanted = wanted[(wanted < f.size) & (coh[np.minimum(wanted, f.size - 1)] >= COHERENCE_MIN)]
     weight = np.minimum(coh[wanted] / (1.0 - coh[wanted]), WEIGHT_MAX)
     return f[wanted], h[wanted], weight

@@ -72,6 +72,13 @@ def fourier_amplitude(x: np.ndarray, dt_s: float, nfft: int | None = None) -> tu
     return np.fft.rfftfreq(n, dt_s), dt_s * np.abs(np.fft.rfft(x, n))
 
 
+def log_spaced_bins(f_hz: np.ndarray, lo_hz: float, hi_hz: float, count: int) -> np.ndarray:
+    """Indices of the bins ``f_hz`` (Hz, increasing) at or just above ``count`` log-spaced frequencies from ``lo_hz``
+    to ``hi_hz``, each once (fewer where the bins are sparser than the points); ``f_hz.size`` for a point above the
+    last bin."""
+    return np.unique(np.searchsorted(f_hz, np.geomspace(lo_hz, hi_hz, count)))
+
+
 def smoothed(f_hz: np.ndarray, amplitude: np.ndarray, octave_fraction: float = 1.0 / 3.0) -> np.ndarray:
     """Running mean of a spectrum over a constant relative band (``1/3`` octave wide by default).
 
